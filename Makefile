@@ -1,0 +1,48 @@
+# dexplan: everything a new user or CI needs starts from plain python3.
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+TSTAMP := $(VENV)/.installed-test
+
+.PHONY: demo test lint typecheck unit bench docs-figures clean
+
+$(BIN)/python:
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+
+$(STAMP): $(BIN)/python pyproject.toml
+	$(BIN)/python -m pip install --quiet -e .
+	touch $@
+
+$(TSTAMP): $(BIN)/python pyproject.toml
+	$(BIN)/python -m pip install --quiet -e '.[test]'
+	touch $@ $(STAMP)
+
+demo: $(STAMP)
+	$(BIN)/dexplan demo --out dexplan-demo
+
+lint: $(TSTAMP)
+	$(BIN)/ruff check src tests bench
+	$(BIN)/ruff format --check src tests bench
+	$(BIN)/lint-imports
+
+typecheck: $(TSTAMP)
+	$(BIN)/mypy
+
+unit: $(TSTAMP)
+	$(BIN)/python -m pytest -q
+
+test: lint typecheck unit
+
+bench: $(STAMP)
+	$(BIN)/python bench/run.py
+
+# The README figures under docs/ are the only generated files kept in git.
+docs-figures: $(STAMP)
+	$(BIN)/python -m dexplan.cli demo --out docs/demo --quiet
+	cp docs/demo/labels.png docs/demo/valid_region.png docs/demo/draw_valid.png docs/
+	rm -rf docs/demo
+
+clean:
+	rm -rf $(VENV) dexplan-demo .pytest_cache .mypy_cache .ruff_cache .hypothesis
