@@ -46,6 +46,8 @@ __all__ = [
     "GraspAnalysis",
     "Tolerances",
     "analyse",
+    "analyse_geometry",
+    "check_mu",
     "contact_forces",
     "external_wrench",
     "frictionless_normal_forces",
@@ -155,7 +157,7 @@ def unit_joint_velocity(scene: Scene, joint_velocity: ArrayLike | None) -> Array
     return w / norm
 
 
-def _check_mu(mu: float) -> float:
+def check_mu(mu: float) -> float:
     m = float(mu)
     if not np.isfinite(m) or m < 0:
         raise ConfigurationError(f"friction coefficient mu must be finite and >= 0, got {mu!r}")
@@ -388,7 +390,7 @@ class GraspAnalysis:
     joint_torques: Array
 
 
-def _analyse_geometry(
+def analyse_geometry(
     scene: Scene,
     g: SheetGeometry,
     *,
@@ -501,7 +503,7 @@ def analyse(
     """
     g = sheet_geometry(scene, theta, sheet=sheet)
     w = unit_joint_velocity(scene, joint_velocity)
-    return _analyse_geometry(scene, g, mu=_check_mu(mu), w=w, tol=tol)
+    return analyse_geometry(scene, g, mu=check_mu(mu), w=w, tol=tol)
 
 
 # ----------------------------------------------------------------------------

@@ -1,0 +1,1 @@
+"""The ``dexplan`` command line (the only part of dexplan that prints)."""
