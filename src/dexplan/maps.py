@@ -109,6 +109,7 @@ class MapSet:
     mu : float
     joint_velocity : (2,) unit joint-velocity direction used for xi, mu_max, margins
     contact_links : tuple of str, the link of each contact (for labelling figures)
+    contact_vertices : tuple of int, the object vertex of each contact, 1-based as in files
     finger_names : tuple of str
     sheets : dict {"+": SheetMaps, "-": SheetMaps}
     """
@@ -119,8 +120,13 @@ class MapSet:
     mu: float
     joint_velocity: Array
     contact_links: tuple[str, ...]
+    contact_vertices: tuple[int, ...]
     finger_names: tuple[str, ...]
     sheets: dict[str, SheetMaps]
+
+    def contact_label(self, i: int) -> str:
+        """Human-readable name of contact ``i``, e.g. ``'vertex 1 on finger1'``."""
+        return f"vertex {self.contact_vertices[i]} on {self.contact_links[i]}"
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -143,6 +149,7 @@ class MapSet:
             "joint_velocity": self.joint_velocity,
             "scene_name": np.asarray(self.scene_name),
             "contact_links": np.asarray(self.contact_links),
+            "contact_vertices": np.asarray(self.contact_vertices),
             "finger_names": np.asarray(self.finger_names),
         }
         for sheet, maps in self.sheets.items():
@@ -176,6 +183,7 @@ def load_maps(path: str | Path) -> MapSet:
             mu=float(z["mu"]),
             joint_velocity=z["joint_velocity"],
             contact_links=tuple(str(s) for s in z["contact_links"]),
+            contact_vertices=tuple(int(v) for v in z["contact_vertices"]),
             finger_names=tuple(str(s) for s in z["finger_names"]),
             sheets=sheets,
         )
@@ -316,6 +324,7 @@ def compute_maps(
         mu=mu_f,
         joint_velocity=w,
         contact_links=tuple(c.link for c in scene.contacts),
+        contact_vertices=tuple(c.vertex + 1 for c in scene.contacts),
         finger_names=tuple(f.name for f in scene.fingers),
         sheets=sheets,
     )

@@ -1,0 +1,125 @@
+"""Helpers shared by the subcommands: scene arguments, progress, JSON, number formatting."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dexplan._io import write_text_atomic
+from dexplan.scene import Scene, default_scene, load_scene
+
+__all__ = [
+    "add_scene_argument",
+    "add_theta_argument",
+    "add_velocity_mu_arguments",
+    "info",
+    "json_text",
+    "jsonable",
+    "progress_callback",
+    "scene_from_args",
+    "write_json",
+]
+
+
+def add_scene_argument(p: argparse.ArgumentParser) -> None:
+    """The optional positional SCENE (a TOML file; default: the built-in scene)."""
+    p.add_argument(
+        "scene",
+        nargs="?",
+        metavar="SCENE",
+        help="scene file (TOML); default: the built-in default scene",
+    )
+
+
+def add_theta_argument(p: argparse.ArgumentParser, *, name: str = "--theta") -> None:
+    """``--theta T1 T2`` in degrees."""
+    p.add_argument(
+        name,
+        nargs=2,
+        type=float,
+        metavar=("T1", "T2"),
+        required=True,
+        help="joint angles in degrees (T1: first finger listed in the scene)",
+    )
+
+
+def add_velocity_mu_arguments(p: argparse.ArgumentParser) -> None:
+    """``--mu`` and ``--velocity``."""
+    p.add_argument(
+        "--mu",
+        type=float,
+        default=0.0,
+        help="friction coefficient for contact forces and joint torques (default 0)",
+    )
+    p.add_argument(
+        "--velocity",
+        nargs=2,
+        type=float,
+        metavar=("V1", "V2"),
+        default=None,
+        help="joint-velocity direction (default: the scene's nominal_joint_velocity)",
+    )
+
+
+def scene_from_args(args: argparse.Namespace) -> Scene:
+    """Load the scene named on the command line, or the default scene."""
+    return default_scene() if args.scene is None else load_scene(args.scene)
+
+
+def jsonable(x: Any) -> Any:
+    """Convert numpy values to JSON: arrays to lists, NaN and infinities to null."""
+    if isinstance(x, dict):
+        return {str(k): jsonable(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return jsonable(x.tolist())
+    if isinstance(x, np.bool_ | bool):
+        return bool(x)
+    if isinstance(x, np.integer):
+        return int(x)
+    if isinstance(x, float | np.floating):
+        f = float(x)
+        return f if math.isfinite(f) else None
+    return x
+
+
+def json_text(doc: Any) -> str:
+    """Pretty JSON text (NaN/inf written as null)."""
+    return json.dumps(jsonable(doc), indent=2) + "\n"
+
+
+def write_json(path: str | Path, doc: Any) -> None:
+    """Write a JSON document atomically."""
+    write_text_atomic(path, json_text(doc))
+
+
+def info(args: argparse.Namespace, text: str) -> None:
+    """Print an informational line unless ``--quiet``."""
+    if not getattr(args, "quiet", False):
+        print(text)
+
+
+def progress_callback(
+    args: argparse.Namespace, desc: str
+) -> tuple[Callable[[int, int], None] | None, Callable[[], None]]:
+    """A (callback, close) pair driving a tqdm bar on stderr; (None, noop) with --quiet."""
+    if getattr(args, "quiet", False):
+        return None, lambda: None
+    from tqdm import tqdm
+
+    bar = tqdm(total=None, desc=desc, unit="pt", unit_scale=True, file=sys.stderr, leave=False)
+
+    def update(done: int, total: int) -> None:
+        if bar.total != total:
+            bar.total = total
+        bar.update(done - bar.n)
+
+    return update, bar.close

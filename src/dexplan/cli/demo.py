@@ -1,0 +1,112 @@
+"""``dexplan demo``: the main job on the built-in default scene."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dexplan.cli._common import info, progress_callback
+from dexplan.cli.analysis import write_map_outputs
+from dexplan.mechanics import LABEL_NAMES, analyse
+from dexplan.scene import default_scene
+
+#: Configurations drawn by the demo: the MECHANICS worked example on both sheets
+#: (valid on "+", unstable on "-") and one outside the solvable set.
+DEMO_DRAWINGS = (
+    ("draw_valid.png", (105.0, 75.0), "+"),
+    ("draw_unstable.png", (105.0, 75.0), "-"),
+    ("draw_infeasible.png", (70.0, 130.0), "+"),
+)
+
+
+def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentParser]) -> None:
+    """Add ``dexplan demo``."""
+    p = sub.add_parser(
+        "demo",
+        parents=common,
+        help="the main job on the built-in default scene",
+        description="Maps, figures, drawings and a printed summary for the default scene "
+        "(the paper's figure 1), written into DIR.",
+    )
+    p.add_argument("--out", default="dexplan-demo", metavar="DIR", help="output folder")
+    p.add_argument("--grid", type=int, default=None, help="points per axis (default: scene's)")
+    p.set_defaults(run=run)
+
+
+def _range_line(name: str, r: Any, unit: str = "") -> str:
+    if r is None:
+        return f"    {name:<34} (no valid cells)"
+    lo = "-" if r["min"] is None else f"{r['min']:.4g}"
+    hi = "-" if r["max"] is None else f"{r['max']:.4g}"
+    extra = f"  ({r['unbounded_cells']} cells unbounded)" if r.get("unbounded_cells") else ""
+    return f"    {name:<34} {lo:>10} .. {hi:<10} {unit}{extra}"
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``dexplan demo``."""
+    from dexplan import plotting
+    from dexplan.maps import compute_maps
+
+    scene = default_scene()
+    out = Path(args.out)
+    cb, close = progress_callback(args, "demo map")
+    try:
+        maps = compute_maps(scene, grid=args.grid, progress=cb)
+    finally:
+        close()
+    summary = write_map_outputs(maps, out, scene=scene)
+    files = list(summary["files"])
+    for fname, theta_deg, sheet in DEMO_DRAWINGS:
+        r = analyse(scene, np.radians(theta_deg), sheet=sheet)
+        plotting.save_figure(plotting.draw_configuration(scene, r), out / fname)
+        files.append(fname)
+
+    plan_lines: list[str] = []
+    try:
+        plan_cli = importlib.import_module("dexplan.cli.plan")
+    except ModuleNotFoundError:
+        plan_cli = None
+    if plan_cli is not None and hasattr(plan_cli, "run_plan_demo"):
+        plan_summary = plan_cli.run_plan_demo(scene, out, maps=maps, quiet=args.quiet)
+        files.extend(plan_summary.get("files", []))
+        plan_lines = list(plan_summary.get("lines", []))
+
+    n1, n2 = maps.shape
+    print(f"dexplan demo: scene {scene.name!r}, {n1} x {n2} grid, both sheets -> {out}/")
+    for s, d in summary["sheets"].items():
+        v = d["labels"]["valid"]
+        comps = ", ".join(
+            f"{c['cells']} cells around ({c['centroid_deg'][0]:.0f}, {c['centroid_deg'][1]:.0f})"
+            for c in d["components"][:3]
+        )
+        print(
+            f"  sheet {s}: {v['count']} valid cells ({100 * v['area_fraction']:.2f} % of the "
+            f"window), {d['n_components']} component(s), {d['n_holes']} hole(s)"
+            + (f"; largest: {comps}" if comps else "")
+        )
+    fs = summary.get("figure_sheet", "+")
+    rng = summary["ranges_over_valid_region"][fs]
+    print(f"  ranges over the valid region of sheet {fs} (mu = 0, joint velocity "
+          f"({maps.joint_velocity[0]:.3f}, {maps.joint_velocity[1]:.3f})):")
+    print(_range_line("mu_max", rng["mu_max"]))
+    print(_range_line("velocity margin", rng["velocity_margin_deg"], "deg"))
+    for key, val in rng.items():
+        if key.startswith("normal_force["):
+            print(_range_line("normal force, " + key[13:-1], val, "N"))
+    for key, val in rng.items():
+        if key.startswith("joint_torque["):
+            print(_range_line("joint torque, " + key[13:-1], val, "N m"))
+    for fname, theta_deg, sheet in DEMO_DRAWINGS:
+        r = analyse(scene, np.radians(theta_deg), sheet=sheet)
+        print(
+            f"  {fname}: theta = ({theta_deg[0]:g}, {theta_deg[1]:g}) deg, sheet {sheet}: "
+            f"{LABEL_NAMES[int(r.label)]}"
+        )
+    for line in plan_lines:
+        print(line)
+    info(args, "  files: " + ", ".join(files))
+    return 0

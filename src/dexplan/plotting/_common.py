@@ -1,0 +1,192 @@
+"""Shared pieces of dexplan's figures: colours, grid images, contours, saving.
+
+Everything here uses matplotlib's object-oriented API only (``Figure`` objects,
+never ``pyplot``), so figures can be built in any thread and without a GUI
+backend, and nothing touches matplotlib's global state.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any, Final
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.contour import ContourSet
+from matplotlib.figure import Figure
+from numpy.typing import NDArray
+
+from dexplan._io import atomic_path
+from dexplan.maps import MapSet
+
+__all__ = [
+    "FONT_LABEL",
+    "FONT_LEGEND",
+    "FONT_TEXT",
+    "FONT_TITLE",
+    "LABEL_COLOURS",
+    "LABEL_LEGEND_NAMES",
+    "NO_POSE_COLOUR",
+    "NOT_VALID_COLOUR",
+    "VALID_COLOUR",
+    "angle_axes",
+    "contour_at",
+    "grid_extent",
+    "message",
+    "new_figure",
+    "nice_step",
+    "save_figure",
+    "show_grid",
+]
+
+#: Font sizes (points). Nothing smaller than 9 pt is ever drawn.
+FONT_TITLE: Final = 12.0
+FONT_LABEL: Final = 11.0
+FONT_LEGEND: Final = 10.0
+FONT_TEXT: Final = 10.0
+
+#: Label colours (paper figure 2), from the Okabe-Ito colour-blind-safe palette:
+#: the background classes are pale, "valid" is a saturated vermillion that stands
+#: out for every common colour-vision deficiency, "singular" is black like the fold.
+LABEL_COLOURS: Final = {
+    1: "#e3e3e3",  # infeasible: light grey
+    2: "#000000",  # singular: black (in practice only the fold curve)
+    3: "#9fd3f2",  # unstable: pale sky blue
+    4: "#d55e00",  # valid: vermillion
+}
+LABEL_LEGEND_NAMES: Final = {1: "1 infeasible", 2: "2 singular", 3: "3 unstable", 4: "4 valid"}
+
+VALID_COLOUR: Final = LABEL_COLOURS[4]
+#: Cells with a pose that are not valid, and cells without a pose, in figures that
+#: show only the valid region.
+NOT_VALID_COLOUR: Final = "#d4d4d4"
+NO_POSE_COLOUR: Final = "#ffffff"
+
+Array = NDArray[np.float64]
+
+
+def new_figure(width: float, height: float) -> Figure:
+    """A new figure (inches) with constrained layout, independent of pyplot."""
+    return Figure(figsize=(width, height), layout="constrained")
+
+
+def save_figure(fig: Figure, path: str | Path, *, dpi: float = 150) -> Path:
+    """Write ``fig`` as a PNG file atomically (temporary file, then rename).
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+    path : str or Path
+        Destination; its folder is created if needed.
+    dpi : float, default 150
+        Resolution in dots per inch.
+
+    Returns
+    -------
+    Path
+        ``path`` as a Path.
+    """
+    dest = Path(path)
+    with atomic_path(dest, suffix=".png") as tmp:
+        fig.savefig(tmp, format="png", dpi=dpi)
+    return dest
+
+
+def grid_extent(maps: MapSet) -> tuple[float, float, float, float]:
+    """``imshow`` extent (left, right, bottom, top) in degrees: cell centres on the grid."""
+    t1, t2 = maps.theta1_deg, maps.theta2_deg
+    h1 = 0.5 * float(np.ptp(t1)) / max(t1.size - 1, 1)
+    h2 = 0.5 * float(np.ptp(t2)) / max(t2.size - 1, 1)
+    return (float(t1[0]) - h1, float(t1[-1]) + h1, float(t2[0]) - h2, float(t2[-1]) + h2)
+
+
+def show_grid(ax: Axes, maps: MapSet, data: NDArray[Any], **kwargs: Any) -> Any:
+    """Draw a map (element [i, j] at (theta1[i], theta2[j])) as an image, theta1 on x."""
+    kwargs.setdefault("interpolation", "nearest")
+    return ax.imshow(
+        np.ma.asarray(data).T,
+        origin="lower",
+        extent=grid_extent(maps),
+        aspect="auto",
+        **kwargs,
+    )
+
+
+def angle_axes(ax: Axes, maps: MapSet) -> None:
+    """Label the joint-angle axes (degrees) and fix the limits to the grid."""
+    names = maps.finger_names
+    ax.set_xlabel(rf"$\theta_1$ = {names[0]} angle (deg)", fontsize=FONT_LABEL)
+    ax.set_ylabel(rf"$\theta_2$ = {names[1]} angle (deg)", fontsize=FONT_LABEL)
+    left, right, bottom, top = grid_extent(maps)
+    ax.set_xlim(left, right)
+    ax.set_ylim(bottom, top)
+    ax.set_aspect("equal" if _square_enough(right - left, top - bottom) else "auto")
+    ax.tick_params(labelsize=FONT_TEXT)
+
+
+def _square_enough(w: float, h: float) -> bool:
+    return 1 / 3 <= w / h <= 3
+
+
+def contour_at(
+    ax: Axes,
+    maps: MapSet,
+    field: NDArray[Any],
+    level: float,
+    *,
+    pad: float | None = None,
+    **kwargs: Any,
+) -> ContourSet | None:
+    """Draw the curve ``field == level`` (NaN/masked cells excluded); None if there is none.
+
+    ``pad`` (optional) surrounds the grid with one ring of that value, so that the
+    contour of an indicator closes along the border of the window instead of
+    stopping there.
+    """
+    z = np.ma.masked_invalid(np.ma.asarray(field, dtype=np.float64))
+    t1, t2 = maps.theta1_deg, maps.theta2_deg
+    if pad is not None:
+        z = np.ma.filled(z, np.nan)
+        z = np.pad(z, 1, constant_values=pad)
+        z = np.ma.masked_invalid(z)
+        t1 = np.concatenate([[2 * t1[0] - t1[1]], t1, [2 * t1[-1] - t1[-2]]])
+        t2 = np.concatenate([[2 * t2[0] - t2[1]], t2, [2 * t2[-1] - t2[-2]]])
+    vals = z.compressed()
+    # contour() warns when the level is outside the data; check first instead.
+    if vals.size == 0 or not (vals.min() < level < vals.max()):
+        return None
+    return ax.contour(t1, t2, z.T, levels=[level], **kwargs)
+
+
+def message(ax: Axes, text: str) -> None:
+    """Write a boxed message in the middle of a panel (e.g. "no valid cells")."""
+    ax.text(
+        0.5,
+        0.5,
+        text,
+        transform=ax.transAxes,
+        ha="center",
+        va="center",
+        fontsize=FONT_LABEL,
+        bbox={"boxstyle": "round,pad=0.5", "facecolor": "white", "edgecolor": "0.3"},
+        zorder=10,
+    )
+
+
+def nice_step(x: float) -> float:
+    """The number 1, 2 or 5 times a power of ten nearest above ``x`` (> 0).
+
+    Examples
+    --------
+    >>> nice_step(3.2), nice_step(0.07), nice_step(10.0)
+    (5.0, 0.1, 10.0)
+    """
+    if not math.isfinite(x) or x <= 0:
+        return 1.0
+    e = math.floor(math.log10(x))
+    base = 10.0**e
+    for m in (1.0, 2.0, 5.0, 10.0):
+        if x <= m * base * (1 + 1e-12):
+            return float(f"{m * base:.12g}")
+    return float(f"{10.0 * base:.12g}")
