@@ -139,7 +139,7 @@ def contact_frames(scene: Scene, theta: ArrayLike) -> ContactFrames:
     """
     t = as_joint_angles(theta, scene)
     ux, uy, nx, ny, px, py, length = _frame_components(scene, t)
-    shape = t.shape[:-1] + (scene.n_contacts,)
+    shape = (*t.shape[:-1], scene.n_contacts)
 
     def stack(a: Array, b: Array) -> Array:
         return np.stack([np.broadcast_to(a, shape), np.broadcast_to(b, shape)], axis=-1)

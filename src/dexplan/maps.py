@@ -315,7 +315,7 @@ def compute_maps(
     sheets = {}
     for sheet in SHEETS:
         o = out[sheet]
-        shaped = {k: v.reshape((n1, n2) + v.shape[1:]) for k, v in o.items()}
+        shaped = {k: v.reshape((n1, n2, *v.shape[1:])) for k, v in o.items()}
         sheets[sheet] = SheetMaps(**shaped)
     return MapSet(
         scene_name=scene.name,
@@ -368,9 +368,7 @@ def region_summary(maps: MapSet) -> dict[str, Any]:
         comp, ncomp = ndimage.label(valid, structure=eight)
         holes_lab, nholes_raw = ndimage.label(~valid, structure=four)
         border = np.unique(
-            np.concatenate(
-                [holes_lab[0], holes_lab[-1], holes_lab[:, 0], holes_lab[:, -1]]
-            )
+            np.concatenate([holes_lab[0], holes_lab[-1], holes_lab[:, 0], holes_lab[:, -1]])
         )
         hole_owner: dict[int, int] = {}
         for h in range(1, nholes_raw + 1):

@@ -175,9 +175,7 @@ def _dual_columns(g: SheetGeometry) -> Vec3:
     return _cross(_roll(w, 1), _roll(w, 2))
 
 
-def _labels(
-    scene: Scene, g: SheetGeometry, cn: Array, tol: Tolerances
-) -> NDArray[np.int8]:
+def _labels(scene: Scene, g: SheetGeometry, cn: Array, tol: Tolerances) -> NDArray[np.int8]:
     slack = tol.geometry * scene.length_scale
     with np.errstate(invalid="ignore"):
         geom_bad = (
@@ -210,7 +208,7 @@ def _sliding_matrix(scene: Scene, g: SheetGeometry, dual: Vec3) -> Array:
     cx = g.x[..., None] + g.rx
     cy = g.y[..., None] + g.ry
     nc = scene.n_contacts
-    k_mat = np.zeros(g.det_wn.shape + (nc, scene.n_joints))
+    k_mat = np.zeros((*g.det_wn.shape, nc, scene.n_joints))
     for i in range(nc):
         j = scene.contact_finger(i)
         if j is None:

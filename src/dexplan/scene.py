@@ -130,7 +130,7 @@ def _rot(angle: float) -> NDArray[np.float64]:
     return np.array([[c, -s], [s, c]])
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # arrays inside: compare fields explicitly
 class ObjectBody:
     """The grasped convex polygon.
 
@@ -162,7 +162,7 @@ class ObjectBody:
         return self.vertices - self.center_of_mass
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # arrays inside: compare fields explicitly
 class Palm:
     """The fixed palm segment from ``start`` to ``end`` (the file's ``from``/``to``)."""
 
@@ -187,7 +187,7 @@ class Palm:
         return 1.0 if self.side == "left" else -1.0
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # arrays inside: compare fields explicitly
 class Finger:
     """A single-link revolute finger.
 
@@ -228,7 +228,7 @@ class Contact:
     kind: Literal["vertex-on-link"] = "vertex-on-link"
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # arrays inside: compare fields explicitly
 class Gravity:
     """Gravity: ``magnitude`` (>= 0) along the unit vector ``direction``."""
 
@@ -261,7 +261,7 @@ class Analysis:
     nominal_joint_velocity: tuple[float, float] = (1.0, 1.0)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # arrays inside: compare fields explicitly
 class Scene:
     """A hand-and-object scene (one contact formation).
 
@@ -476,16 +476,16 @@ def _check_polygon(r: _Reader, v: NDArray[np.float64]) -> None:
                 )
     area, _ = polygon_area_centroid(v)
     if area < 0:
-        raise r.fail(
-            key, "vertices are clockwise; list them counter-clockwise", v.tolist()
-        )
+        raise r.fail(key, "vertices are clockwise; list them counter-clockwise", v.tolist())
     e = np.roll(v, -1, axis=0) - v
     turn = e[:, 0] * np.roll(e, -1, axis=0)[:, 1] - e[:, 1] * np.roll(e, -1, axis=0)[:, 0]
     bad = np.flatnonzero(turn <= POLYGON_TOL * size * size)
     if bad.size:
         i = int(bad[0]) + 1
-        what = "collinear with its neighbours" if abs(turn[bad[0]]) <= POLYGON_TOL * size**2 else (
-            "a reflex (inward) corner"
+        what = (
+            "collinear with its neighbours"
+            if abs(turn[bad[0]]) <= POLYGON_TOL * size**2
+            else ("a reflex (inward) corner")
         )
         raise r.fail(
             key,
@@ -533,13 +533,13 @@ def scene_from_dict(data: Mapping[str, Any], *, source: str | None = None) -> Sc
     if mass <= 0:
         raise r.fail("object.mass", "must be positive", obj["mass"])
     com_v = r.get(obj, "center_of_mass", "object.center_of_mass", required=False)
-    com = polygon_area_centroid(verts)[1] if com_v is None else r.vector(
-        com_v, "object.center_of_mass"
+    com = (
+        polygon_area_centroid(verts)[1]
+        if com_v is None
+        else r.vector(com_v, "object.center_of_mass")
     )
     ext_v = r.get(obj, "external_wrench", "object.external_wrench", required=False)
-    ext = _frozen(np.zeros(3)) if ext_v is None else r.vector(
-        ext_v, "object.external_wrench", 3
-    )
+    ext = _frozen(np.zeros(3)) if ext_v is None else r.vector(ext_v, "object.external_wrench", 3)
     body = ObjectBody(verts, mass, _frozen(com), ext)
 
     # --- palm
@@ -604,9 +604,7 @@ def scene_from_dict(data: Mapping[str, Any], *, source: str | None = None) -> Sc
             raise r.fail(f"{key}.type", 'only "vertex-on-link" is supported', kind)
         vtx = r.integer(r.get(cd, "vertex", f"{key}.vertex"), f"{key}.vertex")
         if not 1 <= vtx <= body.n_vertices:
-            raise r.fail(
-                f"{key}.vertex", f"vertex number out of range 1..{body.n_vertices}", vtx
-            )
+            raise r.fail(f"{key}.vertex", f"vertex number out of range 1..{body.n_vertices}", vtx)
         link = r.string(r.get(cd, "link", f"{key}.link"), f"{key}.link")
         if link not in names:
             raise r.fail(f"{key}.link", f"unknown link (known: {', '.join(names)})", link)
@@ -646,9 +644,7 @@ def scene_from_dict(data: Mapping[str, Any], *, source: str | None = None) -> Sc
             continue
         lo, hi = r.vector(wv, f"analysis.{k}")
         if not lo < hi:
-            raise r.fail(
-                f"analysis.{k}", "window is empty or reversed (need low < high)", wv
-            )
+            raise r.fail(f"analysis.{k}", "window is empty or reversed (need low < high)", wv)
         if hi - lo > 360:
             raise r.fail(f"analysis.{k}", "window is wider than 360 degrees", wv)
         windows.append((float(lo), float(hi)))
@@ -753,7 +749,12 @@ def scene_to_toml(scene: Scene) -> str:
     for c in scene.contacts:
         lines += ["", "[[contacts]]", f"vertex = {c.vertex + 1}", f'link = "{c.link}"']
     g = scene.gravity
-    lines += ["", "[gravity]", f"magnitude = {_fmt(g.magnitude)}", f"direction = {_vec(g.direction)}"]
+    lines += [
+        "",
+        "[gravity]",
+        f"magnitude = {_fmt(g.magnitude)}",
+        f"direction = {_vec(g.direction)}",
+    ]
     a = scene.analysis
     lines += [
         "",

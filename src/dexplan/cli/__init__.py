@@ -86,8 +86,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     except OSError as exc:
         where = f" {exc.filename}" if getattr(exc, "filename", None) else ""
-        print(f"dexplan {args.command}: error: cannot write{where}: {exc.strerror or exc}",
-              file=sys.stderr)
+        print(
+            f"dexplan {args.command}: error: cannot write{where}: {exc.strerror or exc}",
+            file=sys.stderr,
+        )
         return 2
     except KeyboardInterrupt:
         print(f"dexplan {args.command}: interrupted", file=sys.stderr)

@@ -156,19 +156,21 @@ def _point_table(doc: dict[str, Any]) -> str:
         lines.append(
             f"  pose x = {x:.4f}, y = {y:.4f}, phi = {phi:.3f} deg   det W_n = {d['det_wn']:+.4f}"
         )
+        lines.append(f"  mu_max = {mm_s}   velocity margin = {d['velocity_margin_deg']:.3f} deg")
         lines.append(
-            f"  mu_max = {mm_s}   velocity margin = {d['velocity_margin_deg']:.3f} deg"
+            "  torques ("
+            + ", ".join(doc["fingers"])
+            + ") = ("
+            + ", ".join(f"{t:.4f}" for t in d["joint_torques"])
+            + ")"
         )
-        lines.append(
-            "  torques (" + ", ".join(doc["fingers"]) + ") = ("
-            + ", ".join(f"{t:.4f}" for t in d["joint_torques"]) + ")"
-        )
-        lines.append(
-            f"  {'contact':<22} {'point':>20} {'c_n':>10} {'c_t':>10} {'xi':>10}"
-        )
+        lines.append(f"  {'contact':<22} {'point':>20} {'c_n':>10} {'c_t':>10} {'xi':>10}")
         for i, c in enumerate(doc["contacts"]):
-            px, py = (v + 0.0 for v in d["contact_points"][i])  # + 0.0: no "-0.0000"
-            cn, ct, xi = (d[k][i] + 0.0 for k in ("normal_forces", "tangential_forces", "xi"))
+            # round, then + 0.0, so that tiny negatives do not print as "-0.0000"
+            px, py = (round(v, 4) + 0.0 for v in d["contact_points"][i])
+            cn, ct, xi = (
+                round(d[k][i], 4) + 0.0 for k in ("normal_forces", "tangential_forces", "xi")
+            )
             lines.append(
                 f"  {'vertex ' + str(c['vertex']) + ' on ' + c['link']:<22} "
                 f"{f'({px:.4f}, {py:.4f})':>20} {cn:>10.4f} {ct:>10.4f} {xi:>10.4f}"
@@ -204,7 +206,7 @@ def quantity_ranges(maps: Any) -> dict[str, Any]:
         v = sm.valid
         d: dict[str, Any] = {"valid_cells": int(v.sum())}
 
-        def rng(a: np.ndarray) -> Any:
+        def rng(a: np.ndarray, v: np.ndarray = v) -> Any:
             if not v.any():
                 return None
             vals = a[v]
@@ -301,8 +303,9 @@ def run_map(args: argparse.Namespace) -> int:
     scene = scene_from_args(args)
     cb, close = progress_callback(args, "map")
     try:
-        maps = compute_maps(scene, grid=args.grid, mu=args.mu, joint_velocity=args.velocity,
-                            progress=cb)
+        maps = compute_maps(
+            scene, grid=args.grid, mu=args.mu, joint_velocity=args.velocity, progress=cb
+        )
     finally:
         close()
     out = Path(args.out)

@@ -90,8 +90,10 @@ def run(args: argparse.Namespace) -> int:
         )
     fs = summary.get("figure_sheet", "+")
     rng = summary["ranges_over_valid_region"][fs]
-    print(f"  ranges over the valid region of sheet {fs} (mu = 0, joint velocity "
-          f"({maps.joint_velocity[0]:.3f}, {maps.joint_velocity[1]:.3f})):")
+    print(
+        f"  ranges over the valid region of sheet {fs} (mu = 0, joint velocity "
+        f"({maps.joint_velocity[0]:.3f}, {maps.joint_velocity[1]:.3f})):"
+    )
     print(_range_line("mu_max", rng["mu_max"]))
     print(_range_line("velocity margin", rng["velocity_margin_deg"], "deg"))
     for key, val in rng.items():

@@ -34,6 +34,8 @@ def run(args: argparse.Namespace) -> int:
     if args.default:
         sys.stdout.write(DEFAULT_SCENE_TOML)
         return 0
-    print("dexplan scene: error: give --default or 'check FILE' (see 'dexplan scene --help')",
-          file=sys.stderr)
+    print(
+        "dexplan scene: error: give --default or 'check FILE' (see 'dexplan scene --help')",
+        file=sys.stderr,
+    )
     return 2

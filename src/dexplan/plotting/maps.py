@@ -1,0 +1,460 @@
+"""Figures of maps over the joint angles: labels (paper fig. 2), the valid region
+(fig. 3) and the quantities over it (figs. 4, 6, 7, 8).
+
+Every figure puts theta1 (the first finger) on x and theta2 on y, in degrees, with
+one image pixel per grid cell (element ``[i, j]`` of a map is drawn at
+``(theta1_deg[i], theta2_deg[j])``).
+"""
+
+from __future__ import annotations
+
+from typing import Final, Literal
+
+import numpy as np
+from matplotlib import colormaps
+from matplotlib.axes import Axes
+from matplotlib.colors import BoundaryNorm, Colormap, ListedColormap, Normalize
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
+from numpy.typing import NDArray
+
+from dexplan.errors import ConfigurationError
+from dexplan.kinematics import SHEETS, check_sheet
+from dexplan.maps import MapSet, SheetMaps, region_summary
+from dexplan.plotting._common import (
+    FONT_LABEL,
+    FONT_LEGEND,
+    FONT_TEXT,
+    FONT_TITLE,
+    LABEL_COLOURS,
+    LABEL_LEGEND_NAMES,
+    NO_POSE_COLOUR,
+    NOT_VALID_COLOUR,
+    VALID_COLOUR,
+    angle_axes,
+    contour_at,
+    message,
+    new_figure,
+    show_grid,
+)
+
+__all__ = ["QUANTITIES", "plot_labels", "plot_quantity", "plot_valid_region"]
+
+Array = NDArray[np.float64]
+
+#: Quantities :func:`plot_quantity` draws.
+QUANTITIES: Final = ("mu_max", "velocity_margin_deg", "normal_force", "joint_torque")
+
+Quantity = Literal["mu_max", "velocity_margin_deg", "normal_force", "joint_torque"]
+
+#: Percentiles (over the valid region) that bound the colour range, so that the
+#: few cells next to the fold, where forces and torques blow up, do not wash out
+#: the rest of the map; values beyond them get the colour bar's end colours.
+ROBUST_PERCENTILES: Final = (1.0, 99.0)
+
+#: The fold (det W_n = 0, edge of the set of joint angles with a pose).
+FOLD_STYLE: Final = {"colors": "black", "linewidths": 2.4, "linestyles": "solid"}
+#: The c_n,i = 0 curves, one style per contact (Okabe-Ito colours, distinct dashes).
+CURVE_COLOURS: Final = ("#0072b2", "#cc79a7", "#009e73", "#e69f00", "#56b4e9")
+CURVE_DASHES: Final = ("dashed", "dashdot", "dotted", (0, (5, 1, 1, 1, 1, 1)), (0, (8, 2)))
+#: Outline of the valid region.
+OUTLINE_STYLE: Final = {"colors": "black", "linewidths": 1.3}
+#: Cells of a mu_max map where mu_max is unbounded.
+UNBOUNDED_COLOUR: Final = "#ffffff"
+
+
+def _solvable(sm: SheetMaps) -> NDArray[np.bool_]:
+    return np.isfinite(sm.det_wn)
+
+
+def _sheet_title(sheet: str) -> str:
+    return f"sheet {sheet} (det W_n {'>' if sheet == '+' else '<'} 0)"
+
+
+def _vec(v: Array) -> str:
+    return "(" + ", ".join(f"{float(x):.3g}" for x in v) + ")"
+
+
+def _legend_below(fig: Figure, handles: list[Patch | Line2D], ncols: int) -> None:
+    fig.legend(
+        handles=handles,
+        loc="outside lower center",
+        ncols=ncols,
+        fontsize=FONT_LEGEND,
+        frameon=False,
+        handlelength=3.0,
+    )
+
+
+# ----------------------------------------------------------------------------
+# fig. 2: labels
+# ----------------------------------------------------------------------------
+
+
+def plot_labels(maps: MapSet) -> Figure:
+    """The paper's figure 2: the label of every grid cell, both sheets side by side.
+
+    Sheet "+" is on the left, "-" on the right. Each panel shows the labels
+    (1 infeasible, 2 singular, 3 unstable, 4 valid) as an image, the fold where the
+    two sheets meet (det W_n = 0: the edge of the set of joint angles that have a
+    pose, which is where label 2 lives) as a solid black curve, and for each
+    contact i the curve c_n,i = 0 (frictionless normal force zero) over the cells
+    with a pose, as a dashed coloured curve. One legend below the panels names all
+    of them.
+
+    Parameters
+    ----------
+    maps : MapSet
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Two axes (sheet "+", sheet "-") and one figure legend with 4 label entries,
+        the fold and one entry per contact.
+    """
+    fig = new_figure(13.5, 7.4)
+    axes = fig.subplots(1, 2)
+    cmap = ListedColormap([LABEL_COLOURS[k] for k in (1, 2, 3, 4)])
+    norm = BoundaryNorm([0.5, 1.5, 2.5, 3.5, 4.5], cmap.N)
+    nc = len(maps.contact_links)
+    curve_found = [False] * nc
+    fold_found = False
+    for ax, sheet in zip(axes, SHEETS, strict=True):
+        sm = maps.sheets[sheet]
+        show_grid(ax, maps, sm.label, cmap=cmap, norm=norm)
+        solvable = _solvable(sm)
+        fold = contour_at(ax, maps, solvable.astype(np.float64), 0.5, **FOLD_STYLE, zorder=4)
+        fold_found |= fold is not None
+        with np.errstate(invalid="ignore"):
+            # c_n,i |det W_n| = +/- the Cramer numerator alpha_i: the same zero set as c_n,i
+            # on a sheet (det W_n keeps its sign there) but smooth up to the fold.
+            scaled = sm.frictionless_normal_forces * np.abs(sm.det_wn)[..., None]
+        for i in range(nc):
+            field = np.where(solvable, scaled[..., i], np.nan)
+            cs = contour_at(
+                ax,
+                maps,
+                field,
+                0.0,
+                colors=CURVE_COLOURS[i % len(CURVE_COLOURS)],
+                linestyles=[CURVE_DASHES[i % len(CURVE_DASHES)]],
+                linewidths=2.0,
+                zorder=3,
+            )
+            curve_found[i] |= cs is not None
+        angle_axes(ax, maps)
+        n_valid = int(sm.valid.sum())
+        ax.set_title(f"{_sheet_title(sheet)}: {n_valid} valid cells", fontsize=FONT_LABEL)
+        if n_valid == 0:
+            message(ax, f"no valid configurations on sheet {sheet}")
+    n1, n2 = maps.shape
+    fig.suptitle(
+        f"Grasp labels (paper fig. 2), frictionless: scene {maps.scene_name!r}, "
+        f"grid {n1} x {n2}",
+        fontsize=FONT_TITLE,
+    )
+    handles: list[Patch | Line2D] = [
+        Patch(facecolor=LABEL_COLOURS[k], edgecolor="0.4", label=LABEL_LEGEND_NAMES[k])
+        for k in (1, 2, 3, 4)
+    ]
+    none = "" if fold_found else " (none in window)"
+    handles.append(
+        Line2D(
+            [],
+            [],
+            color="black",
+            lw=2.4,
+            label=f"fold: 2 singular, det W_n = 0, where the sheets meet{none}",
+        )
+    )
+    for i in range(nc):
+        none = "" if curve_found[i] else " (none in window)"
+        handles.append(
+            Line2D(
+                [],
+                [],
+                color=CURVE_COLOURS[i % len(CURVE_COLOURS)],
+                ls=CURVE_DASHES[i % len(CURVE_DASHES)],
+                lw=2.0,
+                label=f"c_n,{i + 1} = 0: {maps.contact_label(i)}{none}",
+            )
+        )
+    _legend_below(fig, handles, ncols=4)
+    return fig
+
+
+# ----------------------------------------------------------------------------
+# fig. 3: the valid region
+# ----------------------------------------------------------------------------
+
+
+def _plural(n: int, word: str) -> str:
+    return f"{n} {word}" + ("" if n == 1 else "s")
+
+
+def plot_valid_region(maps: MapSet, *, sheet: str = "+") -> Figure:
+    """The paper's figure 3: the valid region (label 4) of one sheet at full resolution.
+
+    Valid cells are vermillion, cells with a pose that are not valid grey, cells
+    without a pose white; the outline of the valid region (holes included) is
+    drawn in black and the fold (edge of the cells with a pose) dashed. The title
+    gives the number of connected components and holes from
+    :func:`dexplan.maps.region_summary`.
+
+    Parameters
+    ----------
+    maps : MapSet
+    sheet : {"+", "-"}
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One axes and a figure legend with 5 entries.
+    """
+    sh = check_sheet(sheet)
+    sm = maps.sheets[sh]
+    fig = new_figure(7.5, 8.0)
+    ax = fig.subplots()
+    solvable = _solvable(sm)
+    valid = sm.valid
+    category = np.where(valid, 2, np.where(solvable, 1, 0))
+    cmap = ListedColormap([NO_POSE_COLOUR, NOT_VALID_COLOUR, VALID_COLOUR])
+    show_grid(ax, maps, category, cmap=cmap, norm=BoundaryNorm([-0.5, 0.5, 1.5, 2.5], 3))
+    contour_at(ax, maps, valid.astype(np.float64), 0.5, pad=0.0, **OUTLINE_STYLE, zorder=4)
+    contour_at(
+        ax,
+        maps,
+        solvable.astype(np.float64),
+        0.5,
+        colors="0.3",
+        linewidths=1.2,
+        linestyles="dashed",
+        zorder=3,
+    )
+    angle_axes(ax, maps)
+    summary = region_summary(maps)["sheets"][sh]
+    n_valid = int(valid.sum())
+    n1, n2 = maps.shape
+    if n_valid == 0:
+        message(ax, f"no valid configurations on sheet {sh}")
+        detail = "no valid cells"
+    else:
+        area = n_valid * maps.cell_area_deg2
+        detail = (
+            f"{_plural(summary['n_components'], 'connected component')}, "
+            f"{_plural(summary['n_holes'], 'hole')}; {n_valid} valid cells = "
+            f"{area:.4g} deg² ({100.0 * n_valid / (n1 * n2):.3g} % of the window)"
+        )
+    ax.set_title(
+        f"Valid region (paper fig. 3): scene {maps.scene_name!r}, sheet {sh}, "
+        f"grid {n1} x {n2}\n{detail}",
+        fontsize=FONT_TITLE,
+    )
+    handles: list[Patch | Line2D] = [
+        Patch(facecolor=VALID_COLOUR, edgecolor="0.4", label="4 valid"),
+        Patch(facecolor=NOT_VALID_COLOUR, edgecolor="0.4", label="pose exists, not valid (1-3)"),
+        Patch(facecolor=NO_POSE_COLOUR, edgecolor="0.4", label=f"no pose on sheet {sh}"),
+        Line2D([], [], color="black", lw=1.3, label="outline of the valid region"),
+        Line2D([], [], color="0.3", lw=1.2, ls="dashed", label="fold (det W_n = 0)"),
+    ]
+    _legend_below(fig, handles, ncols=2)
+    return fig
+
+
+# ----------------------------------------------------------------------------
+# figs. 4, 6, 7, 8: quantities over the valid region
+# ----------------------------------------------------------------------------
+
+
+def _check_index(index: int | None, n: int, what: str, default: int) -> int:
+    if index is None:
+        return default
+    if isinstance(index, bool) or not isinstance(index, int | np.integer) or not 0 <= index < n:
+        raise ConfigurationError(f"index must be a {what} index in 0..{n - 1}, got {index!r}")
+    return int(index)
+
+
+def _select(
+    maps: MapSet, sm: SheetMaps, quantity: str, index: int | None
+) -> tuple[Array, str, str, bool]:
+    """(values, figure title, colour-bar label, signed) for one quantity."""
+    if quantity == "mu_max":
+        if index is not None:
+            raise ConfigurationError(f"index is not used for quantity 'mu_max', got {index!r}")
+        return sm.mu_max, "Friction bound mu_max (paper fig. 4)", "mu_max (dimensionless)", False
+    if quantity == "velocity_margin_deg":
+        if index is not None:
+            raise ConfigurationError(
+                f"index is not used for quantity 'velocity_margin_deg', got {index!r}"
+            )
+        return (
+            sm.velocity_margin_deg,
+            "Joint-velocity error bound: velocity margin (paper fig. 6)",
+            "velocity margin (deg)",
+            False,
+        )
+    if quantity == "normal_force":
+        nc = len(maps.contact_links)
+        palm = [i for i, link in enumerate(maps.contact_links) if link == "palm"]
+        i = _check_index(index, nc, "contact", palm[0] if palm else 0)
+        return (
+            sm.normal_forces[..., i],
+            f"Normal force at {maps.contact_label(i)} (fig. 7)",
+            f"normal force c_n,{i + 1} (N; scene units)",
+            True,
+        )
+    if quantity == "joint_torque":
+        nj = len(maps.finger_names)
+        j = _check_index(index, nj, "finger", nj - 1)
+        return (
+            sm.joint_torques[..., j],
+            f"Joint torque, {maps.finger_names[j]} (fig. 8)",
+            f"joint torque tau_{j + 1}, counter-clockwise > 0 (N m; scene units)",
+            True,
+        )
+    raise ConfigurationError(
+        f"quantity must be one of {', '.join(QUANTITIES)}, got {quantity!r}"
+    )
+
+
+def _colour_range(
+    vals: Array, *, signed: bool, zero_floor: bool
+) -> tuple[Normalize, Colormap, Literal["neither", "both", "min", "max"]]:
+    if vals.size == 0:
+        return Normalize(0.0, 1.0), colormaps["viridis"], "neither"
+    lo, hi = (float(p) for p in np.percentile(vals, ROBUST_PERCENTILES))
+    if zero_floor:
+        lo = 0.0
+    if signed and lo < 0.0 < hi:
+        a = max(-lo, hi)
+        lo, hi = -a, a
+        cmap = colormaps["RdBu_r"]
+    else:
+        cmap = colormaps["viridis"]
+    if not hi > lo:
+        pad = abs(hi) * 0.05 or 1.0
+        lo, hi = lo - pad, hi + pad
+    below = bool(vals.min() < lo)
+    above = bool(vals.max() > hi)
+    extend: Literal["neither", "both", "min", "max"] = (
+        "both" if below and above else "min" if below else "max" if above else "neither"
+    )
+    return Normalize(lo, hi), cmap, extend
+
+
+def _fmt(x: float) -> str:
+    return f"{x:.3g}"
+
+
+def plot_quantity(
+    maps: MapSet, quantity: str, *, sheet: str = "+", index: int | None = None
+) -> Figure:
+    """A quantity over the valid region of one sheet (paper figs. 4, 6, 7, 8).
+
+    Parameters
+    ----------
+    maps : MapSet
+    quantity : {"mu_max", "velocity_margin_deg", "normal_force", "joint_torque"}
+        ``mu_max``: friction bound (fig. 4); ``velocity_margin_deg``: joint-velocity
+        error bound (fig. 6); ``normal_force``: c_n of contact ``index`` at the map
+        set's mu (fig. 7); ``joint_torque``: torque of finger ``index`` at the map
+        set's mu (fig. 8).
+    sheet : {"+", "-"}
+    index : int, optional
+        Contact index (0-based) for ``normal_force`` (default: the palm contact, as
+        in the paper's fig. 7, else contact 0); finger index for ``joint_torque``
+        (default: the last finger, the paper's joint 2). Must be None otherwise.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Two axes (the map and its colour bar) and a figure legend.
+
+    Notes
+    -----
+    Cells outside the valid region are light grey. The colour range is the 1st to
+    99th percentile over the valid region (0 to the 99th for ``mu_max`` and the
+    margin), the colour bar's arrows marking values beyond it; a signed quantity
+    whose range straddles 0 gets a symmetric diverging map. Cells where mu_max is
+    unbounded are white, outlined, and named in the legend.
+    """
+    sh = check_sheet(sheet)
+    sm = maps.sheets[sh]
+    values, heading, cbar_label, signed = _select(maps, sm, quantity, index)
+    valid = sm.valid
+    with np.errstate(invalid="ignore"):
+        finite = valid & np.isfinite(values)
+        unbounded = valid & np.isposinf(values)
+    vals = values[finite]
+    zero_floor = quantity in ("mu_max", "velocity_margin_deg")
+    norm, cmap, extend = _colour_range(vals, signed=signed, zero_floor=zero_floor)
+
+    fig = new_figure(7.5, 8.0)
+    ax: Axes = fig.subplots()
+    ax.set_facecolor(NOT_VALID_COLOUR)
+    shown = np.ma.masked_where(~finite, np.where(finite, values, 0.0))
+    im = show_grid(ax, maps, shown, cmap=cmap, norm=norm)
+    handles: list[Patch | Line2D] = [
+        Patch(facecolor=NOT_VALID_COLOUR, edgecolor="0.4", label="not valid (labels 1-3)"),
+        Line2D([], [], color="black", lw=1.3, label="outline of the valid region"),
+    ]
+    if quantity == "mu_max":
+        if unbounded.any():
+            show_grid(
+                ax,
+                maps,
+                np.ma.masked_where(~unbounded, np.ones(unbounded.shape)),
+                cmap=ListedColormap([UNBOUNDED_COLOUR]),
+                norm=Normalize(0.0, 2.0),
+            )
+            contour_at(
+                ax,
+                maps,
+                unbounded.astype(np.float64),
+                0.5,
+                pad=0.0,
+                colors="0.25",
+                linewidths=0.9,
+                linestyles="dotted",
+                zorder=3,
+            )
+        handles.append(
+            Patch(
+                facecolor=UNBOUNDED_COLOUR,
+                edgecolor="0.25",
+                linestyle="dotted",
+                label=f"mu_max unbounded ({int(unbounded.sum())} cells)",
+            )
+        )
+    contour_at(ax, maps, valid.astype(np.float64), 0.5, pad=0.0, **OUTLINE_STYLE, zorder=4)
+    angle_axes(ax, maps)
+
+    cbar = fig.colorbar(im, ax=ax, extend=extend, shrink=0.9)
+    if extend != "neither" and vals.size:
+        lo, hi = norm.vmin, norm.vmax
+        cbar_label += f"; colours clipped to [{_fmt(lo)}, {_fmt(hi)}]"
+    cbar.set_label(cbar_label, fontsize=FONT_LABEL)
+    cbar.ax.tick_params(labelsize=FONT_TEXT)
+
+    direction = f"joint velocity direction {_vec(maps.joint_velocity)}"
+    if quantity in ("mu_max", "velocity_margin_deg"):
+        context = direction
+    elif maps.mu == 0.0:
+        context = "mu = 0 (frictionless)"
+    else:
+        context = f"mu = {maps.mu:g}, 3S mode for {direction}"
+    lines = [heading, f"scene {maps.scene_name!r}, sheet {sh}, {context}"]
+    if vals.size:
+        stats = (
+            f"over the valid region: min {_fmt(float(vals.min()))}, "
+            f"median {_fmt(float(np.median(vals)))}, max {_fmt(float(vals.max()))}"
+        )
+        if unbounded.any():
+            stats += " (finite cells)"
+        lines.append(stats)
+    if not valid.any():
+        message(ax, f"no valid configurations on sheet {sh}")
+    ax.set_title("\n".join(lines), fontsize=FONT_TITLE)
+    _legend_below(fig, handles, ncols=len(handles))
+    return fig
