@@ -23,8 +23,8 @@ demo: $(STAMP)
 	$(BIN)/dexplan demo --out dexplan-demo
 
 lint: $(TSTAMP)
-	$(BIN)/ruff check src tests bench
-	$(BIN)/ruff format --check src tests bench
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
 	$(BIN)/lint-imports
 
 typecheck: $(TSTAMP)
@@ -41,7 +41,7 @@ bench: $(STAMP)
 # The README figures under docs/ are the only generated files kept in git.
 docs-figures: $(STAMP)
 	$(BIN)/python -m dexplan.cli demo --out docs/demo --quiet
-	cp docs/demo/labels.png docs/demo/valid_region.png docs/demo/draw_valid.png docs/
+	cp docs/demo/labels.png docs/demo/valid_region.png docs/demo/mu_max.png docs/demo/draw_valid.png docs/
 	rm -rf docs/demo
 
 clean:

@@ -67,7 +67,7 @@ def any_scene(request: pytest.FixtureRequest) -> Scene:
 
 
 def robust_valid_points(
-    scene: Scene, *, grid: int = 41, per_sheet: int = 6, seed: int = 0
+    scene: Scene, *, grid: int = 201, per_sheet: int = 6, seed: int = 0
 ) -> dict[str, NDArray[np.float64]]:
     """Up to ``per_sheet`` joint-angle pairs (radians) per sheet whose grid cell and all 8
     neighbours are valid, each jittered by up to a quarter cell: comfortably inside the

@@ -9,6 +9,7 @@ NumPy linear algebra. They deliberately share no code with ``dexplan.kinematics`
 from __future__ import annotations
 
 import math
+import tomllib
 from dataclasses import dataclass
 from typing import Any
 
@@ -16,7 +17,7 @@ import numpy as np
 from hypothesis import strategies as st
 from numpy.typing import NDArray
 
-from dexplan.scene import PALM, Scene, scene_from_dict
+from dexplan.scene import DEFAULT_SCENE_TOML, PALM, Scene, scene_from_dict
 
 Array = NDArray[np.float64]
 
@@ -105,6 +106,30 @@ def scenes(draw: st.DrawFn) -> Scene:
     angle = draw(_finite(-math.pi, math.pi))
     offset = (draw(_finite(-2.0, 2.0)), draw(_finite(-2.0, 2.0)))
     return scene.transformed(angle, offset)
+
+
+@st.composite
+def near_default_scenes(draw: st.DrawFn) -> Scene:
+    """The default scene perturbed (vertices, palm, joints, masses, gravity direction) with
+    contacts and fingers listed in random orders: random scenes that keep a valid region."""
+    data = tomllib.loads(DEFAULT_SCENE_TOML)
+    jitter = _finite(-0.08, 0.08)
+    data["object"]["vertices"] = [
+        [x + draw(jitter), y + draw(jitter)] for x, y in data["object"]["vertices"]
+    ]
+    data["object"]["mass"] = draw(_finite(0.3, 3.0))
+    half = 2.2 + draw(_finite(-0.3, 0.3))
+    data["palm"]["from"], data["palm"]["to"] = [-half, 0.0], [half, 0.0]
+    for f in data["fingers"]:
+        f["joint"] = [f["joint"][0] + draw(_finite(-0.3, 0.3)), draw(_finite(-0.2, 0.2))]
+        f["link_mass"] = draw(_finite(0.0, 0.5))
+        f["link_center"] = draw(_finite(0.0, 1.0)) * f["length"]
+    data["contacts"] = draw(st.permutations(data["contacts"]))
+    data["fingers"] = draw(st.permutations(data["fingers"]))
+    g = draw(_finite(-0.4, 0.4))
+    data["gravity"]["direction"] = [math.sin(g), -math.cos(g)]
+    scene = scene_from_dict(data)
+    return scene.transformed(draw(_finite(-math.pi, math.pi)), (draw(jitter), draw(jitter)))
 
 
 def torus_grid(n: int) -> Array:

@@ -11,7 +11,6 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy.optimize import fsolve
-from strategies import link_frame, pose_residuals, ref_geometry, rot, scenes, torus_grid
 
 from dexplan.kinematics import (
     SHEETS,
@@ -24,6 +23,7 @@ from dexplan.kinematics import (
 )
 from dexplan.mechanics import DET_TOL, normal_wrench_matrix, tangential_wrench_matrix
 from dexplan.scene import Scene
+from strategies import link_frame, pose_residuals, ref_geometry, rot, scenes, torus_grid
 
 #: |F_i1| of the closed-form pose: coordinates are O(10), so rounding gives ~1e-14.
 RESIDUAL_TOL = 1e-10
@@ -55,7 +55,7 @@ def _check_residuals(scene: Scene, th: np.ndarray) -> int:
         g = sheet_geometry(scene, th, sheet=sheet)
         assert np.all(g.solvable), "solvability must not depend on the sheet"
         f = c_functions(scene, th, g.pose)
-        assert f.shape == th.shape[:-1] + (3, 3)
+        assert f.shape == (*th.shape[:-1], 3, 3)
         assert np.max(np.abs(f[..., 0])) <= RESIDUAL_TOL
         # the SheetGeometry's own C-functions agree with the free-pose ones
         np.testing.assert_allclose(g.c_functions, f, rtol=0, atol=1e-12)
@@ -159,9 +159,7 @@ def _check_sheet_signs(scene: Scene, th: np.ndarray) -> None:
         ok = _not_singular(g)
         assert np.all(sign * g.det_wn[ok] > 0), sheet
         wn = normal_wrench_matrix(scene, th[g.solvable], sheet=sheet)
-        np.testing.assert_allclose(
-            g.det_wn[g.solvable], np.linalg.det(wn), rtol=1e-10, atol=1e-12
-        )
+        np.testing.assert_allclose(g.det_wn[g.solvable], np.linalg.det(wn), rtol=1e-10, atol=1e-12)
 
 
 def test_sheet_sign_of_det(any_scene: Scene) -> None:
@@ -201,7 +199,7 @@ def _consistency(scene: Scene, theta: np.ndarray, phi: np.ndarray) -> np.ndarray
     frames = [link_frame(scene, theta, i) for i in range(3)]
     off = np.asarray(scene.object.vertices) - np.asarray(scene.object.center_of_mass)
     w = np.array([off[c.vertex] for c in scene.contacts])
-    m = np.empty(phi.shape + (3, 3))
+    m = np.empty((*phi.shape, 3, 3))
     c, s = np.cos(phi), np.sin(phi)
     for i, fr in enumerate(frames):
         rw_x = c * w[i, 0] - s * w[i, 1]
@@ -230,13 +228,15 @@ def test_closed_form_matches_fsolve(any_scene: Scene) -> None:
         for sheet in SHEETS:
             q0 = object_pose(any_scene, th, sheet=sheet)
             start = q0 + rng.uniform(-0.02, 0.02, 3)
-            sol, _info, ier, msg = fsolve(
+            sol, info, ier, msg = fsolve(
                 lambda q, th=th: pose_residuals(any_scene, th, q),
                 start,
                 xtol=1e-13,
                 full_output=True,
             )
-            assert ier == 1, msg
+            # ier 5 ("not making progress") is fsolve at rounding level, checked next
+            assert ier in (1, 5), msg
+            assert np.max(np.abs(info["fvec"])) <= 1e-12
             np.testing.assert_allclose(sol[:2], q0[:2], atol=1e-9)
             assert abs(float(wrap_angle(sol[2] - q0[2]))) <= 1e-9
 
@@ -272,7 +272,9 @@ def test_exactly_two_solutions_dense_phi_scan(any_scene: Scene) -> None:
 # ----------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("angle,offset", [(0.7, (1.5, -0.3)), (-2.1, (0.0, 4.0)), (math.pi, (0, 0))])
+@pytest.mark.parametrize(
+    "angle,offset", [(0.7, (1.5, -0.3)), (-2.1, (0.0, 4.0)), (math.pi, (0, 0))]
+)
 def test_rigid_motion_moves_pose(any_scene: Scene, angle: float, offset: tuple) -> None:
     moved = any_scene.transformed(angle, offset)
     th = solvable_samples(any_scene, n=100, seed=4)

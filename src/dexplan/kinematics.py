@@ -98,10 +98,11 @@ def as_joint_angles(theta: ArrayLike, scene: Scene) -> Array:
     t = np.asarray(theta, dtype=np.float64)
     if t.ndim == 0 or t.shape[-1] != scene.n_joints:
         raise ConfigurationError(
-            f"joint angles must have shape (..., {scene.n_joints}), got shape {t.shape}"
+            f"joint angles (theta) must have shape (..., {scene.n_joints}), got shape {t.shape}"
         )
     if not np.all(np.isfinite(t)):
-        raise ConfigurationError("joint angles must be finite")
+        bad = t[~np.isfinite(t)].ravel()[0]
+        raise ConfigurationError(f"joint angles (theta) must be finite, got {bad!r}")
     return t
 
 
@@ -134,7 +135,7 @@ def contact_frames(scene: Scene, theta: ArrayLike) -> ContactFrames:
     --------
     >>> from dexplan.scene import default_scene
     >>> f = contact_frames(default_scene(), np.radians([90.0, 90.0]))
-    >>> f.normal.round(12).tolist()
+    >>> (f.normal.round(12) + 0.0).tolist()  # + 0.0 turns -0.0 into 0.0
     [[-1.0, 0.0], [0.0, 1.0], [1.0, 0.0]]
     """
     t = as_joint_angles(theta, scene)

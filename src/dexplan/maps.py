@@ -211,6 +211,69 @@ def _grid_axes(
     return np.linspace(w1[0], w1[1], n1), np.linspace(w2[0], w2[1], n2)
 
 
+#: Backends of :func:`compute_maps`: "numpy" is the reference (kinematics.sheet_geometry +
+#: mechanics.analyse_geometry on chunks); "compiled" is dexplan._kernel (numba), the same
+#: formulas in one pass per point; "auto" takes "compiled" when numba is installed and the
+#: grid is large enough to repay loading it.
+BACKENDS = ("auto", "numpy", "compiled")
+
+#: "auto" uses the compiled kernel from this many grid points on: below it the NumPy path
+#: (~2 us per point and sheet) costs less than importing numba and loading the cached
+#: kernel (~0.3 s), and small maps stay bit-for-bit the reference's.
+AUTO_COMPILED_MIN_POINTS = 65536
+
+#: dtype="auto" stores the float maps as float64 up to this many grid points (2048 x 2048,
+#: 1.35 GB for both sheets) and as float32 above it, so that a 4096 x 4096 map set needs
+#: ~2.7 GB instead of ~5.4 GB. float32 keeps 7 significant digits: more than any figure,
+#: summary or plan uses, and the labels (int8) are computed in float64 either way.
+FLOAT64_MAX_POINTS = 2048 * 2048
+
+_FLOAT_FIELDS = (
+    "pose",
+    "det_wn",
+    "frictionless_normal_forces",
+    "normal_forces",
+    "tangential_forces",
+    "xi",
+    "mu_max",
+    "velocity_margin_deg",
+    "joint_torques",
+)
+
+
+def _numba_installed() -> bool:
+    import importlib.util
+
+    return importlib.util.find_spec("numba") is not None
+
+
+def _resolve_backend(backend: str, npts: int) -> str:
+    if backend not in BACKENDS:
+        raise ConfigurationError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    if backend == "numpy":
+        return "numpy"
+    if backend == "compiled":
+        if not _numba_installed():
+            raise ConfigurationError(
+                "backend='compiled' needs numba, which is not installed: "
+                "install it with 'pip install numba', or use backend='numpy'"
+            )
+        return "compiled"
+    return "compiled" if npts >= AUTO_COMPILED_MIN_POINTS and _numba_installed() else "numpy"
+
+
+def _resolve_dtype(dtype: Any, npts: int) -> np.dtype[Any]:
+    if isinstance(dtype, str) and dtype == "auto":
+        return np.dtype(np.float64 if npts <= FLOAT64_MAX_POINTS else np.float32)
+    try:
+        dt = np.dtype(dtype)
+    except TypeError:
+        dt = None
+    if dt is None or dt not in (np.dtype(np.float64), np.dtype(np.float32)):
+        raise ConfigurationError(f"dtype must be 'auto', float64 or float32, got {dtype!r}")
+    return dt
+
+
 def compute_maps(
     scene: Scene,
     *,
@@ -223,6 +286,8 @@ def compute_maps(
     chunk: int = DEFAULT_CHUNK,
     workers: int | None = None,
     progress: Callable[[int, int], None] | None = None,
+    backend: str = "auto",
+    dtype: Any = "auto",
 ) -> MapSet:
     """Compute every map on both sheets.
 
@@ -239,11 +304,21 @@ def compute_maps(
         Joint-velocity direction (default: the scene's nominal one).
     tol : Tolerances
     chunk : int
-        Grid points per work item.
+        Grid points per work item (memory stays bounded by the chunk, whatever the grid).
     workers : int, optional
         Threads (default: the number of CPUs, at most 8).
     progress : callable(done, total), optional
         Called after each work item with the number of grid points done so far.
+    backend : {"auto", "numpy", "compiled"}
+        "numpy" is the reference implementation; "compiled" the numba kernel of
+        :mod:`dexplan._kernel` (same formulas, same tolerances, results equal to
+        rounding; raises ConfigurationError if numba is not installed); "auto" (default)
+        takes "compiled" for grids of at least :data:`AUTO_COMPILED_MIN_POINTS` points
+        when numba is installed, else "numpy".
+    dtype : {"auto", float64, float32}
+        Storage of the float maps (labels are int8 and everything is computed in
+        float64 whatever this says). "auto": float64 up to :data:`FLOAT64_MAX_POINTS`
+        grid points, float32 above.
 
     Returns
     -------
@@ -258,49 +333,62 @@ def compute_maps(
     npts = n1 * n2
     nc, nj = scene.n_contacts, scene.n_joints
     th1r, th2r = np.radians(t1), np.radians(t2)
+    engine = _resolve_backend(backend, npts)
+    fdt = _resolve_dtype(dtype, npts)
 
-    out: dict[str, dict[str, NDArray[Any]]] = {}
-    for sheet in SHEETS:
-        out[sheet] = {
-            "label": np.empty(npts, dtype=np.int8),
-            "pose": np.empty((npts, 3)),
-            "det_wn": np.empty(npts),
-            "frictionless_normal_forces": np.empty((npts, nc)),
-            "normal_forces": np.empty((npts, nc)),
-            "tangential_forces": np.empty((npts, nc)),
-            "xi": np.empty((npts, nc)),
-            "mu_max": np.empty(npts),
-            "velocity_margin_deg": np.empty(npts),
-            "joint_torques": np.empty((npts, nj)),
-        }
+    # Every map of both sheets: leading axis the sheet (SHEETS order), then the flat grid
+    # index; each SheetMaps field is a contiguous view of one sheet's slab.
+    out: dict[str, NDArray[Any]] = {
+        "label": np.empty((2, npts), dtype=np.int8),
+        "pose": np.empty((2, npts, 3), dtype=fdt),
+        "det_wn": np.empty((2, npts), dtype=fdt),
+        "frictionless_normal_forces": np.empty((2, npts, nc), dtype=fdt),
+        "normal_forces": np.empty((2, npts, nc), dtype=fdt),
+        "tangential_forces": np.empty((2, npts, nc), dtype=fdt),
+        "xi": np.empty((2, npts, nc), dtype=fdt),
+        "mu_max": np.empty((2, npts), dtype=fdt),
+        "velocity_margin_deg": np.empty((2, npts), dtype=fdt),
+        "joint_torques": np.empty((2, npts, nj), dtype=fdt),
+    }
+    step = max(int(chunk), 1)
+    starts = list(range(0, npts, step))
 
-    starts = list(range(0, npts, max(int(chunk), 1)))
+    if engine == "compiled":
+        from dexplan import _kernel
 
-    def work(start: int) -> int:
-        stop = min(start + chunk, npts)
-        flat = np.arange(start, stop)
-        theta = np.stack([th1r[flat // n2], th2r[flat % n2]], axis=-1)
-        for sheet in SHEETS:
-            g = sheet_geometry(scene, theta, sheet=sheet)
-            r = analyse_geometry(scene, g, mu=mu_f, w=w, tol=tol)
-            o = out[sheet]
-            o["label"][start:stop] = r.label
-            pose = r.pose.copy()
-            pose[:, 2] = np.degrees(pose[:, 2])
-            o["pose"][start:stop] = pose
-            o["det_wn"][start:stop] = r.det_wn
-            o["frictionless_normal_forces"][start:stop] = r.frictionless_normal_forces
-            o["normal_forces"][start:stop] = r.normal_forces
-            o["tangential_forces"][start:stop] = r.tangential_forces
-            o["xi"][start:stop] = r.xi
-            o["mu_max"][start:stop] = r.mu_max
-            o["velocity_margin_deg"][start:stop] = r.velocity_margin_deg
-            o["joint_torques"][start:stop] = r.joint_torques
-        return stop - start
+        packed = _kernel.pack_scene(scene, mu=mu_f, w=w, tol=tol)
+        # np.cos / np.sin of the grid axes: the values the NumPy path computes per point
+        trig = (np.cos(th1r), np.sin(th1r), np.cos(th2r), np.sin(th2r))
+        arrays = tuple(out[name] for name in _kernel.FIELDS)
+
+        def work(start: int) -> int:
+            stop = min(start + step, npts)
+            _kernel.map_chunk(start, stop, n2, *trig, *packed, *arrays)
+            return stop - start
+
+        # compile (first use after installation) or load the cached machine code here,
+        # once, before any worker thread calls it
+        _kernel.map_chunk(0, 0, n2, *trig, *packed, *arrays)
+    else:
+
+        def work(start: int) -> int:
+            stop = min(start + step, npts)
+            flat = np.arange(start, stop)
+            theta = np.stack([th1r[flat // n2], th2r[flat % n2]], axis=-1)
+            for s, sheet in enumerate(SHEETS):
+                g = sheet_geometry(scene, theta, sheet=sheet)
+                r = analyse_geometry(scene, g, mu=mu_f, w=w, tol=tol)
+                out["label"][s, start:stop] = r.label
+                pose = out["pose"][s, start:stop]
+                pose[:] = r.pose
+                pose[:, 2] = np.degrees(r.pose[:, 2])
+                for name in _FLOAT_FIELDS[1:]:
+                    out[name][s, start:stop] = getattr(r, name)
+            return stop - start
 
     nworkers = min(os.cpu_count() or 1, 8) if workers is None else max(int(workers), 1)
     done = 0
-    if nworkers == 1 or len(starts) == 1:
+    if nworkers == 1 or len(starts) <= 1:
         for s in starts:
             done += work(s)
             if progress is not None:
@@ -312,10 +400,9 @@ def compute_maps(
                 if progress is not None:
                     progress(done, npts)
 
-    sheets = {}
-    for sheet in SHEETS:
-        o = out[sheet]
-        shaped = {k: v.reshape((n1, n2, *v.shape[1:])) for k, v in o.items()}
+    sheets: dict[str, SheetMaps] = {}
+    for s, sheet in enumerate(SHEETS):
+        shaped = {k: v[s].reshape((n1, n2) + v.shape[2:]) for k, v in out.items()}
         sheets[sheet] = SheetMaps(**shaped)
     return MapSet(
         scene_name=scene.name,
@@ -367,32 +454,43 @@ def region_summary(maps: MapSet) -> dict[str, Any]:
         valid = sm.valid
         comp, ncomp = ndimage.label(valid, structure=eight)
         holes_lab, nholes_raw = ndimage.label(~valid, structure=four)
-        border = np.unique(
-            np.concatenate([holes_lab[0], holes_lab[-1], holes_lab[:, 0], holes_lab[:, -1]])
+        border = set(
+            np.unique(
+                np.concatenate([holes_lab[0], holes_lab[-1], holes_lab[:, 0], holes_lab[:, -1]])
+            ).tolist()
         )
+        # A hole is enclosed; the cell directly above its first cell (row-major order) is
+        # valid (else it would belong to the hole) and lies in the surrounding component.
+        labels_found, first = np.unique(holes_lab.ravel(), return_index=True)
+        hole_sizes = np.bincount(holes_lab.ravel(), minlength=nholes_raw + 1)
         hole_owner: dict[int, int] = {}
-        for h in range(1, nholes_raw + 1):
-            if h in border:
+        for h, f in zip(labels_found.tolist(), first.tolist(), strict=True):
+            if h == 0 or h in border:
                 continue
-            mask = holes_lab == h
-            ring = ndimage.binary_dilation(mask, structure=eight) & ~mask
-            owners = np.unique(comp[ring])
-            owners = owners[owners > 0]
-            if owners.size == 1:
-                hole_owner[h] = int(owners[0])
+            hole_owner[h] = int(comp.flat[f - n2])
         components = []
+        # per-component statistics without a pass over the grid per component
+        cells = np.bincount(comp.ravel(), minlength=ncomp + 1)
+        ii, jj = np.indices(comp.shape)
+        sum_i = np.bincount(comp.ravel(), weights=ii.ravel(), minlength=ncomp + 1)
+        sum_j = np.bincount(comp.ravel(), weights=jj.ravel(), minlength=ncomp + 1)
+        boxes = ndimage.find_objects(comp)
+        holes_of: dict[int, list[int]] = {}
+        for h, o in hole_owner.items():
+            holes_of.setdefault(o, []).append(h)
         for k in range(1, ncomp + 1):
-            idx = np.argwhere(comp == k)
-            i0, j0 = idx.min(0)
-            i1, j1 = idx.max(0)
-            ci, cj = idx.mean(0)
-            hs = [h for h, o in hole_owner.items() if o == k]
+            box = boxes[k - 1]
+            assert box is not None
+            i0, i1 = box[0].start, box[0].stop - 1
+            j0, j1 = box[1].start, box[1].stop - 1
+            ci, cj = sum_i[k] / cells[k], sum_j[k] / cells[k]
+            hs = holes_of.get(k, [])
             components.append(
                 {
                     "id": k,
-                    "cells": int(idx.shape[0]),
-                    "area_fraction": idx.shape[0] / total,
-                    "area_deg2": idx.shape[0] * maps.cell_area_deg2,
+                    "cells": int(cells[k]),
+                    "area_fraction": int(cells[k]) / total,
+                    "area_deg2": int(cells[k]) * maps.cell_area_deg2,
                     "theta1_deg": [float(maps.theta1_deg[i0]), float(maps.theta1_deg[i1])],
                     "theta2_deg": [float(maps.theta2_deg[j0]), float(maps.theta2_deg[j1])],
                     "centroid_deg": [
@@ -400,7 +498,7 @@ def region_summary(maps: MapSet) -> dict[str, Any]:
                         float(np.interp(cj, np.arange(n2), maps.theta2_deg)),
                     ],
                     "holes": len(hs),
-                    "hole_cells": int(sum(int((holes_lab == h).sum()) for h in hs)),
+                    "hole_cells": int(sum(int(hole_sizes[h]) for h in hs)),
                 }
             )
         components.sort(key=lambda c: -c["cells"])

@@ -29,7 +29,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from dexplan.errors import ConfigurationError
-from dexplan.kinematics import SheetGeometry, sheet_geometry
+from dexplan.kinematics import SheetGeometry, as_joint_angles, sheet_geometry
 from dexplan.scene import Scene
 
 __all__ = [
@@ -499,8 +499,18 @@ def analyse(
     -------
     GraspAnalysis
     """
-    g = sheet_geometry(scene, theta, sheet=sheet)
+    t = as_joint_angles(theta, scene)
     w = unit_joint_velocity(scene, joint_velocity)
+    try:
+        batch = np.broadcast_shapes(t.shape[:-1], w.shape[:-1])
+    except ValueError:
+        raise ConfigurationError(
+            f"joint velocity batch shape {w.shape} does not broadcast with joint angles of "
+            f"shape {t.shape}"
+        ) from None
+    if batch != t.shape[:-1]:
+        t = np.broadcast_to(t, (*batch, t.shape[-1]))
+    g = sheet_geometry(scene, t, sheet=sheet)
     return analyse_geometry(scene, g, mu=check_mu(mu), w=w, tol=tol)
 
 

@@ -97,6 +97,7 @@ def _sheet_document(r: GraspAnalysis) -> dict[str, Any]:
         "normal_forces": val(r.normal_forces.tolist()),
         "frictionless_normal_forces": val(r.frictionless_normal_forces.tolist()),
         "tangential_forces": val(r.tangential_forces.tolist()),
+        "contact_force_magnitudes": val(np.hypot(r.normal_forces, r.tangential_forces).tolist()),
         "xi": val(r.xi.tolist()),
         "mu_max": val(float(r.mu_max)),
         "velocity_margin_deg": val(float(r.velocity_margin_deg)),

@@ -1,6 +1,36 @@
 """Figures (the only part of dexplan that imports matplotlib).
 
 Plotting functions consume results (:class:`~dexplan.maps.MapSet`,
-:class:`~dexplan.mechanics.GraspAnalysis`, plans) and return matplotlib artists
-(figures); they never compute mechanics themselves beyond what drawing needs.
+:class:`~dexplan.mechanics.GraspAnalysis`, plans) and return matplotlib
+:class:`~matplotlib.figure.Figure` objects; they never compute mechanics
+themselves beyond what drawing needs, never print, and never use ``pyplot`` (no
+global state: figures can be made in any thread, without a GUI backend).
+
+- :func:`plot_labels`: labels on both sheets (paper fig. 2)
+- :func:`plot_valid_region`: the valid region, its components and holes (fig. 3)
+- :func:`plot_quantity`: mu_max (fig. 4), velocity margin (fig. 6), a normal force
+  (fig. 7) or a joint torque (fig. 8) over the valid region
+- :func:`draw_configuration`: the hand and object at one configuration (fig. 1)
+- :func:`save_figure`: write a figure as PNG atomically
+
+Examples
+--------
+>>> from dexplan.scene import default_scene
+>>> from dexplan.maps import compute_maps
+>>> fig = plot_labels(compute_maps(default_scene(), grid=21))
+>>> len(fig.axes)
+2
 """
+
+from dexplan.plotting._common import save_figure
+from dexplan.plotting.hand import draw_configuration
+from dexplan.plotting.maps import QUANTITIES, plot_labels, plot_quantity, plot_valid_region
+
+__all__ = [
+    "QUANTITIES",
+    "draw_configuration",
+    "plot_labels",
+    "plot_quantity",
+    "plot_valid_region",
+    "save_figure",
+]

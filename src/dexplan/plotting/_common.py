@@ -27,8 +27,8 @@ __all__ = [
     "FONT_TITLE",
     "LABEL_COLOURS",
     "LABEL_LEGEND_NAMES",
-    "NO_POSE_COLOUR",
     "NOT_VALID_COLOUR",
+    "NO_POSE_COLOUR",
     "VALID_COLOUR",
     "angle_axes",
     "contour_at",
@@ -68,7 +68,10 @@ Array = NDArray[np.float64]
 
 def new_figure(width: float, height: float) -> Figure:
     """A new figure (inches) with constrained layout, independent of pyplot."""
-    return Figure(figsize=(width, height), layout="constrained")
+    fig = Figure(figsize=(width, height), layout="constrained")
+    # a little more room between titles, panels and legends than the default 3 pt
+    fig.get_layout_engine().set(h_pad=0.07, w_pad=0.07)  # type: ignore[union-attr, call-arg]
+    return fig
 
 
 def save_figure(fig: Figure, path: str | Path, *, dpi: float = 150) -> Path:
@@ -121,12 +124,9 @@ def angle_axes(ax: Axes, maps: MapSet) -> None:
     left, right, bottom, top = grid_extent(maps)
     ax.set_xlim(left, right)
     ax.set_ylim(bottom, top)
-    ax.set_aspect("equal" if _square_enough(right - left, top - bottom) else "auto")
+    # aspect stays "auto": a fixed aspect makes constrained layout misplace titles and
+    # figure legends; the figures are sized so that the panels come out about square.
     ax.tick_params(labelsize=FONT_TEXT)
-
-
-def _square_enough(w: float, h: float) -> bool:
-    return 1 / 3 <= w / h <= 3
 
 
 def contour_at(
@@ -147,9 +147,7 @@ def contour_at(
     z = np.ma.masked_invalid(np.ma.asarray(field, dtype=np.float64))
     t1, t2 = maps.theta1_deg, maps.theta2_deg
     if pad is not None:
-        z = np.ma.filled(z, np.nan)
-        z = np.pad(z, 1, constant_values=pad)
-        z = np.ma.masked_invalid(z)
+        z = np.ma.masked_invalid(np.pad(np.ma.filled(z, np.nan), 1, constant_values=pad))
         t1 = np.concatenate([[2 * t1[0] - t1[1]], t1, [2 * t1[-1] - t1[-2]]])
         t2 = np.concatenate([[2 * t2[0] - t2[1]], t2, [2 * t2[-1] - t2[-2]]])
     vals = z.compressed()
@@ -175,18 +173,16 @@ def message(ax: Axes, text: str) -> None:
 
 
 def nice_step(x: float) -> float:
-    """The number 1, 2 or 5 times a power of ten nearest above ``x`` (> 0).
+    """The number 1, 2 or 5 times a power of ten nearest to ``x`` (> 0) in ratio.
 
     Examples
     --------
-    >>> nice_step(3.2), nice_step(0.07), nice_step(10.0)
-    (5.0, 0.1, 10.0)
+    >>> nice_step(3.2), nice_step(0.07), nice_step(5.9), nice_step(10.0)
+    (5.0, 0.05, 5.0, 10.0)
     """
     if not math.isfinite(x) or x <= 0:
         return 1.0
     e = math.floor(math.log10(x))
-    base = 10.0**e
-    for m in (1.0, 2.0, 5.0, 10.0):
-        if x <= m * base * (1 + 1e-12):
-            return float(f"{m * base:.12g}")
-    return float(f"{10.0 * base:.12g}")
+    cands = [m * 10.0**k for k in (e, e + 1) for m in (1.0, 2.0, 5.0)]
+    best = min(cands, key=lambda c: abs(math.log(c / x)))
+    return float(f"{best:.12g}")

@@ -8,10 +8,10 @@ one image pixel per grid cell (element ``[i, j]`` of a map is drawn at
 
 from __future__ import annotations
 
-from typing import Final, Literal
+from typing import Any, Final, Literal
 
 import numpy as np
-from matplotlib import colormaps
+from matplotlib import colormaps, patheffects
 from matplotlib.axes import Axes
 from matplotlib.colors import BoundaryNorm, Colormap, ListedColormap, Normalize
 from matplotlib.figure import Figure
@@ -49,23 +49,68 @@ QUANTITIES: Final = ("mu_max", "velocity_margin_deg", "normal_force", "joint_tor
 Quantity = Literal["mu_max", "velocity_margin_deg", "normal_force", "joint_torque"]
 
 #: Percentiles (over the valid region) that bound the colour range, so that the
-#: few cells next to the fold, where forces and torques blow up, do not wash out
-#: the rest of the map; values beyond them get the colour bar's end colours.
-ROBUST_PERCENTILES: Final = (1.0, 99.0)
+#: few cells next to the fold, where forces and torques blow up like 1/det W_n, do
+#: not wash out the rest of the map; values beyond get the colour bar's end colours.
+#: mu_max and the margin are bounded and start at 0, so only their top is trimmed.
+ROBUST_PERCENTILES: Final = (2.0, 98.0)
+BOUNDED_TOP_PERCENTILE: Final = 99.0
 
 #: The fold (det W_n = 0, edge of the set of joint angles with a pose).
-FOLD_STYLE: Final = {"colors": "black", "linewidths": 2.4, "linestyles": "solid"}
+FOLD_STYLE: Final[dict[str, Any]] = {"colors": "black", "linewidths": 2.4, "linestyles": "solid"}
 #: The c_n,i = 0 curves, one style per contact (Okabe-Ito colours, distinct dashes).
 CURVE_COLOURS: Final = ("#0072b2", "#cc79a7", "#009e73", "#e69f00", "#56b4e9")
 CURVE_DASHES: Final = ("dashed", "dashdot", "dotted", (0, (5, 1, 1, 1, 1, 1)), (0, (8, 2)))
 #: Outline of the valid region.
-OUTLINE_STYLE: Final = {"colors": "black", "linewidths": 1.3}
+OUTLINE_STYLE: Final[dict[str, Any]] = {"colors": "black", "linewidths": 1.3}
+#: Hatching of the cells of force and torque maps at mu > 0 where mu_max < mu.
+MU_LIMIT_HATCH: Final = "////"
 #: Cells of a mu_max map where mu_max is unbounded.
 UNBOUNDED_COLOUR: Final = "#ffffff"
 
 
 def _solvable(sm: SheetMaps) -> NDArray[np.bool_]:
     return np.isfinite(sm.det_wn)
+
+
+_NEIGHBOURS: Final = ((1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1))
+
+
+def fold_field(det_wn: Array) -> Array:
+    """A smooth field whose zero curve is the fold (the edge of the cells with a pose).
+
+    det W_n^2 = A^2 + B^2 - C^2 is smooth and crosses zero linearly at the fold,
+    but it is only known (finite ``det_wn``) on the side with a pose. Each cell
+    without a pose that touches one with a pose gets the linear extrapolation
+    ``2 f(a) - f(b)`` from the two cells ``a``, ``b`` next to it in each of the 8
+    grid directions (mean over the directions that have both; ``-f(a)`` where
+    only one), made negative; other cells are NaN. Its zero contour then lies
+    between the cells, where the fold really is, instead of at the midpoints.
+
+    Examples
+    --------
+    >>> d = np.sqrt(np.clip(np.linspace(-0.35, 1.65, 5), 0, None))
+    >>> d[:1] = np.nan
+    >>> fold_field(d[None, :].repeat(3, 0))[1].round(3).tolist()
+    [-0.35, 0.15, 0.65, 1.15, 1.65]
+    """
+    f = np.where(np.isfinite(det_wn), det_wn * det_wn, np.nan)
+    n1, n2 = f.shape
+    padded = np.pad(f, 2, constant_values=np.nan)
+    total = np.zeros_like(f)
+    count = np.zeros_like(f)
+    single = np.full_like(f, np.nan)
+    for di, dj in _NEIGHBOURS:
+        a = padded[2 + di : 2 + di + n1, 2 + dj : 2 + dj + n2]
+        b = padded[2 + 2 * di : 2 + 2 * di + n1, 2 + 2 * dj : 2 + 2 * dj + n2]
+        both = np.isfinite(a) & np.isfinite(b)
+        total += np.where(both, 2.0 * a - b, 0.0)
+        count += both
+        single = np.where(np.isfinite(a) & ~np.isfinite(single), -a, single)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        est = np.where(count > 0, total / np.maximum(count, 1), single)
+        # outside the pose set det^2 < 0: never let curvature push the estimate to >= 0
+        est = np.minimum(est, -1e-6 * np.nanmax(np.abs(f), initial=0.0) - 1e-300)
+    return np.where(np.isfinite(f), f, np.where(np.isfinite(est), est, np.nan))
 
 
 def _sheet_title(sheet: str) -> str:
@@ -92,6 +137,50 @@ def _legend_below(fig: Figure, handles: list[Patch | Line2D], ncols: int) -> Non
 # ----------------------------------------------------------------------------
 
 
+def _numerators(sm: SheetMaps) -> Array:
+    """c_n,i |det W_n| (n1, n2, n_contacts), NaN without a pose.
+
+    This is +/- the Cramer numerator alpha_i: on one sheet (det W_n keeps its sign)
+    it has the same zero set as c_n,i but stays smooth up to the fold.
+    """
+    solvable = _solvable(sm)[..., None]
+    with np.errstate(invalid="ignore"):
+        scaled = sm.frictionless_normal_forces * np.abs(sm.det_wn)[..., None]
+    return np.where(solvable, scaled, np.nan)
+
+
+def _same_curves(maps: MapSet) -> list[int]:
+    """For each contact, the first contact whose c_n = 0 curve is the same curve.
+
+    Two curves are the same when c_n,i and c_n,k have equal or opposite signs at
+    every cell with a pose on both sheets (as c_n,1 and c_n,3 do when the palm's
+    normal is parallel to gravity: then one finger force alone cannot balance the
+    horizontal part of the other). Such curves are drawn once, named together.
+    """
+    nums = [_numerators(maps.sheets[sh]) for sh in SHEETS]
+    nc = len(maps.contact_links)
+    owner = list(range(nc))
+    signs = []
+    for i in range(nc):
+        parts = [np.sign(n[..., i][np.isfinite(n[..., i])]) for n in nums]
+        signs.append(np.concatenate(parts))
+    for k in range(nc):
+        for i in range(k):
+            if owner[i] != i:
+                continue
+            a, b = signs[i], signs[k]
+            both = (a != 0) & (b != 0)
+            if (
+                both.any()
+                and (a[both] > 0).any()
+                and (a[both] < 0).any()
+                and (np.all(a[both] == b[both]) or np.all(a[both] == -b[both]))
+            ):
+                owner[k] = i
+                break
+    return owner
+
+
 def plot_labels(maps: MapSet) -> Figure:
     """The paper's figure 2: the label of every grid cell, both sheets side by side.
 
@@ -100,8 +189,9 @@ def plot_labels(maps: MapSet) -> Figure:
     two sheets meet (det W_n = 0: the edge of the set of joint angles that have a
     pose, which is where label 2 lives) as a solid black curve, and for each
     contact i the curve c_n,i = 0 (frictionless normal force zero) over the cells
-    with a pose, as a dashed coloured curve. One legend below the panels names all
-    of them.
+    with a pose, as a dashed coloured curve. Curves that coincide everywhere (see
+    :func:`_same_curves`) are drawn once and named together. One legend below the
+    panels names everything.
 
     Parameters
     ----------
@@ -110,35 +200,34 @@ def plot_labels(maps: MapSet) -> Figure:
     Returns
     -------
     matplotlib.figure.Figure
-        Two axes (sheet "+", sheet "-") and one figure legend with 4 label entries,
-        the fold and one entry per contact.
+        Two axes (sheet "+", sheet "-") and one figure legend with 5 label entries
+        (the 4 labels and "no pose"), the fold and one entry per distinct c_n = 0
+        curve.
     """
     fig = new_figure(13.5, 7.4)
     axes = fig.subplots(1, 2)
-    cmap = ListedColormap([LABEL_COLOURS[k] for k in (1, 2, 3, 4)])
-    norm = BoundaryNorm([0.5, 1.5, 2.5, 3.5, 4.5], cmap.N)
+    # code 0: label 1 without a pose (drawn white), codes 1-4: the labels
+    cmap = ListedColormap([NO_POSE_COLOUR, *(LABEL_COLOURS[k] for k in (1, 2, 3, 4))])
+    norm = BoundaryNorm([-0.5, 0.5, 1.5, 2.5, 3.5, 4.5], cmap.N)
     nc = len(maps.contact_links)
-    curve_found = [False] * nc
+    owner = _same_curves(maps)
+    curves = [i for i in range(nc) if owner[i] == i]
+    curve_found = dict.fromkeys(curves, False)
     fold_found = False
     for ax, sheet in zip(axes, SHEETS, strict=True):
         sm = maps.sheets[sheet]
-        show_grid(ax, maps, sm.label, cmap=cmap, norm=norm)
-        solvable = _solvable(sm)
-        fold = contour_at(ax, maps, solvable.astype(np.float64), 0.5, **FOLD_STYLE, zorder=4)
+        show_grid(ax, maps, np.where(_solvable(sm), sm.label, 0), cmap=cmap, norm=norm)
+        fold = contour_at(ax, maps, fold_field(sm.det_wn), 0.0, **FOLD_STYLE, zorder=4)
         fold_found |= fold is not None
-        with np.errstate(invalid="ignore"):
-            # c_n,i |det W_n| = +/- the Cramer numerator alpha_i: the same zero set as c_n,i
-            # on a sheet (det W_n keeps its sign there) but smooth up to the fold.
-            scaled = sm.frictionless_normal_forces * np.abs(sm.det_wn)[..., None]
-        for i in range(nc):
-            field = np.where(solvable, scaled[..., i], np.nan)
+        nums = _numerators(sm)
+        for n, i in enumerate(curves):
             cs = contour_at(
                 ax,
                 maps,
-                field,
+                nums[..., i],
                 0.0,
-                colors=CURVE_COLOURS[i % len(CURVE_COLOURS)],
-                linestyles=[CURVE_DASHES[i % len(CURVE_DASHES)]],
+                colors=CURVE_COLOURS[n % len(CURVE_COLOURS)],
+                linestyles=[CURVE_DASHES[n % len(CURVE_DASHES)]],
                 linewidths=2.0,
                 zorder=3,
             )
@@ -150,37 +239,36 @@ def plot_labels(maps: MapSet) -> Figure:
             message(ax, f"no valid configurations on sheet {sheet}")
     n1, n2 = maps.shape
     fig.suptitle(
-        f"Grasp labels (paper fig. 2), frictionless: scene {maps.scene_name!r}, "
-        f"grid {n1} x {n2}",
+        f"Grasp labels (paper fig. 2), frictionless: scene {maps.scene_name!r}, grid {n1} x {n2}",
         fontsize=FONT_TITLE,
     )
     handles: list[Patch | Line2D] = [
         Patch(facecolor=LABEL_COLOURS[k], edgecolor="0.4", label=LABEL_LEGEND_NAMES[k])
         for k in (1, 2, 3, 4)
     ]
+    handles.insert(
+        1, Patch(facecolor=NO_POSE_COLOUR, edgecolor="0.4", label="1 infeasible: no pose")
+    )
     none = "" if fold_found else " (none in window)"
     handles.append(
-        Line2D(
-            [],
-            [],
-            color="black",
-            lw=2.4,
-            label=f"fold: 2 singular, det W_n = 0, where the sheets meet{none}",
-        )
+        Line2D([], [], color="black", lw=2.4, label=f"2 singular: fold, det W_n = 0{none}")
     )
-    for i in range(nc):
+    for n, i in enumerate(curves):
+        members = [k for k in range(nc) if owner[k] == i]
+        eq = " = ".join(f"c_n,{k + 1}" for k in members)
+        who = " and ".join(maps.contact_label(k) for k in members)
         none = "" if curve_found[i] else " (none in window)"
         handles.append(
             Line2D(
                 [],
                 [],
-                color=CURVE_COLOURS[i % len(CURVE_COLOURS)],
-                ls=CURVE_DASHES[i % len(CURVE_DASHES)],
+                color=CURVE_COLOURS[n % len(CURVE_COLOURS)],
+                ls=CURVE_DASHES[n % len(CURVE_DASHES)],
                 lw=2.0,
-                label=f"c_n,{i + 1} = 0: {maps.contact_label(i)}{none}",
+                label=f"{eq} = 0: {who}{none}",
             )
         )
-    _legend_below(fig, handles, ncols=4)
+    _legend_below(fig, handles, ncols=(len(handles) + 1) // 2)
     return fig
 
 
@@ -225,8 +313,8 @@ def plot_valid_region(maps: MapSet, *, sheet: str = "+") -> Figure:
     contour_at(
         ax,
         maps,
-        solvable.astype(np.float64),
-        0.5,
+        fold_field(sm.det_wn),
+        0.0,
         colors="0.3",
         linewidths=1.2,
         linestyles="dashed",
@@ -243,12 +331,12 @@ def plot_valid_region(maps: MapSet, *, sheet: str = "+") -> Figure:
         area = n_valid * maps.cell_area_deg2
         detail = (
             f"{_plural(summary['n_components'], 'connected component')}, "
-            f"{_plural(summary['n_holes'], 'hole')}; {n_valid} valid cells = "
+            f"{_plural(summary['n_holes'], 'hole')}\n{n_valid} valid cells = "
             f"{area:.4g} deg² ({100.0 * n_valid / (n1 * n2):.3g} % of the window)"
         )
     ax.set_title(
-        f"Valid region (paper fig. 3): scene {maps.scene_name!r}, sheet {sh}, "
-        f"grid {n1} x {n2}\n{detail}",
+        f"Valid region (paper fig. 3): scene {maps.scene_name!r}, sheet {sh}\n"
+        f"grid {n1} x {n2}: {detail}",
         fontsize=FONT_TITLE,
     )
     handles: list[Patch | Line2D] = [
@@ -310,12 +398,10 @@ def _select(
         return (
             sm.joint_torques[..., j],
             f"Joint torque, {maps.finger_names[j]} (fig. 8)",
-            f"joint torque tau_{j + 1}, counter-clockwise > 0 (N m; scene units)",
+            f"joint torque tau_{j + 1} (N m; scene units), counter-clockwise > 0",
             True,
         )
-    raise ConfigurationError(
-        f"quantity must be one of {', '.join(QUANTITIES)}, got {quantity!r}"
-    )
+    raise ConfigurationError(f"quantity must be one of {', '.join(QUANTITIES)}, got {quantity!r}")
 
 
 def _colour_range(
@@ -323,9 +409,10 @@ def _colour_range(
 ) -> tuple[Normalize, Colormap, Literal["neither", "both", "min", "max"]]:
     if vals.size == 0:
         return Normalize(0.0, 1.0), colormaps["viridis"], "neither"
-    lo, hi = (float(p) for p in np.percentile(vals, ROBUST_PERCENTILES))
     if zero_floor:
-        lo = 0.0
+        lo, hi = 0.0, float(np.percentile(vals, BOUNDED_TOP_PERCENTILE))
+    else:
+        lo, hi = (float(p) for p in np.percentile(vals, ROBUST_PERCENTILES))
     if signed and lo < 0.0 < hi:
         a = max(-lo, hi)
         lo, hi = -a, a
@@ -345,6 +432,28 @@ def _colour_range(
 
 def _fmt(x: float) -> str:
     return f"{x:.3g}"
+
+
+def _mark_beyond_mu_max(ax: Axes, maps: MapSet, sm: SheetMaps, valid: NDArray[np.bool_]) -> None:
+    """Hatch the valid cells where mu_max < mu and outline them (black on a white halo)."""
+    with np.errstate(invalid="ignore"):
+        # mu_max - mu, with unbounded mu_max capped so that the field stays finite
+        excess = np.where(valid, np.minimum(sm.mu_max, 2.0 * maps.mu + 1.0) - maps.mu, np.nan)
+    z = np.ma.masked_invalid(excess)
+    if z.count() == 0 or not (z < 0).any():
+        return
+    ax.contourf(
+        maps.theta1_deg,
+        maps.theta2_deg,
+        z.T,
+        levels=[float(z.min()) - 1.0, 0.0],
+        colors="none",
+        hatches=[MU_LIMIT_HATCH],
+        zorder=3,
+    )
+    cs = contour_at(ax, maps, excess, 0.0, colors="black", linewidths=1.2, zorder=4)
+    if cs is not None:
+        cs.set_path_effects([patheffects.withStroke(linewidth=3.0, foreground="white")])
 
 
 def plot_quantity(
@@ -373,11 +482,12 @@ def plot_quantity(
 
     Notes
     -----
-    Cells outside the valid region are light grey. The colour range is the 1st to
-    99th percentile over the valid region (0 to the 99th for ``mu_max`` and the
+    Cells outside the valid region are light grey. The colour range is the 2nd to
+    98th percentile over the valid region (0 to the 99th for ``mu_max`` and the
     margin), the colour bar's arrows marking values beyond it; a signed quantity
-    whose range straddles 0 gets a symmetric diverging map. Cells where mu_max is
-    unbounded are white, outlined, and named in the legend.
+    whose range straddles 0 gets a symmetric diverging map, and its zero curve is
+    drawn dashed. Cells where mu_max is unbounded are white, outlined, and named in
+    the legend.
     """
     sh = check_sheet(sheet)
     sm = maps.sheets[sh]
@@ -427,13 +537,43 @@ def plot_quantity(
                 label=f"mu_max unbounded ({int(unbounded.sum())} cells)",
             )
         )
+    frictional = signed and maps.mu > 0.0
+    with np.errstate(invalid="ignore"):
+        # At mu > 0 the 3S forces have poles (beta(mu) = 0) where mu_max < mu; keep the
+        # zero curve to where mu < mu_max, so that it does not trace the poles.
+        physical = finite & (sm.mu_max > maps.mu) if frictional else finite
+    if signed and vals.size and vals.min() < 0.0 < vals.max():
+        cs = contour_at(
+            ax,
+            maps,
+            np.where(physical, values, np.nan),
+            0.0,
+            colors="0.15",
+            linewidths=1.0,
+            linestyles="dashed",
+            zorder=3,
+        )
+        if cs is not None:
+            handles.append(Line2D([], [], color="0.15", lw=1.0, ls="dashed", label="zero"))
+    if frictional:
+        _mark_beyond_mu_max(ax, maps, sm, valid)
+        handles.append(
+            Patch(
+                facecolor="white",
+                edgecolor="black",
+                hatch=MU_LIMIT_HATCH,
+                label=f"mu_max < mu = {maps.mu:g}: the 3S forces\nare not physical here",
+            )
+        )
     contour_at(ax, maps, valid.astype(np.float64), 0.5, pad=0.0, **OUTLINE_STYLE, zorder=4)
     angle_axes(ax, maps)
 
-    cbar = fig.colorbar(im, ax=ax, extend=extend, shrink=0.9)
+    # an inset colour bar follows the (equal-aspect) box of the map, not the figure's slot
+    cax = ax.inset_axes((1.04, 0.0, 0.045, 1.0))
+    cbar = fig.colorbar(im, cax=cax, extend=extend)
     if extend != "neither" and vals.size:
-        lo, hi = norm.vmin, norm.vmax
-        cbar_label += f"; colours clipped to [{_fmt(lo)}, {_fmt(hi)}]"
+        lo, hi = float(norm.vmin or 0.0), float(norm.vmax or 0.0)
+        cbar_label += f"\ncolours clipped to [{_fmt(lo)}, {_fmt(hi)}]"
     cbar.set_label(cbar_label, fontsize=FONT_LABEL)
     cbar.ax.tick_params(labelsize=FONT_TEXT)
 
@@ -443,8 +583,12 @@ def plot_quantity(
     elif maps.mu == 0.0:
         context = "mu = 0 (frictionless)"
     else:
-        context = f"mu = {maps.mu:g}, 3S mode for {direction}"
-    lines = [heading, f"scene {maps.scene_name!r}, sheet {sh}, {context}"]
+        context = f"mu = {maps.mu:g}, 3S mode for the {direction}"
+    where = f"scene {maps.scene_name!r}, sheet {sh}"
+    lines = [
+        heading,
+        *([f"{where}, {context}"] if len(where + context) <= 66 else [where, context]),
+    ]
     if vals.size:
         stats = (
             f"over the valid region: min {_fmt(float(vals.min()))}, "
@@ -456,5 +600,5 @@ def plot_quantity(
     if not valid.any():
         message(ax, f"no valid configurations on sheet {sh}")
     ax.set_title("\n".join(lines), fontsize=FONT_TITLE)
-    _legend_below(fig, handles, ncols=len(handles))
+    _legend_below(fig, handles, ncols=2)
     return fig

@@ -1,0 +1,399 @@
+"""``dexplan plan``: an optimal joint trajectory between two grasps, with figures.
+
+The demo (``dexplan demo``) calls :func:`run_plan_demo`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dexplan._io import write_text_atomic
+from dexplan.cli._common import (
+    add_scene_argument,
+    info,
+    json_text,
+    progress_callback,
+    scene_from_args,
+    write_json,
+)
+from dexplan.errors import ConfigurationError
+from dexplan.maps import MapSet
+from dexplan.planning import DIRECTION_MODES, OBJECTIVES
+from dexplan.planning import Path as PlannedPath
+from dexplan.scene import Scene
+
+__all__ = [
+    "DEFAULT_SPEED_DEG_S",
+    "DEMO_GOAL",
+    "DEMO_START",
+    "plan_document",
+    "register",
+    "run_plan",
+    "run_plan_demo",
+    "trajectory_csv",
+    "write_plan_outputs",
+]
+
+#: Default constant joint-space speed of the trajectory's time column (deg/s).
+DEFAULT_SPEED_DEG_S = 10.0
+
+#: The demo's start and goal: both in the default scene's valid band on sheet "+".
+DEMO_START = (105.0, 75.0)
+DEMO_GOAL = (130.0, 110.0)
+
+
+def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentParser]) -> None:
+    """Add ``dexplan plan``."""
+    p = sub.add_parser(
+        "plan",
+        parents=common,
+        help="an optimal joint trajectory between two grasps inside the valid region",
+        description=(
+            "Plan a joint trajectory from --start to --goal (degrees) through the valid region "
+            "of one sheet, optimal on the grid for the objective: length (shortest), mu "
+            "(largest smallest mu_max), mean-mu (smallest integral of 1/mu_max), margin "
+            "(largest smallest velocity margin), force (smallest largest normal force) or "
+            "torque (smallest largest |joint torque|). mu_max, margins and friction forces "
+            "are evaluated for each move's own joint-velocity direction. The path is checked "
+            "densely with the closed-form engine. Writes plan.json, trajectory.csv and "
+            "figures into DIR."
+        ),
+    )
+    add_scene_argument(p)
+    for name, what in (("--start", "initial grasp"), ("--goal", "goal grasp")):
+        p.add_argument(
+            name,
+            nargs=2,
+            type=float,
+            metavar=("T1", "T2"),
+            required=True,
+            help=f"joint angles of the {what} in degrees",
+        )
+    p.add_argument(
+        "--objective", choices=OBJECTIVES, default="length", help="what to optimise (length)"
+    )
+    p.add_argument("--min-mu", type=float, default=None, help="keep mu_max >= X everywhere")
+    p.add_argument(
+        "--min-margin", type=float, default=None, help="keep the velocity margin >= X deg"
+    )
+    p.add_argument("--max-force", type=float, default=None, help="keep every normal force <= X")
+    p.add_argument("--max-torque", type=float, default=None, help="keep every |joint torque| <= X")
+    p.add_argument("--grid", type=int, default=None, help="points per axis (default: scene's)")
+    p.add_argument(
+        "--maps", default=None, metavar="FILE", help="use a maps.npz of 'dexplan map' instead"
+    )
+    p.add_argument(
+        "--mu",
+        type=float,
+        default=0.0,
+        help="friction coefficient for contact forces and joint torques (default 0)",
+    )
+    p.add_argument("--sheet", choices=["+", "-"], default=None, help="sheet (default: the start's)")
+    p.add_argument(
+        "--direction",
+        choices=DIRECTION_MODES,
+        default="move",
+        help="mechanics for each move's own direction (move, default) or for the scene's "
+        "fixed nominal joint velocity (nominal, as in the paper)",
+    )
+    p.add_argument(
+        "--speed",
+        type=float,
+        default=DEFAULT_SPEED_DEG_S,
+        metavar="DEG_PER_S",
+        help=f"joint-space speed for the time column of the CSV (default {DEFAULT_SPEED_DEG_S:g})",
+    )
+    p.add_argument(
+        "--compare",
+        nargs="+",
+        choices=OBJECTIVES,
+        default=None,
+        metavar="O",
+        help="also plan with these objectives; draw all paths with a table of their measures",
+    )
+    p.add_argument("--out", default="dexplan-plan", metavar="DIR", help="output folder")
+    p.add_argument("--json", action="store_true", help="print the plan.json document")
+    p.add_argument("--no-figures", action="store_true", help="write plan.json and CSV only")
+    p.set_defaults(run=run_plan)
+
+
+# ----------------------------------------------------------------------------
+# documents
+# ----------------------------------------------------------------------------
+
+
+def plan_document(
+    primary: PlannedPath, others: Sequence[PlannedPath] = (), *, speed: float
+) -> dict[str, Any]:
+    """The plan.json document: the primary path (as :meth:`Path.to_dict`), the speed and
+    duration of the trajectory, and the other planned paths under ``"compared"``."""
+    doc = primary.to_dict()
+    doc["speed_deg_per_s"] = float(speed)
+    doc["duration_s"] = primary.length_deg / float(speed)
+    doc["compared"] = [p.to_dict() for p in others]
+    return doc
+
+
+def _safe(name: str) -> str:
+    return "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in name)
+
+
+def trajectory_csv(scene: Scene, path: PlannedPath, *, speed: float) -> str:
+    """The trajectory as CSV text, one row per waypoint.
+
+    Columns: index, time_s (constant joint-space speed ``speed`` in deg/s), theta1_deg,
+    theta2_deg, x, y, phi_deg, one normal force per contact, mu_max ("inf" when
+    unbounded), velocity_margin_deg, one torque per finger.
+    """
+    if not (math.isfinite(speed) and speed > 0):
+        raise ConfigurationError(f"--speed must be a positive number of deg/s, got {speed!r}")
+    seg = np.hypot(*np.diff(path.theta_deg, axis=0).T) if path.n_waypoints > 1 else []
+    time = np.concatenate([[0.0], np.cumsum(seg)]) / speed
+    head = ["index", "time_s", "theta1_deg", "theta2_deg", "x", "y", "phi_deg"]
+    head += [
+        f"normal_force_{i + 1}_vertex{c.vertex + 1}_{_safe(c.link)}"
+        for i, c in enumerate(scene.contacts)
+    ]
+    head += ["mu_max", "velocity_margin_deg"]
+    head += [f"torque_{_safe(f.name)}" for f in scene.fingers]
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(head)
+    for k in range(path.n_waypoints):
+        mm = float(path.mu_max[k])
+        w.writerow(
+            [
+                k,
+                repr(float(time[k])),
+                *(repr(float(v)) for v in path.theta_deg[k]),
+                *(repr(float(v)) for v in path.pose[k]),
+                *(repr(float(v)) for v in path.normal_forces[k]),
+                "inf" if math.isinf(mm) else repr(mm),
+                repr(float(path.velocity_margin_deg[k])),
+                *(repr(float(v)) for v in path.joint_torques[k]),
+            ]
+        )
+    return buf.getvalue()
+
+
+def write_plan_outputs(
+    scene: Scene,
+    maps: MapSet,
+    paths: Mapping[str, PlannedPath],
+    out: Path,
+    *,
+    primary: str,
+    figure_objectives: Sequence[str],
+    speed: float,
+    figures: bool = True,
+    comparison: bool = False,
+) -> tuple[dict[str, Any], list[str]]:
+    """Write plan.json, the trajectory CSVs and the figures; return (document, file names).
+
+    ``figure_objectives`` are the paths drawn on the map figures (two, like the paper);
+    ``comparison`` adds comparison.png with every path and a table of measures.
+    """
+    out.mkdir(parents=True, exist_ok=True)
+    main = paths[primary]
+    others = [p for o, p in paths.items() if o != primary]
+    doc = plan_document(main, others, speed=speed)
+    write_json(out / "plan.json", doc)
+    written = ["plan.json"]
+    write_text_atomic(out / "trajectory.csv", trajectory_csv(scene, main, speed=speed))
+    written.append("trajectory.csv")
+    if comparison:
+        for p in others:
+            name = f"trajectory_{_safe(p.objective)}.csv"
+            write_text_atomic(out / name, trajectory_csv(scene, p, speed=speed))
+            written.append(name)
+    if not figures:
+        return doc, written
+
+    from dexplan import plotting
+    from dexplan.plotting import plan as pplot
+
+    shown = [paths[o] for o in figure_objectives]
+    figs: list[tuple[str, Any]] = [
+        ("paths_labels.png", lambda: pplot.plot_paths_on_labels(maps, shown)),
+        ("paths_region.png", lambda: pplot.plot_paths_on_region(maps, shown)),
+        ("paths_mu_max.png", lambda: pplot.plot_paths_on_quantity(maps, shown, "mu_max")),
+        (
+            "paths_velocity_margin.png",
+            lambda: pplot.plot_paths_on_quantity(maps, shown, "velocity_margin_deg"),
+        ),
+    ]
+    for i, c in enumerate(scene.contacts):
+        figs.append(
+            (
+                f"paths_contact_force_{_safe(c.link)}.png",
+                lambda i=i: pplot.plot_paths_on_quantity(maps, shown, "normal_force", index=i),
+            )
+        )
+    for j, f in enumerate(scene.fingers):
+        figs.append(
+            (
+                f"paths_joint_torque_{_safe(f.name)}.png",
+                lambda j=j: pplot.plot_paths_on_quantity(maps, shown, "joint_torque", index=j),
+            )
+        )
+    figs.append(("hand_strip.png", lambda: pplot.plot_hand_strip(scene, main)))
+    if comparison:
+        figs.append(("comparison.png", lambda: pplot.plot_path_comparison(maps, paths)))
+    for name, make in figs:
+        plotting.save_figure(make(), out / name)
+        written.append(name)
+    return doc, written
+
+
+def _fmt(x: float, nd: int = 4) -> str:
+    if math.isinf(x):
+        return "unbounded" if x > 0 else "-inf"
+    return f"{x:.{nd}g}"
+
+
+def _summary_lines(paths: Mapping[str, PlannedPath], primary: str) -> list[str]:
+    main = paths[primary]
+    lines = [
+        f"  sheet {main.sheet}: start cell ({main.theta_deg[0, 0]:.6g}, "
+        f"{main.theta_deg[0, 1]:.6g}), goal cell ({main.theta_deg[-1, 0]:.6g}, "
+        f"{main.theta_deg[-1, 1]:.6g}) deg, mu = {main.mu:g}, mechanics per "
+        f"{'move direction' if main.direction_mode == 'move' else 'nominal direction'}",
+        f"  {'objective':<9} {'waypoints':>9} {'length':>9} {'min mu_max':>11} "
+        f"{'mean mu_max':>11} {'min margin':>10} {'max c_n':>9} {'max |tau|':>9} "
+        f"{'verified':>9}",
+    ]
+    for o, p in paths.items():
+        star = "*" if o == primary else " "
+        lines.append(
+            f"{star} {o:<9} {p.n_waypoints:>9d} {_fmt(p.length_deg):>9} "
+            f"{_fmt(p.min_mu_max):>11} {_fmt(p.mean_mu_max):>11} "
+            f"{_fmt(p.min_velocity_margin_deg, 3):>10} {_fmt(p.max_normal_force):>9} "
+            f"{_fmt(p.max_abs_joint_torque):>9} {p.verified_samples:>9d}"
+        )
+    return lines
+
+
+# ----------------------------------------------------------------------------
+# run
+# ----------------------------------------------------------------------------
+
+
+def _figure_objectives(primary: str, compare: Sequence[str] | None) -> list[str]:
+    if compare:
+        return list(dict.fromkeys([primary, *compare]))
+    return [primary, "mu" if primary == "length" else "length"]
+
+
+def run_plan(args: argparse.Namespace) -> int:
+    """Run ``dexplan plan``."""
+    from dexplan.maps import compute_maps, load_maps
+    from dexplan.planning import plan_paths
+
+    if not (math.isfinite(args.speed) and args.speed > 0):
+        raise ConfigurationError(f"--speed must be a positive number of deg/s, got {args.speed!r}")
+    scene = scene_from_args(args)
+    if args.maps is not None:
+        try:
+            maps = load_maps(args.maps)
+        except (OSError, KeyError, ValueError) as exc:
+            raise ConfigurationError(f"--maps {args.maps}: cannot read maps ({exc})") from None
+    else:
+        cb, close = progress_callback(args, "plan map")
+        try:
+            maps = compute_maps(scene, grid=args.grid, mu=args.mu, progress=cb)
+        finally:
+            close()
+    primary = args.objective
+    objectives = _figure_objectives(primary, args.compare)
+    paths = plan_paths(
+        scene,
+        maps,
+        start_deg=args.start,
+        goal_deg=args.goal,
+        objectives=objectives,
+        sheet=args.sheet,
+        grid=args.grid if args.maps is not None else None,
+        mu=args.mu,
+        min_mu=args.min_mu,
+        min_margin=args.min_margin,
+        max_force=args.max_force,
+        max_torque=args.max_torque,
+        direction=args.direction,
+    )
+    out = Path(args.out)
+    doc, files = write_plan_outputs(
+        scene,
+        maps,
+        paths,
+        out,
+        primary=primary,
+        figure_objectives=objectives,
+        speed=args.speed,
+        figures=not args.no_figures,
+        comparison=bool(args.compare),
+    )
+    if args.json:
+        print(json_text(doc), end="")
+        return 0
+    n1, n2 = maps.shape
+    info(
+        args,
+        f"plan of scene {scene.name!r}: ({args.start[0]:g}, {args.start[1]:g}) -> "
+        f"({args.goal[0]:g}, {args.goal[1]:g}) deg, {n1} x {n2} grid -> {out}/",
+    )
+    for line in _summary_lines(paths, primary):
+        info(args, line)
+    info(args, "  wrote " + ", ".join(files))
+    return 0
+
+
+def run_plan_demo(
+    scene: Scene, out: Path, *, maps: MapSet | None = None, quiet: bool = False
+) -> dict[str, Any]:
+    """The demo's plan: ``length`` and ``mu`` from :data:`DEMO_START` to :data:`DEMO_GOAL`.
+
+    Writes plan.json (the ``mu`` path, with the ``length`` path under "compared"),
+    trajectory CSVs, the path figures and comparison.png into ``out``. Nothing is
+    printed (``quiet`` is accepted for the demo's convenience).
+
+    Returns
+    -------
+    dict
+        ``{"files": [...], "lines": [...], "summary": {objective: summary}}``: the files
+        written, lines for the demo to print and each path's summary measures.
+    """
+    from dexplan.maps import compute_maps
+    from dexplan.planning import plan_paths
+
+    if maps is None:
+        maps = compute_maps(scene)
+    objectives = ["mu", "length"]
+    paths = plan_paths(scene, maps, start_deg=DEMO_START, goal_deg=DEMO_GOAL, objectives=objectives)
+    _, files = write_plan_outputs(
+        scene,
+        maps,
+        paths,
+        Path(out),
+        primary="mu",
+        figure_objectives=["length", "mu"],
+        speed=DEFAULT_SPEED_DEG_S,
+        comparison=True,
+    )
+    lines = [
+        f"  plan ({DEMO_START[0]:g}, {DEMO_START[1]:g}) -> ({DEMO_GOAL[0]:g}, {DEMO_GOAL[1]:g}) "
+        "deg, objectives length and mu:",
+        *_summary_lines({"length": paths["length"], "mu": paths["mu"]}, "mu"),
+    ]
+    return {
+        "files": files,
+        "lines": lines,
+        "summary": {o: p.summary() for o, p in paths.items()},
+    }

@@ -1,0 +1,1363 @@
+"""Intra-cell planning: optimal joint trajectories through the valid region of one sheet.
+
+The planner works on a map set's grid (MECHANICS.md; paper sections 2.2 and 3-7). The
+valid cells (label 4) of one sheet are the nodes of a directed graph whose edges are
+the 8 moves to neighbouring valid cells. A move has a joint-velocity direction (its
+step in degrees, ``(di * dtheta1, dj * dtheta2)``), and the mode of motion depends on
+it, so every edge carries the mechanics *for its own direction*: mu_max, the velocity
+margin and the friction-dependent forces and torques are evaluated with
+:func:`dexplan.mechanics.analyse` at both end cells of the move with the move's
+joint velocity, and an edge's value is the worse of its two end values. Moving
+backwards reverses every sliding direction, so the graph is directed.
+
+Objectives (all exact on the grid graph):
+
+``length``
+    Shortest path in joint space (degrees), Dijkstra.
+``mu``
+    Largest smallest mu_max along the path (a bottleneck path); the optimal
+    bottleneck value is found exactly by bisection over the sorted distinct edge
+    values with a reachability test, then the shortest path among the edges at or
+    above it is returned (the lexicographic optimum).
+``mean-mu``
+    Smallest path integral of 1/mu_max (the well-posed form of "the best average
+    mu_max": a path average would reward detours), Dijkstra with edge weight
+    ``length * (1/mu_a + 1/mu_b) / 2``.
+``margin``
+    Largest smallest velocity margin (bottleneck, ties by length).
+``force``
+    Smallest largest normal contact force (bottleneck, ties by length).
+``torque``
+    Smallest largest absolute joint torque (bottleneck, ties by length).
+
+Constraints (``min_mu``, ``min_margin``, ``max_force``, ``max_torque``) remove the
+edges that violate them before any objective is optimised. The resulting path is
+checked densely with the closed-form engine (``samples_per_step`` samples per grid
+step); an edge whose straight segment leaves the valid region is removed and the
+plan is redone.
+
+Waypoint values: at a waypoint where the direction changes, each quantity is the worse
+of its values for the arriving and the leaving move (forces and torques: the vector of
+the move with the larger maximum), so the summary of a path is exactly the extreme of
+its waypoint values and equals the planner's objective.
+
+Examples
+--------
+>>> import numpy as np
+>>> from dexplan.maps import compute_maps
+>>> from dexplan.scene import default_scene
+>>> scene = default_scene()
+>>> maps = compute_maps(scene, grid=101)
+>>> p = plan_path(scene, maps, start_deg=(105, 75), goal_deg=(130, 110), objective="mu")
+>>> p.sheet, p.theta_deg[0].tolist(), p.theta_deg[-1].tolist()
+('+', [105.0, 75.0], [130.0, 110.0])
+>>> bool(p.min_mu_max == p.mu_max.min()), p.verified_samples > 10 * (p.n_waypoints - 1)
+(True, True)
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Mapping, Sequence
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, fields
+from typing import Any, Final, Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from dexplan.errors import ConfigurationError, NoPathError, PlanningError, VerificationError
+from dexplan.kinematics import SHEETS, check_sheet, sheet_geometry
+from dexplan.maps import DEFAULT_CHUNK, MapSet, compute_maps
+from dexplan.mechanics import (
+    DEFAULT_TOLERANCES,
+    LABEL_NAMES,
+    SINGULAR,
+    UNSTABLE,
+    VALID,
+    Tolerances,
+    analyse,
+    analyse_geometry,
+    check_mu,
+    grasp_labels,
+    unit_joint_velocity,
+)
+from dexplan.scene import Scene
+
+__all__ = [
+    "BOTTLENECK_OBJECTIVES",
+    "CONSTRAINTS",
+    "DEFAULT_SAMPLES_PER_STEP",
+    "DIRECTION_MODES",
+    "MAX_REPLANS",
+    "MOVES",
+    "OBJECTIVES",
+    "OBJECTIVE_FIELDS",
+    "SUMMARY_KEYS",
+    "Path",
+    "PathMeasures",
+    "Route",
+    "RouteGraph",
+    "best_route",
+    "check_direction",
+    "check_objective",
+    "path_measures",
+    "plan_path",
+    "plan_paths",
+    "route_graph",
+    "route_value",
+    "why_invalid",
+]
+
+Array = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+DirectionMode = Literal["move", "nominal"]
+
+#: The objectives, in the order the command line lists them.
+OBJECTIVES: Final = ("length", "mu", "mean-mu", "margin", "force", "torque")
+
+#: Bottleneck objectives: edge attribute and sign (+1: maximise its smallest value,
+#: -1: minimise its largest value).
+BOTTLENECK_OBJECTIVES: Final[Mapping[str, tuple[str, int]]] = {
+    "mu": ("mu_max", 1),
+    "margin": ("velocity_margin_deg", 1),
+    "force": ("max_normal_force", -1),
+    "torque": ("max_abs_joint_torque", -1),
+}
+
+#: Constraints: edge attribute, sign as in :data:`BOTTLENECK_OBJECTIVES`, command-line
+#: option and a human description of the bottleneck value.
+CONSTRAINTS: Final[Mapping[str, tuple[str, int, str, str]]] = {
+    "min_mu": ("mu_max", 1, "--min-mu", "smallest mu_max"),
+    "min_margin": ("velocity_margin_deg", 1, "--min-margin", "smallest velocity margin (deg)"),
+    "max_force": ("max_normal_force", -1, "--max-force", "largest normal contact force"),
+    "max_torque": ("max_abs_joint_torque", -1, "--max-torque", "largest absolute joint torque"),
+}
+
+#: How the joint-velocity direction of the mechanics is chosen: "move" (the direction
+#: of each grid move; the default) or "nominal" (the scene's fixed nominal direction
+#: for every move, as in the paper).
+DIRECTION_MODES: Final = ("move", "nominal")
+
+#: The 8 grid moves (di, dj) in (theta1 index, theta2 index), counter-clockwise from +theta1.
+MOVES: Final = ((1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1))
+
+#: Default number of dense verification samples per grid step (the issue asks >= 10).
+DEFAULT_SAMPLES_PER_STEP: Final = 10
+
+#: Bound on verification-driven replanning rounds (each round removes every edge and
+#: cell the last path's dense check found invalid); a thin invalid sliver crossed by
+#: a path is normally avoided after one or two rounds.
+MAX_REPLANS: Final = 25
+
+#: Relative tolerance on the uniformity of a map's grid axes: linspace spacing varies
+#: by rounding only (~1e-15 relative); anything larger means a non-uniform axis.
+GRID_UNIFORMITY_TOL: Final = 1e-9
+
+
+# ----------------------------------------------------------------------------
+# the graph and exact route optimisation
+# ----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class RouteGraph:
+    """A directed graph of moves with the mechanics of each move (edges sorted by (src, dst)).
+
+    Attributes
+    ----------
+    n_nodes : int
+    src, dst : int arrays (E,)
+        Edge ends; no parallel edges, no self loops.
+    length : (E,) edge length (degrees in joint space)
+    mu_max, velocity_margin_deg : (E,) the smaller of the two end values
+    max_normal_force, max_abs_joint_torque : (E,) the larger of the two end values
+    mean_inverse_mu : (E,) mean of 1/mu_max at the two ends (inf where an end has mu_max = 0)
+    """
+
+    n_nodes: int
+    src: IntArray
+    dst: IntArray
+    length: Array
+    mu_max: Array
+    velocity_margin_deg: Array
+    max_normal_force: Array
+    max_abs_joint_torque: Array
+    mean_inverse_mu: Array
+
+    @property
+    def n_edges(self) -> int:
+        """Number of (directed) edges."""
+        return int(self.src.size)
+
+    def edge_ids(self, nodes: ArrayLike) -> IntArray:
+        """Edge indices of consecutive node pairs of a route, shape (k - 1,).
+
+        Raises
+        ------
+        ConfigurationError
+            If two consecutive nodes are not joined by an edge.
+        """
+        v = np.asarray(nodes, dtype=np.int64)
+        if v.size < 2:
+            return np.zeros(0, dtype=np.int64)
+        key = self.src * self.n_nodes + self.dst
+        want = v[:-1] * self.n_nodes + v[1:]
+        pos = np.searchsorted(key, want)
+        ok = (pos < key.size) & (key[np.minimum(pos, key.size - 1)] == want)
+        if not np.all(ok):
+            k = int(np.flatnonzero(~ok)[0])
+            raise ConfigurationError(f"no edge from node {v[k]} to node {v[k + 1]}")
+        return pos.astype(np.int64)
+
+
+def route_graph(
+    n_nodes: int,
+    src: ArrayLike,
+    dst: ArrayLike,
+    *,
+    length: ArrayLike,
+    mu_max: ArrayLike | None = None,
+    velocity_margin_deg: ArrayLike | None = None,
+    max_normal_force: ArrayLike | None = None,
+    max_abs_joint_torque: ArrayLike | None = None,
+    mean_inverse_mu: ArrayLike | None = None,
+) -> RouteGraph:
+    """Build a :class:`RouteGraph` from edge arrays (any order; missing values are zeros).
+
+    NaN values count as the worst possible (-inf for maximised, +inf for minimised ones).
+
+    Examples
+    --------
+    >>> g = route_graph(3, [0, 1, 0], [1, 2, 2], length=[1, 1, 3], mu_max=[0.5, 0.4, 0.1])
+    >>> best_route(g, "mu", 0, 2).nodes.tolist(), best_route(g, "length", 0, 2).value
+    ([0, 1, 2], 2.0)
+    """
+    s = np.asarray(src, dtype=np.int64).ravel()
+    d = np.asarray(dst, dtype=np.int64).ravel()
+    n = int(n_nodes)
+    if s.shape != d.shape:
+        raise ConfigurationError(f"src and dst must have the same length, got {s.size}, {d.size}")
+    if s.size and (min(s.min(), d.min()) < 0 or max(s.max(), d.max()) >= n):
+        raise ConfigurationError(f"edge ends must be node numbers in [0, {n}), got out of range")
+    if np.any(s == d):
+        raise ConfigurationError("self loops are not allowed in a route graph")
+
+    def col(v: ArrayLike | None, bad: float) -> Array:
+        a = np.zeros(s.size) if v is None else np.asarray(v, dtype=np.float64).ravel()
+        if a.shape != s.shape:
+            raise ConfigurationError(f"edge values must have one entry per edge ({s.size})")
+        return np.where(np.isnan(a), bad, a)
+
+    length_a = col(length, np.inf)
+    if np.any(length_a < 0):
+        raise ConfigurationError("edge lengths must not be negative")
+    order = np.lexsort((d, s))
+    key = s[order] * n + d[order]
+    if np.any(np.diff(key) == 0):
+        raise ConfigurationError("parallel edges are not allowed in a route graph")
+
+    def frozen(a: NDArray[Any]) -> NDArray[Any]:
+        out = np.ascontiguousarray(a[order])
+        out.setflags(write=False)
+        return out
+
+    return RouteGraph(
+        n_nodes=n,
+        src=frozen(s),
+        dst=frozen(d),
+        length=frozen(length_a),
+        mu_max=frozen(col(mu_max, -np.inf)),
+        velocity_margin_deg=frozen(col(velocity_margin_deg, -np.inf)),
+        max_normal_force=frozen(col(max_normal_force, np.inf)),
+        max_abs_joint_torque=frozen(col(max_abs_joint_torque, np.inf)),
+        mean_inverse_mu=frozen(col(mean_inverse_mu, np.inf)),
+    )
+
+
+@dataclass(frozen=True)
+class Route:
+    """An optimal route: node sequence, edge sequence and objective value.
+
+    ``value`` is the objective over the route's edges: the sum for ``length`` and
+    ``mean-mu``, the smallest edge value for ``mu``/``margin``, the largest for
+    ``force``/``torque`` (the empty route of one node: 0, +inf and -inf respectively).
+    """
+
+    nodes: IntArray
+    edges: IntArray
+    value: float
+
+
+def _csr(graph: RouteGraph, mask: NDArray[np.bool_], weights: Array) -> Any:
+    """CSR matrix of the masked edges (rows stay contiguous: edges are sorted by src)."""
+    from scipy.sparse import csr_array
+
+    counts = np.bincount(graph.src[mask], minlength=graph.n_nodes)
+    indptr = np.concatenate([[0], np.cumsum(counts)])
+    return csr_array((weights[mask], graph.dst[mask], indptr), shape=(graph.n_nodes,) * 2)
+
+
+def _reachable(graph: RouteGraph, mask: NDArray[np.bool_], start: int, goal: int) -> bool:
+    from scipy.sparse.csgraph import breadth_first_order
+
+    if start == goal:
+        return True
+    order = breadth_first_order(
+        _csr(graph, mask, graph.length), start, directed=True, return_predecessors=False
+    )
+    return bool(np.any(order == goal))
+
+
+def _bottleneck_key(graph: RouteGraph, attribute: str, sign: int) -> Array:
+    return sign * np.asarray(getattr(graph, attribute), dtype=np.float64)
+
+
+def _best_bottleneck(
+    graph: RouteGraph, key: Array, mask: NDArray[np.bool_], start: int, goal: int
+) -> float:
+    """Largest t such that goal is reachable from start on the masked edges with key >= t.
+
+    Exact: bisection over the sorted distinct key values of the masked edges, each step
+    a breadth-first reachability test. The caller guarantees reachability at -inf.
+    """
+    values = key[mask]
+    # No path can beat the best edge leaving the start or entering the goal.
+    out_best = values[graph.src[mask] == start].max(initial=-np.inf)
+    in_best = values[graph.dst[mask] == goal].max(initial=-np.inf)
+    cand = np.unique(values[values <= min(out_best, in_best)])
+    lo, hi = 0, cand.size - 1  # invariant: reachable at cand[lo]
+    while lo < hi:
+        mid = (lo + hi + 1) // 2
+        if _reachable(graph, mask & (key >= cand[mid]), start, goal):
+            lo = mid
+        else:
+            hi = mid - 1
+    return float(cand[lo])
+
+
+def _shortest(
+    graph: RouteGraph, mask: NDArray[np.bool_], weights: Array, start: int, goal: int
+) -> IntArray:
+    from scipy.sparse.csgraph import dijkstra
+
+    dist, pred = dijkstra(
+        _csr(graph, mask, weights), directed=True, indices=start, return_predecessors=True
+    )
+    if not np.isfinite(dist[goal]):
+        raise NoPathError(f"node {goal} is not reachable from node {start}")
+    nodes = [goal]
+    while nodes[-1] != start:  # walk the path back (a loop over the path, not the grid)
+        nodes.append(int(pred[nodes[-1]]))
+    return np.asarray(nodes[::-1], dtype=np.int64)
+
+
+def route_value(graph: RouteGraph, objective: str, edges: IntArray) -> float:
+    """The objective's value over a sequence of edges (see :class:`Route`)."""
+    if objective == "length":
+        return float(graph.length[edges].sum())
+    if objective == "mean-mu":
+        return float((graph.length[edges] * graph.mean_inverse_mu[edges]).sum())
+    attribute, sign = BOTTLENECK_OBJECTIVES[objective]
+    vals = np.asarray(getattr(graph, attribute))[edges]
+    if sign > 0:
+        return float(vals.min(initial=np.inf))
+    return float(vals.max(initial=-np.inf))
+
+
+def check_objective(objective: str) -> str:
+    """Return ``objective`` if it is one of :data:`OBJECTIVES`, else raise ConfigurationError."""
+    if objective not in OBJECTIVES:
+        raise ConfigurationError(
+            f"objective must be one of {', '.join(OBJECTIVES)}, got {objective!r}"
+        )
+    return objective
+
+
+def check_direction(direction: str) -> DirectionMode:
+    """Return ``direction`` if it is one of :data:`DIRECTION_MODES`, else raise."""
+    if direction == "move":
+        return "move"
+    if direction == "nominal":
+        return "nominal"
+    raise ConfigurationError(
+        f"direction must be one of {', '.join(DIRECTION_MODES)}, got {direction!r}"
+    )
+
+
+def best_route(
+    graph: RouteGraph,
+    objective: str,
+    start: int,
+    goal: int,
+    *,
+    allowed: NDArray[np.bool_] | None = None,
+) -> Route:
+    """The exact optimum of ``objective`` from node ``start`` to node ``goal``.
+
+    Sum objectives (``length``, ``mean-mu``) by Dijkstra; bottleneck objectives by the
+    exact bottleneck value, then the shortest route among edges at least as good
+    (lexicographic optimum: best bottleneck, then shortest).
+
+    Parameters
+    ----------
+    graph : RouteGraph
+    objective : one of :data:`OBJECTIVES`
+    start, goal : int
+        Node numbers.
+    allowed : bool array (E,), optional
+        Edges that may be used (default: all).
+
+    Raises
+    ------
+    NoPathError
+        If goal cannot be reached on the allowed edges (for ``mean-mu``: without an
+        edge touching mu_max = 0, where 1/mu_max is infinite).
+    """
+    check_objective(objective)
+    n = graph.n_nodes
+    for name, v in (("start", start), ("goal", goal)):
+        if not 0 <= int(v) < n:
+            raise ConfigurationError(f"{name} node must be in [0, {n}), got {v}")
+    s, g = int(start), int(goal)
+    mask = np.ones(graph.n_edges, dtype=bool) if allowed is None else np.asarray(allowed, bool)
+    if mask.shape != (graph.n_edges,):
+        raise ConfigurationError(f"allowed must have one entry per edge ({graph.n_edges})")
+    if s == g:
+        nodes = np.array([s], dtype=np.int64)
+        edges = np.zeros(0, dtype=np.int64)
+        return Route(nodes, edges, route_value(graph, objective, edges))
+    if objective == "mean-mu":
+        weights = graph.length * graph.mean_inverse_mu
+        mask = mask & np.isfinite(weights)
+        if not _reachable(graph, mask, s, g):
+            raise NoPathError(
+                f"node {g} is not reachable from node {s} without passing through a "
+                "configuration with mu_max = 0 (where 1/mu_max is infinite)"
+            )
+    else:
+        if not _reachable(graph, mask, s, g):
+            raise NoPathError(f"node {g} is not reachable from node {s}")
+        weights = graph.length
+        if objective in BOTTLENECK_OBJECTIVES:
+            attribute, sign = BOTTLENECK_OBJECTIVES[objective]
+            key = _bottleneck_key(graph, attribute, sign)
+            best = _best_bottleneck(graph, key, mask, s, g)
+            mask = mask & (key >= best)
+    nodes = _shortest(graph, mask, weights, s, g)
+    edges = graph.edge_ids(nodes)
+    return Route(nodes, edges, route_value(graph, objective, edges))
+
+
+# ----------------------------------------------------------------------------
+# the result
+# ----------------------------------------------------------------------------
+
+#: The field of a :class:`Path` that each objective optimises.
+OBJECTIVE_FIELDS: Final[Mapping[str, str]] = {
+    "length": "length_deg",
+    "mu": "min_mu_max",
+    "mean-mu": "integral_inverse_mu",
+    "margin": "min_velocity_margin_deg",
+    "force": "max_normal_force",
+    "torque": "max_abs_joint_torque",
+}
+
+#: The summary fields of a :class:`Path`, in the order of ``plan.json``.
+SUMMARY_KEYS: Final = (
+    "length_deg",
+    "min_mu_max",
+    "mean_mu_max",
+    "integral_inverse_mu",
+    "min_velocity_margin_deg",
+    "max_normal_force",
+    "max_abs_joint_torque",
+    "objective_value",
+)
+
+
+def _frozen(a: ArrayLike, dtype: Any = np.float64) -> NDArray[Any]:
+    arr = np.array(a, dtype=dtype)
+    arr.setflags(write=False)
+    return arr
+
+
+def _json_float(x: float) -> float | None:
+    """JSON has no infinity: unbounded (inf) and undefined (nan) values become null."""
+    return float(x) if math.isfinite(x) else None
+
+
+@dataclass(frozen=True)
+class Path:
+    """A planned joint trajectory on one sheet and its mechanics.
+
+    Per-waypoint arrays have ``k = n_waypoints`` rows; the waypoints are the centres of
+    the grid cells the path visits, from the start cell to the goal cell. Each quantity
+    is for the direction of motion (see the module docstring for waypoints where it
+    changes). Angles in degrees.
+
+    Attributes
+    ----------
+    scene_name, sheet, objective : str
+    mu : float
+        Friction coefficient of ``normal_forces``, ``tangential_forces``, ``joint_torques``.
+    direction_mode : {"move", "nominal"}
+    constraints : dict
+        The constraints that were imposed (``min_mu``, ``min_margin``, ``max_force``,
+        ``max_torque``).
+    start_deg, goal_deg : (2,) the requested start and goal
+    start_cell, goal_cell : (int, int) grid indices of the first and last waypoint
+    cells : int (k, 2) grid indices of every waypoint
+    theta_deg : (k, 2)
+    pose : (k, 3) x, y, phi (degrees)
+    normal_forces, tangential_forces : (k, n_contacts)
+    mu_max : (k,) inf where unbounded
+    velocity_margin_deg : (k,)
+    joint_torques : (k, n_joints)
+    length_deg : float
+        Path length in joint space.
+    min_mu_max, mean_mu_max : float
+        Smallest mu_max and its length-weighted mean along the path (trapezoid rule per
+        move, with each move's direction; a one-waypoint path: the waypoint's value).
+    integral_inverse_mu : float
+        Path integral of 1/mu_max (degrees), the ``mean-mu`` objective.
+    min_velocity_margin_deg, max_normal_force, max_abs_joint_torque : float
+    objective_value : float
+        The objective's value (the field above that the objective optimises).
+    verified_samples : int
+        Configurations checked valid on ``sheet`` by the dense verification.
+    replans : int
+        Verification rounds that removed an edge or a cell and planned again.
+    """
+
+    scene_name: str
+    sheet: str
+    objective: str
+    mu: float
+    direction_mode: str
+    constraints: dict[str, float]
+    start_deg: Array
+    goal_deg: Array
+    start_cell: tuple[int, int]
+    goal_cell: tuple[int, int]
+    cells: IntArray
+    theta_deg: Array
+    pose: Array
+    normal_forces: Array
+    tangential_forces: Array
+    mu_max: Array
+    velocity_margin_deg: Array
+    joint_torques: Array
+    length_deg: float
+    min_mu_max: float
+    mean_mu_max: float
+    integral_inverse_mu: float
+    min_velocity_margin_deg: float
+    max_normal_force: float
+    max_abs_joint_torque: float
+    objective_value: float
+    verified_samples: int
+    replans: int = 0
+
+    @property
+    def n_waypoints(self) -> int:
+        """Number of waypoints k."""
+        return int(self.theta_deg.shape[0])
+
+    def summary(self) -> dict[str, float | None]:
+        """The summary measures (JSON-ready: inf and nan become None)."""
+        return {k: _json_float(getattr(self, k)) for k in SUMMARY_KEYS}
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON document of the plan (``plan.json``); inf and nan become None."""
+        waypoints = []
+        for k in range(self.n_waypoints):
+            waypoints.append(
+                {
+                    "theta_deg": self.theta_deg[k].tolist(),
+                    "pose": self.pose[k].tolist(),
+                    "normal_forces": self.normal_forces[k].tolist(),
+                    "tangential_forces": self.tangential_forces[k].tolist(),
+                    "mu_max": _json_float(float(self.mu_max[k])),
+                    "velocity_margin_deg": _json_float(float(self.velocity_margin_deg[k])),
+                    "joint_torques": self.joint_torques[k].tolist(),
+                }
+            )
+        return {
+            "scene": self.scene_name,
+            "sheet": self.sheet,
+            "objective": self.objective,
+            "mu": self.mu,
+            "direction_mode": self.direction_mode,
+            "constraints": dict(self.constraints),
+            "start_deg": self.start_deg.tolist(),
+            "goal_deg": self.goal_deg.tolist(),
+            "start_cell": list(self.start_cell),
+            "goal_cell": list(self.goal_cell),
+            "n_waypoints": self.n_waypoints,
+            **self.summary(),
+            "verified_samples": self.verified_samples,
+            "replans": self.replans,
+            "waypoints": waypoints,
+        }
+
+
+# ----------------------------------------------------------------------------
+# start / goal diagnosis
+# ----------------------------------------------------------------------------
+
+
+def _contact_name(scene: Scene, i: int) -> str:
+    c = scene.contacts[i]
+    return f"contact {i + 1} (vertex {c.vertex + 1} on {c.link})"
+
+
+def why_invalid(scene: Scene, theta_deg: ArrayLike, *, sheet: str, tol: Tolerances) -> str:
+    """Why joint angles (degrees) are not a valid grasp on ``sheet``: label and reason.
+
+    Examples
+    --------
+    >>> from dexplan.scene import default_scene
+    >>> print(why_invalid(default_scene(), (105, 75), sheet="-", tol=DEFAULT_TOLERANCES))
+    ... # doctest: +NORMALIZE_WHITESPACE
+    unstable: c_n of contact 1 (vertex 1 on finger1) = -7.752 < 0,
+              c_n of contact 3 (vertex 3 on finger2) = -7.752 < 0
+    >>> why_invalid(default_scene(), (105, 75), sheet="+", tol=DEFAULT_TOLERANCES)
+    'valid'
+    """
+    th = np.radians(np.asarray(theta_deg, dtype=np.float64))
+    r = analyse(scene, th, sheet=sheet, tol=tol)
+    label = int(r.label)
+    name = LABEL_NAMES[label]
+    if label == VALID:
+        return name
+    if label == UNSTABLE:
+        cn = r.frictionless_normal_forces
+        bad = [
+            f"c_n of {_contact_name(scene, i)} = {cn[i]:.4g} < 0"
+            for i in range(scene.n_contacts)
+            if cn[i] < 0
+        ]
+        return f"{name}: " + ", ".join(bad)
+    if label == SINGULAR:
+        return f"{name}: W_n is singular (det W_n = {float(r.det_wn):.3g}, the fold of the sheets)"
+    g = sheet_geometry(scene, th, sheet=sheet)
+    if not bool(g.solvable):
+        return f"{name}: no pose on sheet '{sheet}'"
+    slack = tol.geometry * scene.length_scale
+    nv = scene.object.n_vertices
+    reasons = []
+    for i, c in enumerate(scene.contacts):
+        cname = _contact_name(scene, i)
+        if g.f_next[i] < -slack:
+            reasons.append(
+                f"F_B2 of {cname} = {g.f_next[i]:.4g} < 0 (vertex {(c.vertex + 1) % nv + 1} "
+                f"would penetrate {c.link})"
+            )
+        if g.f_prev[i] < -slack:
+            reasons.append(
+                f"F_B3 of {cname} = {g.f_prev[i]:.4g} < 0 (vertex {(c.vertex - 1) % nv + 1} "
+                f"would penetrate {c.link})"
+            )
+        if g.extent[i] < -slack:
+            reasons.append(f"{cname} lies off its link, {-g.extent[i]:.4g} before its start")
+        elif g.extent[i] > g.length[i] + slack:
+            reasons.append(
+                f"{cname} lies off its link, {g.extent[i] - g.length[i]:.4g} beyond its end"
+            )
+    return f"{name}: " + ("; ".join(reasons) if reasons else "geometrically infeasible")
+
+
+# ----------------------------------------------------------------------------
+# direction-specific mechanics at the valid cells
+# ----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _NodeValues:
+    """Per direction (m, n): mu_max, margin, max normal force, max |tau|."""
+
+    mu_max: Array
+    margin: Array
+    force: Array
+    torque: Array
+
+
+def _node_values(
+    scene: Scene,
+    theta: Array,
+    directions: Array,
+    *,
+    sheet: str,
+    mu: float,
+    tol: Tolerances,
+    workers: int | None,
+) -> _NodeValues:
+    """Mechanics at joint angles ``theta`` (n, 2) rad for each unit direction (m, 2)."""
+    n, m = theta.shape[0], directions.shape[0]
+    out = {k: np.empty((m, n)) for k in ("mu_max", "margin", "force", "torque")}
+    nworkers = min(os.cpu_count() or 1, 8) if workers is None else max(int(workers), 1)
+    chunk = max(min(DEFAULT_CHUNK, -(-n // nworkers)), 1)
+    starts = list(range(0, n, chunk))
+
+    def work(a: int) -> None:
+        b = min(a + chunk, n)
+        g = sheet_geometry(scene, theta[a:b], sheet=sheet)
+        for d in range(m):  # a loop over the (at most 8) directions
+            r = analyse_geometry(scene, g, mu=mu, w=directions[d], tol=tol)
+            out["mu_max"][d, a:b] = r.mu_max
+            out["margin"][d, a:b] = r.velocity_margin_deg
+            out["force"][d, a:b] = r.normal_forces.max(-1)
+            out["torque"][d, a:b] = np.abs(r.joint_torques).max(-1)
+
+    if nworkers == 1 or len(starts) == 1:
+        for a in starts:
+            work(a)
+    else:
+        with ThreadPoolExecutor(max_workers=nworkers) as pool:
+            list(pool.map(work, starts))
+    return _NodeValues(out["mu_max"], out["margin"], out["force"], out["torque"])
+
+
+@dataclass(frozen=True)
+class PathMeasures:
+    """The mechanics along a polyline of joint angles (degrees) on one sheet.
+
+    Per-waypoint arrays have k rows; see :class:`Path` for the meaning of every field
+    and for how a waypoint where the direction changes is treated.
+    """
+
+    theta_deg: Array
+    pose: Array
+    normal_forces: Array
+    tangential_forces: Array
+    mu_max: Array
+    velocity_margin_deg: Array
+    joint_torques: Array
+    length_deg: float
+    min_mu_max: float
+    mean_mu_max: float
+    integral_inverse_mu: float
+    min_velocity_margin_deg: float
+    max_normal_force: float
+    max_abs_joint_torque: float
+
+
+def path_measures(
+    scene: Scene,
+    theta_deg: ArrayLike,
+    *,
+    sheet: str,
+    mu: float = 0.0,
+    direction: DirectionMode = "move",
+    tol: Tolerances = DEFAULT_TOLERANCES,
+) -> PathMeasures:
+    """Evaluate the mechanics along any polyline of joint angles, the way the planner does.
+
+    With ``direction="move"`` each segment's quantities are those for its own joint
+    velocity (a zero-length segment and a one-point path use the scene's nominal one);
+    a waypoint gets the worse of its arriving and leaving segment's values. With
+    ``direction="nominal"`` everything is for the scene's nominal joint velocity (the
+    paper's evaluation). The polyline is not checked for validity here.
+
+    Parameters
+    ----------
+    scene : Scene
+    theta_deg : array_like (k, 2)
+        Waypoints in degrees.
+    sheet : {"+", "-"}
+    mu : float
+    direction : {"move", "nominal"}
+    tol : Tolerances
+
+    Examples
+    --------
+    >>> from dexplan.scene import default_scene
+    >>> scene = default_scene()
+    >>> along = path_measures(scene, [(105, 75), (106, 76)], sheet="+")
+    >>> nominal = path_measures(scene, [(105, 75), (106, 75)], sheet="+", direction="nominal")
+    >>> round(float(along.mu_max[0]), 4), round(float(nominal.mu_max[0]), 4)
+    (0.4948, 0.4948)
+    >>> path_measures(scene, [(105, 75), (106, 75)], sheet="+").mu_max.round(4).tolist()
+    [0.1727, 0.2117]
+    """
+    th_deg = np.asarray(theta_deg, dtype=np.float64)
+    if th_deg.ndim != 2 or th_deg.shape[1] != scene.n_joints or th_deg.shape[0] < 1:
+        raise ConfigurationError(
+            f"theta_deg must have shape (k, {scene.n_joints}) with k >= 1, got {th_deg.shape}"
+        )
+    check_direction(direction)
+    k = th_deg.shape[0]
+    theta = np.radians(th_deg)
+    nominal = unit_joint_velocity(scene, None)
+    if direction == "move" and k > 1:
+        steps = np.diff(theta, axis=0)
+        norm = np.hypot(steps[:, 0], steps[:, 1])[:, None]
+        w = np.where(norm > 0, steps / np.where(norm > 0, norm, 1.0), nominal)
+        w_in = np.concatenate([w[:1], w], axis=0)
+        w_out = np.concatenate([w, w[-1:]], axis=0)
+    else:
+        w_in = w_out = np.broadcast_to(nominal, (k, 2))
+    both = analyse(
+        scene,
+        np.stack([theta, theta]),
+        sheet=sheet,
+        mu=mu,
+        joint_velocity=np.stack([w_in, w_out]),
+        tol=tol,
+    )
+    idx = np.arange(k)
+    mu_max = np.minimum(both.mu_max[0], both.mu_max[1])
+    margin = np.minimum(both.velocity_margin_deg[0], both.velocity_margin_deg[1])
+    fsel = (both.normal_forces[1].max(-1) > both.normal_forces[0].max(-1)).astype(np.int64)
+    tabs = np.abs(both.joint_torques).max(-1)
+    tsel = (tabs[1] > tabs[0]).astype(np.int64)
+    normal = both.normal_forces[fsel, idx]
+    tangential = both.tangential_forces[fsel, idx]
+    torques = both.joint_torques[tsel, idx]
+    pose = both.pose[0].copy()
+    pose[:, 2] = np.degrees(pose[:, 2])
+
+    seg_len = np.hypot(*np.diff(th_deg, axis=0).T) if k > 1 else np.zeros(0)
+    length = float(seg_len.sum())
+    if k > 1 and length > 0:
+        mu_a, mu_b = both.mu_max[1, :-1], both.mu_max[0, 1:]  # leaving k, arriving k + 1
+        with np.errstate(divide="ignore", invalid="ignore"):
+            mean_mu = float((seg_len * 0.5 * (mu_a + mu_b)).sum() / length)
+            integral = float((seg_len * 0.5 * (1.0 / mu_a + 1.0 / mu_b)).sum())
+    else:
+        mean_mu, integral = float(mu_max.min()), 0.0
+    return PathMeasures(
+        theta_deg=_frozen(th_deg),
+        pose=_frozen(pose),
+        normal_forces=_frozen(normal),
+        tangential_forces=_frozen(tangential),
+        mu_max=_frozen(mu_max),
+        velocity_margin_deg=_frozen(margin),
+        joint_torques=_frozen(torques),
+        length_deg=length,
+        min_mu_max=float(mu_max.min()),
+        mean_mu_max=mean_mu,
+        integral_inverse_mu=integral,
+        min_velocity_margin_deg=float(margin.min()),
+        max_normal_force=float(normal.max()),
+        max_abs_joint_torque=float(np.abs(torques).max()),
+    )
+
+
+# ----------------------------------------------------------------------------
+# the planning problem (shared by several objectives)
+# ----------------------------------------------------------------------------
+
+
+def _as_point(value: ArrayLike, name: str) -> Array:
+    a = np.asarray(value, dtype=np.float64)
+    if a.shape != (2,) or not np.all(np.isfinite(a)):
+        raise ConfigurationError(
+            f"{name} must be two finite joint angles in degrees, got {value!r}"
+        )
+    return a
+
+
+def _check_limit(value: float | None, name: str) -> float | None:
+    if value is None:
+        return None
+    v = float(value)
+    if math.isnan(v):
+        raise ConfigurationError(f"constraint {name} must be a number, got {value!r}")
+    return v
+
+
+def _fmt_deg(theta: ArrayLike) -> str:
+    t = np.asarray(theta, dtype=np.float64)
+    return f"({t[0]:.6g}, {t[1]:.6g})"
+
+
+class _Problem:
+    """Everything the objectives share: sheet, graph, direction-specific mechanics."""
+
+    def __init__(
+        self,
+        scene: Scene,
+        maps: MapSet | None,
+        *,
+        start_deg: ArrayLike,
+        goal_deg: ArrayLike,
+        sheet: str | None,
+        grid: int | None,
+        mu: float,
+        constraints: Mapping[str, float | None],
+        samples_per_step: int,
+        direction: str,
+        tol: Tolerances,
+        max_replans: int,
+        workers: int | None,
+    ) -> None:
+        self.scene = scene
+        self.tol = tol
+        self.mu = check_mu(mu)
+        self.direction = check_direction(direction)
+        if int(samples_per_step) < 1:
+            raise ConfigurationError(f"samples_per_step must be >= 1, got {samples_per_step!r}")
+        self.samples = int(samples_per_step)
+        if int(max_replans) < 0:
+            raise ConfigurationError(f"max_replans must be >= 0, got {max_replans!r}")
+        self.max_replans = int(max_replans)
+        self.constraints = {
+            k: v
+            for k, v in ((k, _check_limit(v, k)) for k, v in constraints.items())
+            if v is not None
+        }
+        start = _as_point(start_deg, "start_deg")
+        goal = _as_point(goal_deg, "goal_deg")
+
+        if maps is None:
+            maps = compute_maps(scene, grid=grid, mu=self.mu, tol=tol, workers=workers)
+        else:
+            if maps.scene_name != scene.name:
+                raise ConfigurationError(
+                    f"the maps are of scene {maps.scene_name!r}, not of scene {scene.name!r}"
+                )
+            if grid is not None and maps.shape != (int(grid), int(grid)):
+                raise ConfigurationError(f"grid={grid} does not match the maps' grid {maps.shape}")
+        self.maps = maps
+        self.t1 = np.asarray(maps.theta1_deg, dtype=np.float64)
+        self.t2 = np.asarray(maps.theta2_deg, dtype=np.float64)
+        steps = []
+        for name, ax in (("theta1", self.t1), ("theta2", self.t2)):
+            dd = np.diff(ax)
+            if ax.size < 2 or np.ptp(dd) > GRID_UNIFORMITY_TOL * abs(float(dd.mean())):
+                raise ConfigurationError(f"the maps' {name} axis is not a uniform grid")
+            steps.append(float(dd.mean()))
+        self.step = np.array(steps)
+
+        self.start = self._wrap_into_window(start, "start")
+        self.goal = self._wrap_into_window(goal, "goal")
+        self.sheet = self._choose_sheet(sheet)
+        self._build_graph()
+
+    # -- start, goal, sheet -------------------------------------------------
+
+    def _wrap_into_window(self, theta: Array, name: str) -> Array:
+        lo = np.array([self.t1[0], self.t2[0]]) - 0.5 * self.step
+        hi = np.array([self.t1[-1], self.t2[-1]]) + 0.5 * self.step
+        shifted = lo + np.mod(theta - lo, 360.0)  # the joint space is a torus
+        out = np.where((theta >= lo) & (theta <= hi), theta, shifted)
+        if np.any(out < lo) or np.any(out > hi):
+            raise PlanningError(
+                f"{name} {_fmt_deg(theta)} lies outside the map window theta1 "
+                f"[{self.t1[0]:g}, {self.t1[-1]:g}], theta2 [{self.t2[0]:g}, {self.t2[-1]:g}] deg"
+            )
+        return out
+
+    def _valid_on(self, theta: Array) -> list[str]:
+        th = np.radians(theta)
+        return [
+            s for s in SHEETS if int(grasp_labels(self.scene, th, sheet=s, tol=self.tol)) == VALID
+        ]
+
+    def _nearest_valid(self, theta: Array, sheets: Sequence[str]) -> str:
+        best: tuple[float, str, Array] | None = None
+        for s in sheets:
+            i, j = np.nonzero(self.maps.sheets[s].valid)
+            if i.size == 0:
+                continue
+            d2 = (self.t1[i] - theta[0]) ** 2 + (self.t2[j] - theta[1]) ** 2
+            k = int(np.argmin(d2))
+            if best is None or d2[k] < best[0]:
+                best = (float(d2[k]), s, np.array([self.t1[i[k]], self.t2[j[k]]]))
+        if best is None:
+            return f"no valid configuration on sheet(s) {', '.join(sheets)} of the grid"
+        return f"nearest valid configuration on the grid: {_fmt_deg(best[2])} on sheet '{best[1]}'"
+
+    def _invalid(self, name: str, theta: Array, sheets: Sequence[str]) -> PlanningError:
+        reasons = "; ".join(
+            f"sheet '{s}': {why_invalid(self.scene, theta, sheet=s, tol=self.tol)}" for s in sheets
+        )
+        return PlanningError(
+            f"{name} {_fmt_deg(theta)} is not a valid grasp ({reasons}); "
+            f"{self._nearest_valid(theta, sheets)}"
+        )
+
+    def _choose_sheet(self, sheet: str | None) -> str:
+        s_ok = self._valid_on(self.start)
+        g_ok = self._valid_on(self.goal)
+        if sheet is not None:
+            sh = check_sheet(sheet)
+            for name, th, ok in (("start", self.start, s_ok), ("goal", self.goal, g_ok)):
+                if sh not in ok:
+                    err = self._invalid(name, th, [sh])
+                    if ok:
+                        msg = f"{err} (it is valid on sheet '{ok[0]}')"
+                        if name == "goal" and s_ok and ok[0] not in s_ok:
+                            raise NoPathError(msg)
+                        raise PlanningError(msg)
+                    raise err
+            return sh
+        if not s_ok:
+            raise self._invalid("start", self.start, SHEETS)
+        common = [s for s in s_ok if s in g_ok]
+        if common:
+            return common[0]
+        if g_ok:
+            raise NoPathError(
+                f"start {_fmt_deg(self.start)} is valid only on sheet '{s_ok[0]}' and goal "
+                f"{_fmt_deg(self.goal)} only on sheet '{g_ok[0]}': the sheets meet only at the "
+                "singular fold, so no path inside one sheet joins them"
+            )
+        raise self._invalid("goal", self.goal, s_ok)
+
+    # -- graph ---------------------------------------------------------------
+
+    def _nearest_cell(self, theta: Array, cells: IntArray) -> int:
+        d2 = (self.t1[cells[:, 0]] - theta[0]) ** 2 + (self.t2[cells[:, 1]] - theta[1]) ** 2
+        return int(np.argmin(d2))
+
+    def _build_graph(self) -> None:
+        from scipy.sparse import csr_array
+        from scipy.sparse.csgraph import connected_components
+
+        valid = np.asarray(self.maps.sheets[self.sheet].valid, dtype=bool)
+        n1, n2 = valid.shape
+        ids = np.full(valid.shape, -1, dtype=np.int64)
+        cells = np.argwhere(valid).astype(np.int64)
+        ids[cells[:, 0], cells[:, 1]] = np.arange(cells.shape[0])
+        src_l, dst_l, dir_l = [], [], []
+        for d, (di, dj) in enumerate(MOVES):  # a loop over the 8 moves
+            a = valid[max(-di, 0) : n1 - max(di, 0), max(-dj, 0) : n2 - max(dj, 0)]
+            b = valid[max(di, 0) : n1 + min(di, 0), max(dj, 0) : n2 + min(dj, 0)]
+            ii, jj = np.nonzero(a & b)
+            ii, jj = ii + max(-di, 0), jj + max(-dj, 0)
+            src_l.append(ids[ii, jj])
+            dst_l.append(ids[ii + di, jj + dj])
+            dir_l.append(np.full(ii.size, d, dtype=np.int64))
+        src, dst, dirs = np.concatenate(src_l), np.concatenate(dst_l), np.concatenate(dir_l)
+        s_node = self._nearest_cell(self.start, cells)
+        g_node = self._nearest_cell(self.goal, cells)
+        n_all = cells.shape[0]
+        adj = csr_array((np.ones(src.size), (src, dst)), shape=(n_all, n_all))
+        ncomp, comp = connected_components(adj, directed=False)
+        if comp[s_node] != comp[g_node]:
+            size_s = int((comp == comp[s_node]).sum())
+            size_g = int((comp == comp[g_node]).sum())
+            raise NoPathError(
+                f"start {_fmt_deg(self.start)} and goal {_fmt_deg(self.goal)} lie in different "
+                f"connected components of the valid region on sheet '{self.sheet}' "
+                f"({size_s} and {size_g} cells of {ncomp} components on the "
+                f"{n1}x{n2} grid): no path"
+            )
+        # Keep only the start's component.
+        keep = comp == comp[s_node]
+        new_id = np.cumsum(keep) - 1
+        self.cells = cells[keep]
+        emask = keep[src]
+        src, dst, dirs = new_id[src[emask]], new_id[dst[emask]], dirs[emask]
+        self.s_node, self.g_node = int(new_id[s_node]), int(new_id[g_node])
+        n = self.cells.shape[0]
+
+        moves = np.array(MOVES, dtype=np.float64) * self.step  # (8, 2) degrees
+        move_len = np.hypot(moves[:, 0], moves[:, 1])
+        self.nominal = unit_joint_velocity(self.scene, None)
+        if self.direction == "move":
+            self.dir_vectors = moves / move_len[:, None]
+            col = dirs
+        else:
+            self.dir_vectors = self.nominal[None, :]
+            col = np.zeros_like(dirs)
+        theta = np.radians(np.stack([self.t1[self.cells[:, 0]], self.t2[self.cells[:, 1]]], -1))
+        self.theta_rad = theta
+        v = _node_values(
+            self.scene,
+            theta,
+            self.dir_vectors,
+            sheet=self.sheet,
+            mu=self.mu,
+            tol=self.tol,
+            workers=None,
+        )
+        with np.errstate(divide="ignore"):
+            inv_a = 1.0 / v.mu_max[col, src]
+            inv_b = 1.0 / v.mu_max[col, dst]
+        self.graph = route_graph(
+            n,
+            src,
+            dst,
+            length=move_len[dirs],
+            mu_max=np.minimum(v.mu_max[col, src], v.mu_max[col, dst]),
+            velocity_margin_deg=np.minimum(v.margin[col, src], v.margin[col, dst]),
+            max_normal_force=np.maximum(v.force[col, src], v.force[col, dst]),
+            max_abs_joint_torque=np.maximum(v.torque[col, src], v.torque[col, dst]),
+            mean_inverse_mu=0.5 * (inv_a + inv_b),
+        )
+        self.values = v
+        allowed = np.ones(self.graph.n_edges, dtype=bool)
+        for name, limit in self.constraints.items():
+            allowed &= self._satisfies(name, limit)
+        self.allowed = allowed
+
+    def _satisfies(self, name: str, limit: float) -> NDArray[np.bool_]:
+        attribute, sign, _, _ = CONSTRAINTS[name]
+        vals = np.asarray(getattr(self.graph, attribute))
+        return np.asarray(vals >= limit if sign > 0 else vals <= limit)
+
+    # -- constraints ------------------------------------------------------------
+
+    def _constraint_error(self) -> PlanningError:
+        s, g = self.s_node, self.g_node
+        everything = np.ones(self.graph.n_edges, dtype=bool)
+        parts = []
+        for name, limit in self.constraints.items():
+            if _reachable(self.graph, self._satisfies(name, limit), s, g):
+                continue
+            attribute, sign, option, what = CONSTRAINTS[name]
+            key = _bottleneck_key(self.graph, attribute, sign)
+            best = sign * _best_bottleneck(self.graph, key, everything, s, g)
+            rel = ">=" if sign > 0 else "<="
+            parts.append(
+                f"constraint {name} ({option}) {rel} {limit:g} makes the goal unreachable: "
+                f"the best achievable {what} on a path from start to goal is {best:.6g}"
+            )
+        if not parts:
+            names = ", ".join(f"{k}={v:g}" for k, v in self.constraints.items())
+            parts.append(
+                f"the constraints {names} can each be met alone but not together on one path "
+                "from start to goal"
+            )
+        return PlanningError("; ".join(parts))
+
+    # -- verification and result -----------------------------------------------
+
+    def _theta_deg(self, nodes: IntArray) -> Array:
+        c = self.cells[nodes]
+        return np.stack([self.t1[c[:, 0]], self.t2[c[:, 1]]], axis=-1)
+
+    def _verify(self, nodes: IntArray) -> tuple[int, NDArray[np.bool_], NDArray[np.bool_]]:
+        """Dense check: (samples, bad node mask (k,), bad segment mask (k - 1,))."""
+        th = self._theta_deg(nodes)
+        k, s = th.shape[0], self.samples
+        if k == 1:
+            pts = th
+        else:
+            t = np.arange(s) / s
+            seg = th[:-1, None, :] + t[None, :, None] * (th[1:] - th[:-1])[:, None, :]
+            pts = np.concatenate([seg.reshape(-1, 2), th[-1:]], axis=0)
+        ok = grasp_labels(self.scene, np.radians(pts), sheet=self.sheet, tol=self.tol) == VALID
+        bad_node = np.zeros(k, dtype=bool)
+        bad_seg = np.zeros(max(k - 1, 0), dtype=bool)
+        if k == 1:
+            bad_node[0] = not ok[0]
+        else:
+            at_node = np.concatenate([ok[:-1].reshape(k - 1, s)[:, 0], ok[-1:]])
+            bad_node = ~at_node
+            inner = ok[:-1].reshape(k - 1, s)[:, 1:]
+            bad_seg = ~inner.all(axis=1)
+        return int(pts.shape[0]), bad_node, bad_seg
+
+    def solve(self, objective: str) -> Path:
+        check_objective(objective)
+        s, g = self.s_node, self.g_node
+        if not _reachable(self.graph, self.allowed, s, g):
+            raise self._constraint_error()
+        allowed = self.allowed.copy()
+        replans = 0
+        while True:
+            try:
+                route = best_route(self.graph, objective, s, g, allowed=allowed)
+            except NoPathError as exc:
+                if replans == 0:
+                    raise PlanningError(
+                        f"objective {objective}: no path from start to goal on sheet "
+                        f"'{self.sheet}' ({exc})"
+                    ) from None
+                raise VerificationError(
+                    f"after removing the moves whose straight segments leave the valid region "
+                    f"({replans} replans) the goal is unreachable on the "
+                    f"{self.maps.shape[0]}x{self.maps.shape[1]} grid; a finer grid may help"
+                ) from None
+            samples, bad_node, bad_seg = self._verify(route.nodes)
+            if not bad_node.any() and not bad_seg.any():
+                return self._make_path(objective, route, samples, replans)
+            if replans >= self.max_replans or bad_node[0] or bad_node[-1]:
+                th = self._theta_deg(route.nodes)
+                where = (
+                    th[int(np.flatnonzero(bad_node)[0])]
+                    if bad_node.any()
+                    else th[int(np.flatnonzero(bad_seg)[0])]
+                )
+                raise VerificationError(
+                    f"the planned path is not valid everywhere on sheet '{self.sheet}' (near "
+                    f"theta = {_fmt_deg(where)} deg) and could not be repaired in {replans} "
+                    "replans; a finer grid may help"
+                )
+            dead = route.nodes[bad_node]
+            allowed &= ~(np.isin(self.graph.src, dead) | np.isin(self.graph.dst, dead))
+            e = route.edges[bad_seg]
+            # A segment is invalid both ways: remove the reverse moves too.
+            rev_key = self.graph.dst[e] * self.graph.n_nodes + self.graph.src[e]
+            key = self.graph.src * self.graph.n_nodes + self.graph.dst
+            allowed[e] = False
+            allowed[np.isin(key, rev_key)] = False
+            replans += 1
+
+    def _make_path(self, objective: str, route: Route, samples: int, replans: int) -> Path:
+        th_deg = self._theta_deg(route.nodes)
+        m = path_measures(
+            self.scene,
+            th_deg,
+            sheet=self.sheet,
+            mu=self.mu,
+            direction=self.direction,
+            tol=self.tol,
+        )
+        cells = self.cells[route.nodes]
+        return Path(
+            scene_name=self.scene.name,
+            sheet=self.sheet,
+            objective=objective,
+            mu=self.mu,
+            direction_mode=self.direction,
+            constraints=dict(self.constraints),
+            start_deg=_frozen(self.start),
+            goal_deg=_frozen(self.goal),
+            start_cell=(int(cells[0, 0]), int(cells[0, 1])),
+            goal_cell=(int(cells[-1, 0]), int(cells[-1, 1])),
+            cells=_frozen(cells, np.int64),
+            objective_value=float(getattr(m, OBJECTIVE_FIELDS[objective])),
+            verified_samples=samples,
+            replans=replans,
+            **{f.name: getattr(m, f.name) for f in fields(m)},
+        )
+
+
+def plan_paths(
+    scene: Scene,
+    maps: MapSet | None = None,
+    *,
+    start_deg: ArrayLike,
+    goal_deg: ArrayLike,
+    objectives: Sequence[str] = ("length", "mu"),
+    sheet: str | None = None,
+    grid: int | None = None,
+    mu: float = 0.0,
+    min_mu: float | None = None,
+    min_margin: float | None = None,
+    max_force: float | None = None,
+    max_torque: float | None = None,
+    samples_per_step: int = DEFAULT_SAMPLES_PER_STEP,
+    direction: DirectionMode = "move",
+    tol: Tolerances = DEFAULT_TOLERANCES,
+    max_replans: int = MAX_REPLANS,
+) -> dict[str, Path]:
+    """Plan with several objectives, sharing the graph and the direction-aware mechanics.
+
+    Parameters are those of :func:`plan_path`; ``objectives`` lists the objectives
+    (duplicates are planned once). Returns ``{objective: Path}`` in the given order.
+    """
+    objs = list(dict.fromkeys(check_objective(o) for o in objectives))
+    if not objs:
+        raise ConfigurationError("objectives must name at least one objective")
+    problem = _Problem(
+        scene,
+        maps,
+        start_deg=start_deg,
+        goal_deg=goal_deg,
+        sheet=sheet,
+        grid=grid,
+        mu=mu,
+        constraints={
+            "min_mu": min_mu,
+            "min_margin": min_margin,
+            "max_force": max_force,
+            "max_torque": max_torque,
+        },
+        samples_per_step=samples_per_step,
+        direction=direction,
+        tol=tol,
+        max_replans=max_replans,
+        workers=None,
+    )
+    return {o: problem.solve(o) for o in objs}
+
+
+def plan_path(
+    scene: Scene,
+    maps: MapSet | None = None,
+    *,
+    start_deg: ArrayLike,
+    goal_deg: ArrayLike,
+    objective: str = "length",
+    sheet: str | None = None,
+    grid: int | None = None,
+    mu: float = 0.0,
+    min_mu: float | None = None,
+    min_margin: float | None = None,
+    max_force: float | None = None,
+    max_torque: float | None = None,
+    samples_per_step: int = DEFAULT_SAMPLES_PER_STEP,
+    direction: DirectionMode = "move",
+    tol: Tolerances = DEFAULT_TOLERANCES,
+    max_replans: int = MAX_REPLANS,
+) -> Path:
+    """An optimal joint trajectory from ``start_deg`` to ``goal_deg`` in one sheet's valid region.
+
+    Parameters
+    ----------
+    scene : Scene
+    maps : MapSet, optional
+        Maps of the scene (only their labels and grid are used). Default: computed with
+        :func:`~dexplan.maps.compute_maps` on ``grid``.
+    start_deg, goal_deg : (2,) joint angles in degrees
+        Both must be valid grasps; the path runs between the valid grid cells nearest to them.
+    objective : one of :data:`OBJECTIVES`
+    sheet : {"+", "-"}, optional
+        Default: the sheet on which the start (and the goal) is valid.
+    grid : int, optional
+        Grid points per axis when ``maps`` is None (default: the scene's).
+    mu : float
+        Friction coefficient of the forces and torques (3S mode of each move).
+    min_mu, min_margin, max_force, max_torque : float, optional
+        Constraints that must hold everywhere along the path.
+    samples_per_step : int
+        Dense verification samples per grid step.
+    direction : {"move", "nominal"}
+        Mechanics for each move's own direction (default) or, as in the paper, for the
+        scene's nominal joint velocity everywhere.
+    tol : Tolerances
+    max_replans : int
+        Bound on verification-driven replanning rounds.
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    PlanningError
+        Start or goal is not a valid grasp (the message gives its label, why, and the
+        nearest valid configuration), lies outside the map window, or the constraints
+        cannot be met (the message names the constraint and its best achievable value).
+    NoPathError
+        Start and goal are on different sheets or in different components.
+    VerificationError
+        The dense check fails and replanning cannot repair it.
+    """
+    paths = plan_paths(
+        scene,
+        maps,
+        start_deg=start_deg,
+        goal_deg=goal_deg,
+        objectives=(objective,),
+        sheet=sheet,
+        grid=grid,
+        mu=mu,
+        min_mu=min_mu,
+        min_margin=min_margin,
+        max_force=max_force,
+        max_torque=max_torque,
+        samples_per_step=samples_per_step,
+        direction=direction,
+        tol=tol,
+        max_replans=max_replans,
+    )
+    return paths[objective]

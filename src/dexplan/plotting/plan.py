@@ -1,0 +1,480 @@
+"""Figures of planned paths: over the label map, the valid region and the quantity maps
+(the paper's figures 2, 3, 4, 6, 7 and 8 with paths from I to G), a strip of hand
+drawings along a path, and a comparison of several objectives with a table of measures.
+
+Every function takes :class:`~dexplan.planning.Path` results and returns a
+:class:`~matplotlib.figure.Figure` (no ``pyplot``).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Mapping, Sequence
+from typing import Final, Literal
+
+import numpy as np
+from matplotlib import patheffects
+from matplotlib.axes import Axes
+from matplotlib.colors import BoundaryNorm, ListedColormap
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from numpy.typing import NDArray
+
+from dexplan.errors import ConfigurationError
+from dexplan.maps import MapSet
+from dexplan.mechanics import analyse
+from dexplan.planning import Path
+from dexplan.plotting._common import (
+    FONT_LABEL,
+    FONT_LEGEND,
+    FONT_TEXT,
+    FONT_TITLE,
+    NO_POSE_COLOUR,
+    NOT_VALID_COLOUR,
+    VALID_COLOUR,
+    angle_axes,
+    grid_extent,
+    new_figure,
+    show_grid,
+)
+from dexplan.plotting.hand import draw_configuration
+from dexplan.plotting.maps import plot_labels, plot_quantity, plot_valid_region
+from dexplan.scene import Scene
+
+__all__ = [
+    "PATH_COLOURS",
+    "draw_paths",
+    "path_label",
+    "plot_hand_strip",
+    "plot_path_comparison",
+    "plot_paths_on_labels",
+    "plot_paths_on_quantity",
+    "plot_paths_on_region",
+]
+
+Array = NDArray[np.float64]
+
+#: Path colours and the colour of the stroke under each: white on black and black on
+#: white read on the pale label colours, the vermillion valid region and the viridis /
+#: red-blue quantity maps alike (the paper's two paths); further paths get Okabe-Ito
+#: colours on black. The line styles alternate as well.
+PATH_COLOURS: Final = ("#ffffff", "#000000", "#56b4e9", "#cc79a7", "#009e73", "#e69f00")
+PATH_STROKES: Final = ("#000000", "#ffffff", "#000000", "#000000", "#000000", "#000000")
+PATH_STYLES: Final = ("solid", (0, (4, 1.5)), (0, (1, 1.2)), "dashdot", (0, (8, 2, 2, 2)), "solid")
+#: Width of the coloured line and of the black stroke under it (points).
+PATH_WIDTH: Final = 2.4
+STROKE_WIDTH: Final = 4.6
+#: Room around the paths and the valid region when a figure zooms in (fraction of span).
+ZOOM_PAD: Final = 0.12
+
+OBJECTIVE_NAMES: Final = {
+    "length": "shortest",
+    "mu": "max. smallest mu_max",
+    "mean-mu": "min. integral of 1/mu_max",
+    "margin": "max. smallest velocity margin",
+    "force": "min. largest normal force",
+    "torque": "min. largest |joint torque|",
+}
+
+
+def path_label(path: Path) -> str:
+    """A legend entry for a path: its objective and the measure it optimises."""
+    name = OBJECTIVE_NAMES.get(path.objective, path.objective)
+    value = {
+        "length": f"length {path.length_deg:.4g} deg",
+        "mu": f"smallest mu_max {path.min_mu_max:.4g}",
+        "mean-mu": f"mean mu_max {path.mean_mu_max:.4g}",
+        "margin": f"smallest margin {path.min_velocity_margin_deg:.4g} deg",
+        "force": f"largest c_n {path.max_normal_force:.4g}",
+        "torque": f"largest |tau| {path.max_abs_joint_torque:.4g}",
+    }.get(path.objective, "")
+    return f"{path.objective} ({name}): {value}"
+
+
+def _check_paths(paths: Sequence[Path]) -> list[Path]:
+    ps = list(paths)
+    if not ps:
+        raise ConfigurationError("at least one path is needed")
+    sheets = {p.sheet for p in ps}
+    if len(sheets) != 1:
+        raise ConfigurationError(f"paths must be on one sheet, got sheets {sorted(sheets)}")
+    return ps
+
+
+def draw_paths(
+    ax: Axes, paths: Sequence[Path], *, legend: bool = True, maps: MapSet | None = None
+) -> list[Line2D]:
+    """Draw paths (theta1 on x, theta2 on y, degrees) with the start I and the goal G.
+
+    Returns the legend handles (one per path, then I and G); with ``legend`` an axes
+    legend with them is added in the corner with the fewest valid cells of ``maps``
+    (if given) and path points (call it after setting the axes limits).
+    """
+    ps = _check_paths(paths)
+    handles: list[Line2D] = []
+    for k, p in enumerate(ps):
+        colour = PATH_COLOURS[k % len(PATH_COLOURS)]
+        style = PATH_STYLES[k % len(PATH_STYLES)]
+        stroke = [
+            patheffects.Stroke(
+                linewidth=STROKE_WIDTH, foreground=PATH_STROKES[k % len(PATH_STROKES)]
+            ),
+            patheffects.Normal(),
+        ]
+        (line,) = ax.plot(
+            p.theta_deg[:, 0],
+            p.theta_deg[:, 1],
+            color=colour,
+            ls=style,
+            lw=PATH_WIDTH,
+            solid_capstyle="round",
+            zorder=8 + k,
+            label=path_label(p),
+        )
+        line.set_path_effects(stroke)
+        handles.append(line)
+    first = ps[0]
+    for where, marker, name in ((first.theta_deg[0], "o", "I"), (first.theta_deg[-1], "*", "G")):
+        ax.plot(
+            *where,
+            marker=marker,
+            ms=13 if marker == "*" else 10,
+            mfc="white",
+            mec="black",
+            mew=1.6,
+            ls="none",
+            zorder=20,
+        )
+        ax.annotate(
+            name,
+            xy=(float(where[0]), float(where[1])),
+            xytext=(9, -9) if name == "I" else (-9, 9),
+            textcoords="offset points",
+            ha="left" if name == "I" else "right",
+            va="top" if name == "I" else "bottom",
+            fontsize=FONT_LABEL + 1,
+            fontweight="bold",
+            bbox={"boxstyle": "round,pad=0.15", "facecolor": "white", "edgecolor": "black"},
+            zorder=21,
+        )
+    handles.append(
+        Line2D(
+            [],
+            [],
+            marker="o",
+            ms=9,
+            mfc="white",
+            mec="black",
+            ls="none",
+            label=f"I: start ({first.theta_deg[0, 0]:.4g}, {first.theta_deg[0, 1]:.4g})",
+        )
+    )
+    handles.append(
+        Line2D(
+            [],
+            [],
+            marker="*",
+            ms=12,
+            mfc="white",
+            mec="black",
+            ls="none",
+            label=f"G: goal ({first.theta_deg[-1, 0]:.4g}, {first.theta_deg[-1, 1]:.4g})",
+        )
+    )
+    if legend:
+        ax.legend(
+            handles=handles,
+            loc=_free_corner(ax, ps, maps),
+            fontsize=FONT_LEGEND,
+            framealpha=0.92,
+            edgecolor="0.3",
+        )
+    return handles
+
+
+Corner = Literal["upper left", "upper right", "lower left", "lower right"]
+
+
+def _free_corner(ax: Axes, paths: Sequence[Path], maps: MapSet | None) -> Corner:
+    """The corner of the axes' view with the fewest valid cells and path points."""
+    (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+    pts = [np.concatenate([p.theta_deg for p in paths])]
+    if maps is not None:
+        i, j = np.nonzero(maps.sheets[paths[0].sheet].valid)
+        pts.append(np.stack([maps.theta1_deg[i], maps.theta2_deg[j]], axis=-1))
+    weights = [np.full(pts[0].shape[0], 50.0)] + [np.ones(q.shape[0]) for q in pts[1:]]
+    allp, w = np.concatenate(pts), np.concatenate(weights)
+    u = (allp[:, 0] - x0) / (x1 - x0)
+    v = (allp[:, 1] - y0) / (y1 - y0)
+    # a legend of a few lines covers about half the width and a third of the height
+    boxes: dict[Corner, NDArray[np.bool_]] = {
+        "upper left": (u < 0.6) & (v > 0.62),
+        "upper right": (u > 0.4) & (v > 0.62),
+        "lower left": (u < 0.6) & (v < 0.38),
+        "lower right": (u > 0.4) & (v < 0.38),
+    }
+    inside = (u >= 0) & (u <= 1) & (v >= 0) & (v <= 1)
+    return min(boxes, key=lambda k: float(w[boxes[k] & inside].sum()))
+
+
+def _zoom(ax: Axes, maps: MapSet, paths: Sequence[Path]) -> None:
+    """Zoom onto the valid region of the paths' sheet and the paths, keeping the aspect."""
+    sm = maps.sheets[paths[0].sheet]
+    i, j = np.nonzero(sm.valid)
+    pts = [np.concatenate([p.theta_deg for p in paths])]
+    if i.size:
+        pts.append(np.stack([maps.theta1_deg[i], maps.theta2_deg[j]], axis=-1))
+    allp = np.concatenate(pts)
+    lo, hi = allp.min(axis=0), allp.max(axis=0)
+    span = float((hi - lo).max()) or 1.0
+    centre = 0.5 * (lo + hi)
+    half = 0.5 * span * (1.0 + 2.0 * ZOOM_PAD)
+    left, right, bottom, top = grid_extent(maps)
+    x0, x1 = max(centre[0] - half, left), min(centre[0] + half, right)
+    y0, y1 = max(centre[1] - half, bottom), min(centre[1] + half, top)
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y0, y1)
+
+
+def _subtitle(paths: Sequence[Path], *, on_map: bool = False) -> str:
+    p = paths[0]
+    if p.direction_mode == "move":
+        mode = "path measures for each move's own joint-velocity direction"
+        if on_map:
+            mode += ",\ncolours for the map's fixed direction"
+    else:
+        mode = "path measures for the fixed nominal joint velocity"
+    return f"paths on sheet {p.sheet} ({mode}; mu = {p.mu:g})"
+
+
+def plot_paths_on_labels(maps: MapSet, paths: Sequence[Path]) -> Figure:
+    """The label map (paper fig. 2) with the paths drawn on their sheet's panel."""
+    ps = _check_paths(paths)
+    fig = plot_labels(maps)
+    ax = fig.axes[0 if ps[0].sheet == "+" else 1]
+    draw_paths(ax, ps, maps=maps)
+    suptitle = fig.get_suptitle()
+    fig.suptitle(f"{suptitle}\n{_subtitle(ps)}", fontsize=FONT_TITLE)
+    return fig
+
+
+def plot_paths_on_region(maps: MapSet, paths: Sequence[Path], *, zoom: bool = True) -> Figure:
+    """The valid region (paper fig. 3, "intra-cell planning") with the paths from I to G."""
+    ps = _check_paths(paths)
+    fig = plot_valid_region(maps, sheet=ps[0].sheet)
+    ax = fig.axes[0]
+    if zoom:
+        _zoom(ax, maps, ps)
+    draw_paths(ax, ps, maps=maps)
+    ax.set_title(f"{ax.get_title()}\n{_subtitle(ps)}", fontsize=FONT_TITLE)
+    return fig
+
+
+def plot_paths_on_quantity(
+    maps: MapSet,
+    paths: Sequence[Path],
+    quantity: str,
+    *,
+    index: int | None = None,
+    zoom: bool = True,
+) -> Figure:
+    """A quantity map (paper figs. 4, 6, 7, 8) with the paths from I to G.
+
+    ``quantity`` and ``index`` are those of :func:`dexplan.plotting.plot_quantity`. The
+    map shows the map set's (nominal-direction) values; each path's legend entry gives
+    its own measure, evaluated for its direction of motion.
+    """
+    ps = _check_paths(paths)
+    fig = plot_quantity(maps, quantity, sheet=ps[0].sheet, index=index)
+    ax = fig.axes[0]
+    if zoom:
+        _zoom(ax, maps, ps)
+    draw_paths(ax, ps, maps=maps)
+    ax.set_title(f"{ax.get_title()}\n{_subtitle(ps, on_map=True)}", fontsize=FONT_TITLE)
+    return fig
+
+
+def _frame_indices(path: Path, n: int) -> NDArray[np.int64]:
+    """Indices of ``n`` waypoints evenly spaced by arc length (first and last included)."""
+    k = path.n_waypoints
+    if k <= n:
+        return np.arange(k)
+    seg = np.hypot(*np.diff(path.theta_deg, axis=0).T)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    targets = np.linspace(0.0, s[-1], n)
+    idx = np.clip(np.searchsorted(s, targets), 0, k - 1)
+    idx[0], idx[-1] = 0, k - 1
+    return np.unique(idx)
+
+
+def _force_scale(ax: Axes) -> str:
+    """The force scale named in a drawing's legend ("1 length unit = 5 N"), or ""."""
+    leg = ax.get_legend()
+    if leg is None:
+        return ""
+    for t in leg.get_texts():
+        m = re.search(r"1 length unit = [^\s]+ N", t.get_text())
+        if m:
+            return m.group(0)
+    return ""
+
+
+def plot_hand_strip(scene: Scene, path: Path, *, frames: int = 5) -> Figure:
+    """Drawings of the hand and the object at ``frames`` waypoints evenly spaced along a path.
+
+    Each panel is :func:`dexplan.plotting.draw_configuration` at the waypoint (forces at
+    the path's mu for the direction of the move leaving it), made compact for a strip:
+    the per-panel legend and tip labels give way to a title with the joint angles,
+    the normal forces, mu_max and the force scale, and one legend below names the
+    arrows.
+    """
+    if int(frames) < 2:
+        raise ConfigurationError(f"frames must be at least 2, got {frames!r}")
+    idx = _frame_indices(path, int(frames))
+    n = idx.size
+    fig = new_figure(3.9 * n + 0.4, 6.6)
+    axes = np.atleast_1d(fig.subplots(1, n)).ravel()
+    th = path.theta_deg
+    handles: list[Line2D] = []
+    for a, k in enumerate(int(i) for i in idx):
+        kk = min(k, path.n_waypoints - 2)
+        w = th[kk + 1] - th[kk] if path.n_waypoints > 1 and path.direction_mode == "move" else None
+        r = analyse(scene, np.radians(th[k]), sheet=path.sheet, mu=path.mu, joint_velocity=w)
+        ax = axes[a]
+        draw_configuration(scene, r, ax=ax)
+        scale = _force_scale(ax)
+        leg = ax.get_legend()
+        if leg is not None:
+            if not handles:
+                handles = [
+                    h
+                    for h in leg.legend_handles
+                    if isinstance(h, Line2D)
+                    and h.get_marker() not in ("None", None, "")
+                    and not str(h.get_label()).startswith("contact force")
+                ]
+            leg.remove()
+        for t in list(ax.texts):
+            if "\nθ" in t.get_text():  # the finger-tip labels crowd a small panel
+                t.remove()
+        mark = " (I)" if k == 0 else " (G)" if k == path.n_waypoints - 1 else ""
+        cn = ", ".join(f"{c:.3g}" for c in path.normal_forces[k])
+        ax.set_title(
+            f"waypoint {k + 1} of {path.n_waypoints}{mark}\n"
+            f"θ = ({th[k, 0]:.1f}, {th[k, 1]:.1f}) deg\n"
+            f"c_n = ({cn}) N\nmu_max {path.mu_max[k]:.3g}; arrows: {scale}",
+            fontsize=FONT_TEXT,
+        )
+        if a:
+            ax.set_ylabel("")
+    handles.insert(
+        1,
+        Line2D([], [], color="#d55e00", lw=2.6, label="contact force on the object (scale above)"),
+    )
+    fig.legend(
+        handles=handles,
+        loc="outside lower center",
+        ncols=len(handles),
+        fontsize=FONT_LEGEND,
+        frameon=False,
+    )
+    fig.suptitle(
+        f"The hand along the {path.objective} path ({OBJECTIVE_NAMES.get(path.objective, '')}): "
+        f"scene {path.scene_name!r}, sheet {path.sheet}, mu = {path.mu:g}\n"
+        f"length {path.length_deg:.4g} deg, smallest mu_max {path.min_mu_max:.4g}, "
+        f"largest normal force {path.max_normal_force:.4g}",
+        fontsize=FONT_TITLE,
+    )
+    return fig
+
+
+#: Rows of the comparison table: (heading, Path attribute, format).
+TABLE_ROWS: Final = (
+    ("length (deg)", "length_deg", "{:.4g}"),
+    ("smallest mu_max", "min_mu_max", "{:.4g}"),
+    ("mean mu_max", "mean_mu_max", "{:.4g}"),
+    ("integral of 1/mu_max (deg)", "integral_inverse_mu", "{:.4g}"),
+    ("smallest velocity margin (deg)", "min_velocity_margin_deg", "{:.3g}"),
+    ("largest normal force", "max_normal_force", "{:.4g}"),
+    ("largest |joint torque|", "max_abs_joint_torque", "{:.4g}"),
+    ("waypoints", "n_waypoints", "{:d}"),
+    ("verified samples", "verified_samples", "{:d}"),
+)
+
+
+def _cell(value: float | int, fmt: str) -> str:
+    if isinstance(value, float) and not math.isfinite(value):
+        return "unbounded" if value > 0 else "-"
+    return fmt.format(value)
+
+
+def plot_path_comparison(
+    maps: MapSet, paths: Mapping[str, Path] | Sequence[Path], *, zoom: bool = True
+) -> Figure:
+    """All paths over the valid region, with a table of their measures below.
+
+    Each column of the table is one path (objective); the best value of each row is
+    bold.
+    """
+    ps = _check_paths(list(paths.values()) if isinstance(paths, Mapping) else paths)
+    n = len(ps)
+    fig = new_figure(max(8.5, 2.0 + 1.9 * n), 12.5)
+    ax_map, ax_tab = fig.subplots(2, 1, height_ratios=[3.0, 1.35])
+    sm = maps.sheets[ps[0].sheet]
+    category = np.where(sm.valid, 2, np.where(np.isfinite(sm.det_wn), 1, 0))
+    show_grid(
+        ax_map,
+        maps,
+        category,
+        cmap=ListedColormap([NO_POSE_COLOUR, NOT_VALID_COLOUR, VALID_COLOUR]),
+        norm=BoundaryNorm([-0.5, 0.5, 1.5, 2.5], 3),
+    )
+    angle_axes(ax_map, maps)
+    if zoom:
+        _zoom(ax_map, maps, ps)
+    draw_paths(ax_map, ps, maps=maps)
+    ax_map.set_title(
+        f"Paths of {n} objectives: scene {maps.scene_name!r}, valid region (vermillion)\n"
+        f"{_subtitle(ps)}",
+        fontsize=FONT_TITLE,
+    )
+
+    ax_tab.axis("off")
+    cols = [p.objective for p in ps]
+    text = []
+    bold: list[list[int]] = []
+    for _, attr, fmt in TABLE_ROWS:
+        vals = [getattr(p, attr) for p in ps]
+        text.append([_cell(v, fmt) for v in vals])
+        better = {
+            "length_deg": min,
+            "min_mu_max": max,
+            "mean_mu_max": max,
+            "integral_inverse_mu": min,
+            "min_velocity_margin_deg": max,
+            "max_normal_force": min,
+            "max_abs_joint_torque": min,
+        }.get(attr)
+        bold.append([] if better is None else [c for c, v in enumerate(vals) if v == better(vals)])
+    table = ax_tab.table(
+        cellText=text,
+        rowLabels=[r[0] for r in TABLE_ROWS],
+        colLabels=cols,
+        loc="upper center",
+        cellLoc="center",
+    )
+    table.auto_set_font_size(False)
+    table.set_fontsize(FONT_TEXT)
+    table.scale(1.0, 1.45)
+    for c in range(n):
+        head = table[0, c]
+        head.set_facecolor(PATH_COLOURS[c % len(PATH_COLOURS)])
+        head.get_text().set_fontweight("bold")
+    for r, best in enumerate(bold):
+        for b in best:
+            table[r + 1, b].get_text().set_fontweight("bold")
+    ax_tab.set_title(
+        "Measures along each path (bold: the best in its row)", fontsize=FONT_LABEL, pad=2
+    )
+    return fig

@@ -1,0 +1,290 @@
+"""The compiled map kernel (dexplan._kernel) against the NumPy reference path of compute_maps.
+
+Every field of both sheets is compared on the default scene, the example scenes and random
+scenes: labels identical (a mismatch is allowed only at a point within rounding of a label
+boundary, and fewer than 1e-4 of the points), floats equal to ~1e-9 relative where finite,
+the same NaN and infinity pattern. Also: backend and dtype selection, the fallback without
+numba, threads and chunks, and that ``import dexplan`` / ``dexplan point`` never load numba.
+"""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+from typing import Any
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from numpy.typing import NDArray
+
+import dexplan.maps as maps_mod
+from dexplan.errors import ConfigurationError
+from dexplan.kinematics import SHEETS
+from dexplan.maps import MapSet, compute_maps
+from dexplan.mechanics import Tolerances
+from dexplan.scene import Scene
+from strategies import near_default_scenes, scenes
+
+numba = pytest.importorskip("numba", reason="the compiled backend needs numba")
+
+FLOAT_FIELDS = (
+    "pose",
+    "det_wn",
+    "frictionless_normal_forces",
+    "normal_forces",
+    "tangential_forces",
+    "xi",
+    "mu_max",
+    "velocity_margin_deg",
+    "joint_torques",
+)
+#: Relative agreement required of every finite float (the two paths evaluate the same
+#: formulas in the same order; only a few transcendental functions round differently).
+RTOL = 1e-9
+#: Label (or solvability) mismatches allowed, as a fraction of the grid points.
+MISMATCH_FRACTION = 1e-4
+#: Absolute agreement of v = 1 / mu_max (v is of order 0.1-10 where it means something).
+V_ATOL = 1e-12
+
+HYPO = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
+
+def _both(scene: Scene, **kw: Any) -> tuple[MapSet, MapSet]:
+    return (
+        compute_maps(scene, backend="compiled", **kw),
+        compute_maps(scene, backend="numpy", **kw),
+    )
+
+
+def _near_boundary(ref: NDArray[Any], got: NDArray[Any], i: int, j: int) -> bool:
+    """The value ``got[i, j]`` of the kernel occurs among the reference's 8 neighbours of
+    (i, j): the point sits on the edge between two regions of the reference map."""
+    n1, n2 = ref.shape
+    nb = ref[max(i - 1, 0) : min(i + 2, n1), max(j - 1, 0) : min(j + 2, n2)]
+    return bool((nb == got[i, j]).any())
+
+
+def _assert_mu_max_match(a: NDArray[np.float64], b: NDArray[np.float64], where: str) -> None:
+    """mu_max = 1 / v for the largest root v of a polynomial in v = 1/mu; rounding moves v
+    by ~1e-16 of the coefficients, so compare v: where v is at rounding level of 0, mu_max
+    is huge (1e14 and more) and its digits, even whether it is finite, are rounding noise."""
+    np.testing.assert_array_equal(np.isnan(a), np.isnan(b), err_msg=where)
+    np.testing.assert_array_equal(a == 0, b == 0, err_msg=where)  # rolling / degenerate
+    ok = ~np.isnan(b) & (b != 0)
+    with np.errstate(divide="ignore"):
+        va, vb = 1.0 / a[ok], 1.0 / b[ok]  # unbounded: v = 0
+    np.testing.assert_allclose(va, vb, rtol=RTOL, atol=V_ATOL, err_msg=where)
+
+
+def assert_maps_match(got: MapSet, ref: MapSet) -> None:
+    """Every field of both sheets agrees (see the module docstring)."""
+    assert got.shape == ref.shape
+    np.testing.assert_array_equal(got.theta1_deg, ref.theta1_deg)
+    np.testing.assert_array_equal(got.theta2_deg, ref.theta2_deg)
+    np.testing.assert_array_equal(got.joint_velocity, ref.joint_velocity)
+    npts = ref.shape[0] * ref.shape[1]
+    for sheet in SHEETS:
+        g, r = got.sheets[sheet], ref.sheets[sheet]
+        assert g.label.dtype == np.int8
+        # labels, and solvability (det_wn is NaN exactly where there is no pose)
+        g_solv, r_solv = ~np.isnan(g.det_wn), ~np.isnan(r.det_wn)
+        bad = (g.label != r.label) | (g_solv != r_solv)
+        assert bad.sum() <= MISMATCH_FRACTION * npts, (
+            f"sheet {sheet}: {int(bad.sum())} label/solvability mismatches in {npts} points"
+        )
+        for i, j in np.argwhere(bad):
+            assert _near_boundary(r.label, g.label, i, j) or _near_boundary(
+                r_solv, g_solv, i, j
+            ), f"sheet {sheet}: label mismatch at {(i, j)} away from any boundary"
+        keep = ~bad
+        _assert_mu_max_match(g.mu_max[keep], r.mu_max[keep], f"sheet {sheet} mu_max")
+        for name in FLOAT_FIELDS:
+            if name == "mu_max":
+                continue
+            a, b = getattr(g, name), getattr(r, name)
+            assert a.dtype == b.dtype == np.float64, name
+            assert a.shape == b.shape, name
+            k = keep.reshape(keep.shape + (1,) * (a.ndim - 2))
+            k = np.broadcast_to(k, a.shape)
+            where = f"sheet {sheet} {name}"
+            np.testing.assert_array_equal(np.isnan(a[k]), np.isnan(b[k]), err_msg=where)
+            np.testing.assert_array_equal(np.isposinf(a[k]), np.isposinf(b[k]), err_msg=where)
+            np.testing.assert_array_equal(np.isneginf(a[k]), np.isneginf(b[k]), err_msg=where)
+            fin = k & np.isfinite(b)
+            if not fin.any():
+                continue
+            scale = max(1.0, float(np.percentile(np.abs(b[fin]), 99)))
+            np.testing.assert_allclose(
+                a[fin], b[fin], rtol=RTOL, atol=1e-12 * scale, err_msg=where
+            )
+
+
+# ----------------------------------------------------------------------------
+# equality with the reference
+# ----------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"grid": 64},
+        {"grid": (40, 57), "mu": 0.3, "joint_velocity": (1.0, -0.4)},
+        {"grid": 48, "theta1": (-180.0, 180.0), "theta2": (-180.0, 180.0), "mu": 0.7},
+    ],
+)
+def test_kernel_matches_numpy(any_scene: Scene, kwargs: dict[str, Any]) -> None:
+    got, ref = _both(any_scene, **kwargs)
+    assert_maps_match(got, ref)
+    # the comparison means something: the grids hold valid and infeasible points
+    labels = np.concatenate([ref.sheets[s].label.ravel() for s in SHEETS])
+    assert (labels == 1).any()
+    if "theta1" not in kwargs:
+        assert (labels == 4).any()
+
+
+def test_kernel_matches_numpy_with_other_tolerances(scene: Scene) -> None:
+    tol = Tolerances(geometry=1e-3, det=1e-2, rolling=1e-3)
+    got, ref = _both(scene, grid=50, mu=0.2, tol=tol)
+    assert_maps_match(got, ref)
+    default = compute_maps(scene, grid=50, mu=0.2, backend="numpy")
+    # these tolerances change labels and mu_max: the kernel really uses the ones passed
+    assert (ref.sheets["+"].label != default.sheets["+"].label).any()
+    assert not np.array_equal(ref.sheets["+"].mu_max, default.sheets["+"].mu_max, equal_nan=True)
+
+
+@HYPO
+@given(
+    scene=st.one_of(scenes(), near_default_scenes()),
+    mu=st.sampled_from([0.0, 0.15, 0.6]),
+    vel=st.floats(-math.pi, math.pi),
+)
+def test_kernel_matches_numpy_on_random_scenes(scene: Scene, mu: float, vel: float) -> None:
+    kw: dict[str, Any] = {
+        "grid": (24, 31),
+        "mu": mu,
+        "joint_velocity": (math.cos(vel), math.sin(vel)),
+    }
+    if scene.name == "hypothesis":  # a random scene: look at the whole torus
+        kw.update(theta1=(-180.0, 180.0), theta2=(-180.0, 180.0))
+    got, ref = _both(scene, **kw)
+    assert_maps_match(got, ref)
+
+
+def test_worked_example_point(scene: Scene) -> None:
+    """MECHANICS.md section 11 at (105, 75), as grid point (0, 0) of a tiny window."""
+    ms = compute_maps(
+        scene, grid=2, theta1=(105.0, 106.0), theta2=(75.0, 76.0), mu=0.3, backend="compiled"
+    )
+    p, m = ms.sheets["+"], ms.sheets["-"]
+    assert p.label[0, 0] == 4 and m.label[0, 0] == 3
+    np.testing.assert_allclose(p.det_wn[0, 0], 0.7088, atol=1e-4)
+    np.testing.assert_allclose(p.pose[0, 0], [-0.0120, 1.5092, -8.949], atol=1e-3)
+    np.testing.assert_allclose(m.pose[0, 0], [-0.0620, 1.3956, 10.643], atol=1e-3)
+    np.testing.assert_allclose(p.frictionless_normal_forces[0, 0], [1.0471, 10.3520, 1.0471], atol=1e-4)
+    np.testing.assert_allclose(p.normal_forces[0, 0], [5.6696, 12.8856, 1.1216], atol=1e-4)
+    np.testing.assert_allclose(p.tangential_forces[0, 0], [1.7009, -3.8657, 0.3365], atol=1e-4)
+    np.testing.assert_allclose(p.joint_torques[0, 0], [6.9639, -1.0173], atol=1e-4)
+    np.testing.assert_allclose(p.xi[0, 0], [-1.6218, 0.3719, -1.7167], atol=1e-4)
+    np.testing.assert_allclose(p.mu_max[0, 0], 0.4948, atol=1e-4)
+    np.testing.assert_allclose(p.velocity_margin_deg[0, 0], 4.581, atol=1e-3)
+
+
+# ----------------------------------------------------------------------------
+# threads, chunks, dtype
+# ----------------------------------------------------------------------------
+
+
+def test_kernel_threads_and_chunks_are_bitwise_equal(scene: Scene) -> None:
+    a = compute_maps(scene, grid=37, mu=0.2, backend="compiled", workers=1)
+    seen: list[tuple[int, int]] = []
+    b = compute_maps(
+        scene,
+        grid=37,
+        mu=0.2,
+        backend="compiled",
+        workers=2,
+        chunk=101,
+        progress=lambda d, t: seen.append((d, t)),
+    )
+    for name, x in a.to_arrays().items():
+        np.testing.assert_array_equal(x, b.to_arrays()[name], err_msg=name)
+    assert seen[-1] == (37 * 37, 37 * 37) and len(seen) == math.ceil(37 * 37 / 101)
+
+
+@pytest.mark.parametrize("backend", ["compiled", "numpy"])
+def test_float32_storage_is_the_rounded_float64(scene: Scene, backend: str) -> None:
+    a = compute_maps(scene, grid=33, mu=0.2, backend=backend)
+    b = compute_maps(scene, grid=33, mu=0.2, backend=backend, dtype="float32")
+    for sheet in SHEETS:
+        np.testing.assert_array_equal(a.sheets[sheet].label, b.sheets[sheet].label)
+        for name in FLOAT_FIELDS:
+            x = getattr(b.sheets[sheet], name)
+            assert x.dtype == np.float32, name
+            np.testing.assert_array_equal(
+                x, getattr(a.sheets[sheet], name).astype(np.float32), err_msg=name
+            )
+
+
+def test_dtype_auto_switches_to_float32_above_the_threshold(
+    scene: Scene, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    assert compute_maps(scene, grid=10).sheets["+"].mu_max.dtype == np.float64
+    monkeypatch.setattr(maps_mod, "FLOAT64_MAX_POINTS", 99)
+    ms = compute_maps(scene, grid=10)
+    assert all(getattr(ms.sheets["-"], n).dtype == np.float32 for n in FLOAT_FIELDS)
+    assert ms.sheets["-"].label.dtype == np.int8
+    assert compute_maps(scene, grid=10, dtype=np.float64).sheets["+"].xi.dtype == np.float64
+
+
+@pytest.mark.parametrize("kwargs", [{"backend": "fast"}, {"dtype": "int32"}, {"dtype": "half"}])
+def test_bad_backend_or_dtype(scene: Scene, kwargs: dict[str, Any]) -> None:
+    with pytest.raises(ConfigurationError, match=next(iter(kwargs))):
+        compute_maps(scene, grid=5, **kwargs)
+
+
+# ----------------------------------------------------------------------------
+# backend selection and the fallback without numba
+# ----------------------------------------------------------------------------
+
+
+def test_auto_backend_picks_by_size(scene: Scene, monkeypatch: pytest.MonkeyPatch) -> None:
+    small = compute_maps(scene, grid=20)
+    ref = compute_maps(scene, grid=20, backend="numpy")
+    for name, x in ref.to_arrays().items():  # small grids: the reference itself
+        np.testing.assert_array_equal(small.to_arrays()[name], x, err_msg=name)
+    monkeypatch.setattr(maps_mod, "AUTO_COMPILED_MIN_POINTS", 100)
+    big = compute_maps(scene, grid=20)
+    kernel = compute_maps(scene, grid=20, backend="compiled")
+    for name, x in kernel.to_arrays().items():
+        np.testing.assert_array_equal(big.to_arrays()[name], x, err_msg=name)
+
+
+def test_without_numba(scene: Scene, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(maps_mod, "_numba_installed", lambda: False)
+    monkeypatch.setattr(maps_mod, "AUTO_COMPILED_MIN_POINTS", 1)
+    with pytest.raises(ConfigurationError, match="numba"):
+        compute_maps(scene, grid=5, backend="compiled")
+    auto = compute_maps(scene, grid=12, mu=0.1)  # silently the NumPy path
+    ref = compute_maps(scene, grid=12, mu=0.1, backend="numpy")
+    for name, x in ref.to_arrays().items():
+        np.testing.assert_array_equal(auto.to_arrays()[name], x, err_msg=name)
+
+
+def test_numba_is_imported_only_when_the_kernel_runs() -> None:
+    code = (
+        "import sys, contextlib, io\n"
+        "import dexplan\n"
+        "from dexplan.cli import main\n"
+        "with contextlib.redirect_stdout(io.StringIO()):\n"
+        "    main(['point', '--theta', '105', '75', '--json'])\n"
+        "assert 'numba' not in sys.modules, 'numba imported'\n"
+        "from dexplan.maps import compute_maps\n"
+        "compute_maps(dexplan.default_scene(), grid=8)\n"
+        "assert 'numba' not in sys.modules, 'numba imported for a tiny map'\n"
+        "compute_maps(dexplan.default_scene(), grid=8, backend='compiled')\n"
+        "assert 'numba' in sys.modules\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=120)

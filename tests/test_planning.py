@@ -1,0 +1,535 @@
+"""The intra-cell planner: exactness against brute force, direction-aware mechanics,
+dense verification and replanning, constraints and errors."""
+
+from __future__ import annotations
+
+import itertools
+import json
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+import pytest
+from numpy.typing import NDArray
+
+import dexplan.planning as planning
+from dexplan.errors import NoPathError, PlanningError, VerificationError
+from dexplan.maps import MapSet, compute_maps
+from dexplan.mechanics import VALID, analyse, grasp_labels
+from dexplan.planning import (
+    MOVES,
+    OBJECTIVES,
+    best_route,
+    path_measures,
+    plan_path,
+    plan_paths,
+    route_graph,
+)
+from dexplan.scene import Scene
+
+START, GOAL = (105.0, 75.0), (130.0, 110.0)
+
+# A small window of the default scene's valid band on which start and goal are grid points
+# (step 2.5 degrees): small enough for brute force, large enough to have detours.
+WINDOW = {"grid": (15, 19), "theta1": (100.0, 135.0), "theta2": (70.0, 115.0)}
+
+
+@pytest.fixture(scope="module")
+def small_maps(scene: Scene) -> MapSet:
+    return compute_maps(scene, workers=1, **WINDOW)  # type: ignore[arg-type]
+
+
+@pytest.fixture(scope="module")
+def maps101(scene: Scene) -> MapSet:
+    return compute_maps(scene, grid=101, workers=1)
+
+
+# ----------------------------------------------------------------------------
+# brute force references
+# ----------------------------------------------------------------------------
+
+MAXIMISED = {"mu": "mu_max", "margin": "velocity_margin_deg"}
+MINIMISED = {"force": "max_normal_force", "torque": "max_abs_joint_torque"}
+
+
+def simple_paths(n: int, edges: dict[tuple[int, int], int], s: int, g: int) -> list[list[int]]:
+    """Every simple path from s to g as a list of edge indices (exhaustive DFS)."""
+    out_edges: dict[int, list[tuple[int, int]]] = {}
+    for (a, b), e in edges.items():
+        out_edges.setdefault(a, []).append((b, e))
+    found: list[list[int]] = []
+
+    def dfs(v: int, seen: set[int], path: list[int]) -> None:
+        if v == g:
+            found.append(list(path))
+            return
+        for b, e in out_edges.get(v, []):
+            if b not in seen:
+                seen.add(b)
+                path.append(e)
+                dfs(b, seen, path)
+                path.pop()
+                seen.remove(b)
+
+    dfs(s, {s}, [])
+    return found
+
+
+def lexicographic_optimum(values: dict[str, NDArray[Any]], objective: str, paths: list[list[int]]):
+    """(objective value, length) of the best path: bottleneck first, then length."""
+    length = values["length"]
+    if objective == "length":
+        return min(length[p].sum() for p in paths), None
+    if objective == "mean-mu":
+        w = length * values["mean_inverse_mu"]
+        return min(w[p].sum() for p in paths), None
+    if objective in MAXIMISED:
+        v = values[MAXIMISED[objective]]
+        best = max(v[p].min() for p in paths)
+        return best, min(length[p].sum() for p in paths if v[p].min() >= best)
+    v = values[MINIMISED[objective]]
+    best = min(v[p].max() for p in paths)
+    return best, min(length[p].sum() for p in paths if v[p].max() <= best)
+
+
+def widest(n: int, src: NDArray[Any], dst: NDArray[Any], val: NDArray[Any], s: int):
+    """Bottleneck (max-min) value from s to every node: Bellman-Ford in the (max, min) semiring."""
+    best = np.full(n, -np.inf)
+    best[s] = np.inf
+    for _ in range(n):
+        new = best.copy()
+        np.maximum.at(new, dst, np.minimum(best[src], val))
+        if np.array_equal(new, best):
+            break
+        best = new
+    return best
+
+
+def bellman_ford(n: int, src: NDArray[Any], dst: NDArray[Any], w: NDArray[Any], s: int):
+    dist = np.full(n, np.inf)
+    dist[s] = 0.0
+    for _ in range(n):
+        new = dist.copy()
+        np.minimum.at(new, dst, dist[src] + w)
+        if np.array_equal(new, dist):
+            break
+        dist = new
+    return dist
+
+
+# ----------------------------------------------------------------------------
+# exactness
+# ----------------------------------------------------------------------------
+
+
+def test_best_route_matches_exhaustive_enumeration_on_random_graphs() -> None:
+    rng = np.random.default_rng(7)
+    checked = 0
+    for _ in range(120):
+        n = int(rng.integers(4, 8))
+        pairs = [(a, b) for a in range(n) for b in range(n) if a != b]
+        pick = rng.random(len(pairs)) < 0.45
+        pairs = [p for p, k in zip(pairs, pick, strict=True) if k]
+        if not pairs:
+            continue
+        m = len(pairs)
+        # few distinct values, so that ties (the lexicographic part) are common
+        values = {
+            "length": rng.integers(1, 4, m).astype(float),
+            "mu_max": rng.integers(0, 4, m) / 4.0,
+            "velocity_margin_deg": rng.integers(0, 3, m).astype(float),
+            "max_normal_force": rng.integers(1, 4, m).astype(float),
+            "max_abs_joint_torque": rng.integers(1, 4, m).astype(float),
+            "mean_inverse_mu": rng.integers(1, 5, m) / 2.0,
+        }
+        src = np.array([p[0] for p in pairs])
+        dst = np.array([p[1] for p in pairs])
+        g = route_graph(n, src, dst, **values)
+        # the graph sorts its edges: brute force on its own arrays
+        gv = {k: np.asarray(getattr(g, k)) for k in values}
+        edges = {(int(a), int(b)): e for e, (a, b) in enumerate(zip(g.src, g.dst, strict=True))}
+        paths = simple_paths(n, edges, 0, n - 1)
+        for objective in OBJECTIVES:
+            if not paths:
+                with pytest.raises(NoPathError):
+                    best_route(g, objective, 0, n - 1)
+                continue
+            r = best_route(g, objective, 0, n - 1)
+            assert r.nodes[0] == 0 and r.nodes[-1] == n - 1
+            np.testing.assert_array_equal(g.src[r.edges], r.nodes[:-1])
+            np.testing.assert_array_equal(g.dst[r.edges], r.nodes[1:])
+            best, best_len = lexicographic_optimum(gv, objective, paths)
+            assert r.value == pytest.approx(best, abs=1e-12), objective
+            if best_len is not None:
+                assert gv["length"][r.edges].sum() == pytest.approx(best_len), objective
+            checked += 1
+    assert checked > 300
+
+
+def independent_grid_graph(
+    scene: Scene, maps: MapSet, sheet: str, mu: float
+) -> tuple[dict[tuple[int, int], int], dict[str, NDArray[Any]]]:
+    """The planner's graph rebuilt the slow, obvious way: a loop over cells and moves, one
+    engine call per (cell, direction)."""
+    valid = maps.sheets[sheet].valid
+    t1, t2 = maps.theta1_deg, maps.theta2_deg
+    step = np.array([t1[1] - t1[0], t2[1] - t2[0]])
+    cells = [tuple(c) for c in np.argwhere(valid)]
+    index = {c: k for k, c in enumerate(cells)}
+    cache: dict[tuple[tuple[int, int], int], Any] = {}
+
+    def at(c: tuple[int, int], d: int) -> Any:
+        if (c, d) not in cache:
+            w = np.array(MOVES[d], dtype=float) * step
+            th = np.radians([t1[c[0]], t2[c[1]]])
+            cache[(c, d)] = analyse(scene, th, sheet=sheet, mu=mu, joint_velocity=w)
+        return cache[(c, d)]
+
+    edges: dict[tuple[int, int], int] = {}
+    cols: dict[str, list[float]] = {k: [] for k in ("length", "mu", "margin", "force", "torque")}
+    cols["inv"] = []
+    for c in cells:
+        for d, (di, dj) in enumerate(MOVES):
+            b = (c[0] + di, c[1] + dj)
+            if b not in index:
+                continue
+            ra, rb = at(c, d), at(b, d)
+            edges[(index[c], index[b])] = len(cols["length"])
+            cols["length"].append(float(np.hypot(di * step[0], dj * step[1])))
+            cols["mu"].append(min(float(ra.mu_max), float(rb.mu_max)))
+            cols["margin"].append(min(float(ra.velocity_margin_deg), float(rb.velocity_margin_deg)))
+            cols["force"].append(max(ra.normal_forces.max(), rb.normal_forces.max()))
+            cols["torque"].append(
+                max(np.abs(ra.joint_torques).max(), np.abs(rb.joint_torques).max())
+            )
+            cols["inv"].append(0.5 * (1 / float(ra.mu_max) + 1 / float(rb.mu_max)))
+    return edges, {k: np.array(v) for k, v in cols.items()} | {"cells": np.array(cells)}
+
+
+@pytest.mark.parametrize("mu", [0.0, 0.2])
+def test_plans_are_optimal_against_brute_force_on_a_small_grid(
+    scene: Scene, small_maps: MapSet, mu: float
+) -> None:
+    edges, v = independent_grid_graph(scene, small_maps, "+", mu)
+    cells = v["cells"]
+    n = cells.shape[0]
+    assert n > 40 and len(edges) > 200  # the window really has room for detours
+    pairs = np.array(list(edges))
+    src, dst = pairs[:, 0], pairs[:, 1]
+    t1, t2 = small_maps.theta1_deg, small_maps.theta2_deg
+    s = int(np.flatnonzero((t1[cells[:, 0]] == START[0]) & (t2[cells[:, 1]] == START[1]))[0])
+    g = int(np.flatnonzero((t1[cells[:, 0]] == GOAL[0]) & (t2[cells[:, 1]] == GOAL[1]))[0])
+    paths = plan_paths(
+        scene, small_maps, start_deg=START, goal_deg=GOAL, objectives=OBJECTIVES, mu=mu
+    )
+    length = v["length"]
+    refs = {
+        "length": bellman_ford(n, src, dst, length, s)[g],
+        "mean-mu": bellman_ford(n, src, dst, length * v["inv"], s)[g],
+    }
+    lex = {}
+    for objective, key, sign in (
+        ("mu", "mu", 1),
+        ("margin", "margin", 1),
+        ("force", "force", -1),
+        ("torque", "torque", -1),
+    ):
+        best = sign * widest(n, src, dst, sign * v[key], s)[g]
+        refs[objective] = best
+        ok = sign * v[key] >= sign * best
+        lex[objective] = bellman_ford(n, src[ok], dst[ok], length[ok], s)[g]
+    for objective, p in paths.items():
+        assert p.objective_value == pytest.approx(refs[objective], rel=1e-12), objective
+        if objective in lex:
+            assert p.length_deg == pytest.approx(lex[objective], rel=1e-12), objective
+        # the optimised value is also what the path's waypoints say
+        field = planning.OBJECTIVE_FIELDS[objective]
+        assert getattr(p, field) == p.objective_value
+    # the bottleneck objectives are not all the same path as the shortest one
+    assert paths["margin"].length_deg > paths["length"].length_deg
+
+
+def test_path_summary_is_the_extreme_of_its_waypoints(scene: Scene, maps101: MapSet) -> None:
+    paths = plan_paths(
+        scene, maps101, start_deg=START, goal_deg=GOAL, objectives=OBJECTIVES, mu=0.1
+    )
+    for p in paths.values():
+        assert p.min_mu_max == p.mu_max.min()
+        assert p.min_velocity_margin_deg == p.velocity_margin_deg.min()
+        assert p.max_normal_force == p.normal_forces.max()
+        assert p.max_abs_joint_torque == np.abs(p.joint_torques).max()
+        steps = np.diff(p.cells, axis=0)
+        assert np.all(np.abs(steps).max(axis=1) == 1)  # 8-connected moves
+        assert p.length_deg == pytest.approx(np.hypot(*np.diff(p.theta_deg, axis=0).T).sum())
+        assert np.all(maps101.sheets["+"].valid[p.cells[:, 0], p.cells[:, 1]])
+        assert min(p.mu_max.min(), 1.0) <= p.mean_mu_max
+    # the objectives beat each other where they should
+    assert paths["length"].length_deg <= min(q.length_deg for q in paths.values())
+    assert paths["mu"].min_mu_max >= max(q.min_mu_max for q in paths.values())
+    assert paths["force"].max_normal_force <= min(q.max_normal_force for q in paths.values())
+
+
+def test_waypoint_mechanics_are_for_the_direction_of_motion(scene: Scene, maps101: MapSet) -> None:
+    p = plan_path(scene, maps101, start_deg=START, goal_deg=GOAL, objective="mu", mu=0.2)
+    th = p.theta_deg
+    steps = np.diff(th, axis=0)
+    for k in range(p.n_waypoints):
+        dirs = [steps[max(k - 1, 0)], steps[min(k, p.n_waypoints - 2)]]
+        rs = [analyse(scene, np.radians(th[k]), sheet="+", mu=0.2, joint_velocity=d) for d in dirs]
+        assert p.mu_max[k] == pytest.approx(min(float(r.mu_max) for r in rs), rel=1e-12)
+        assert p.velocity_margin_deg[k] == pytest.approx(
+            min(float(r.velocity_margin_deg) for r in rs), rel=1e-12
+        )
+        worst = max(rs, key=lambda r: r.normal_forces.max())
+        np.testing.assert_allclose(p.normal_forces[k], worst.normal_forces, rtol=1e-12)
+        np.testing.assert_allclose(p.tangential_forces[k], worst.tangential_forces, rtol=1e-12)
+    # at mu > 0 the forces depend on the direction: the frictionless ones differ
+    r0 = analyse(scene, np.radians(th), sheet="+", mu=0.0)
+    assert np.abs(p.normal_forces - r0.normal_forces).max() > 1e-3
+
+
+def test_nominal_mode_reproduces_the_papers_fixed_direction_maps(
+    scene: Scene, maps101: MapSet
+) -> None:
+    p = plan_path(
+        scene, maps101, start_deg=START, goal_deg=GOAL, objective="mu", direction="nominal"
+    )
+    sm = maps101.sheets["+"]
+    np.testing.assert_allclose(p.mu_max, sm.mu_max[p.cells[:, 0], p.cells[:, 1]], rtol=1e-12)
+    np.testing.assert_allclose(
+        p.velocity_margin_deg, sm.velocity_margin_deg[p.cells[:, 0], p.cells[:, 1]], rtol=1e-12
+    )
+    # Direction matters: the fixed-direction optimum is optimistic about its own path, and
+    # the direction-aware optimum differs from it.
+    honest = path_measures(scene, p.theta_deg, sheet="+")
+    assert honest.min_mu_max < p.min_mu_max
+    q = plan_path(scene, maps101, start_deg=START, goal_deg=GOAL, objective="mu")
+    assert q.min_mu_max >= honest.min_mu_max
+    assert not np.array_equal(p.cells, q.cells)
+
+
+def test_plan_paths_shares_work_but_equals_plan_path(scene: Scene, small_maps: MapSet) -> None:
+    both = plan_paths(scene, small_maps, start_deg=START, goal_deg=GOAL, objectives=("mu", "mu"))
+    assert list(both) == ["mu"]
+    one = plan_path(scene, small_maps, start_deg=START, goal_deg=GOAL, objective="mu")
+    np.testing.assert_array_equal(both["mu"].cells, one.cells)
+
+
+def test_start_equal_to_goal_is_a_one_waypoint_path(scene: Scene, small_maps: MapSet) -> None:
+    p = plan_path(scene, small_maps, start_deg=START, goal_deg=(105.3, 74.6), objective="mu")
+    assert p.n_waypoints == 1 and p.length_deg == 0.0
+    assert p.theta_deg.tolist() == [list(START)]
+    assert p.verified_samples == 1
+    r = analyse(scene, np.radians(START), sheet="+")
+    assert p.min_mu_max == pytest.approx(float(r.mu_max), rel=1e-12)
+
+
+def test_start_and_goal_snap_to_the_nearest_valid_cells(scene: Scene, small_maps: MapSet) -> None:
+    p = plan_path(scene, small_maps, start_deg=(105.9, 75.4), goal_deg=(129.2, 110.8))
+    assert p.theta_deg[0].tolist() == [105.0, 75.0] and p.theta_deg[-1].tolist() == [130.0, 110.0]
+    assert p.start_deg.tolist() == [105.9, 75.4]
+    # angles are on a torus: 360 degrees more is the same configuration
+    q = plan_path(scene, small_maps, start_deg=(465.0, 75.0), goal_deg=GOAL)
+    np.testing.assert_array_equal(
+        q.cells, plan_path(scene, small_maps, start_deg=START, goal_deg=GOAL).cells
+    )
+
+
+def test_plan_json_document(scene: Scene, small_maps: MapSet) -> None:
+    p = plan_path(scene, small_maps, start_deg=START, goal_deg=GOAL, objective="mean-mu")
+    doc = json.loads(json.dumps(p.to_dict(), allow_nan=False))
+    for key in (
+        "sheet",
+        "objective",
+        "length_deg",
+        "min_mu_max",
+        "mean_mu_max",
+        "min_velocity_margin_deg",
+        "max_normal_force",
+        "max_abs_joint_torque",
+        "verified_samples",
+    ):
+        assert key in doc
+    assert doc["sheet"] == "+" and doc["objective"] == "mean-mu"
+    assert len(doc["waypoints"]) == p.n_waypoints
+    w = doc["waypoints"][3]
+    assert set(w) >= {
+        "theta_deg",
+        "pose",
+        "normal_forces",
+        "mu_max",
+        "velocity_margin_deg",
+        "joint_torques",
+    }
+    assert w["pose"][2] == pytest.approx(p.pose[3, 2])  # phi in degrees
+    assert abs(w["pose"][2]) < 180
+    assert planning._json_float(float("inf")) is None
+
+
+# ----------------------------------------------------------------------------
+# constraints
+# ----------------------------------------------------------------------------
+
+
+def test_constraints_hold_everywhere_along_the_path(scene: Scene, maps101: MapSet) -> None:
+    free = plan_path(scene, maps101, start_deg=START, goal_deg=GOAL, objective="length")
+    best_mu = plan_path(scene, maps101, start_deg=START, goal_deg=GOAL, objective="mu")
+    limit = 0.5 * (free.min_mu_max + best_mu.min_mu_max)
+    assert free.min_mu_max < limit
+    p = plan_path(scene, maps101, start_deg=START, goal_deg=GOAL, objective="length", min_mu=limit)
+    assert p.min_mu_max >= limit and p.length_deg >= free.length_deg
+    assert p.constraints == {"min_mu": limit}
+    f = plan_path(scene, maps101, start_deg=START, goal_deg=GOAL, objective="mu", max_force=12.0)
+    assert f.max_normal_force <= 12.0
+
+
+def test_unsatisfiable_constraint_names_itself_and_the_best_value(
+    scene: Scene, maps101: MapSet
+) -> None:
+    best = plan_path(scene, maps101, start_deg=START, goal_deg=GOAL, objective="mu").min_mu_max
+    with pytest.raises(PlanningError, match="min_mu") as exc:
+        plan_path(scene, maps101, start_deg=START, goal_deg=GOAL, min_mu=best + 0.01)
+    assert f"{best:.6g}" in str(exc.value)
+    assert not isinstance(exc.value, NoPathError)
+    low = plan_path(scene, maps101, start_deg=START, goal_deg=GOAL, objective="force")
+    with pytest.raises(PlanningError, match="max_force") as exc:
+        plan_path(
+            scene,
+            maps101,
+            start_deg=START,
+            goal_deg=GOAL,
+            max_force=low.max_normal_force * 0.99,
+            min_margin=0.0,
+        )
+    msg = str(exc.value)
+    assert f"{low.max_normal_force:.6g}" in msg and "min_margin" not in msg
+
+
+# ----------------------------------------------------------------------------
+# errors
+# ----------------------------------------------------------------------------
+
+
+def test_invalid_start_says_label_reason_and_nearest_valid(scene: Scene, maps101: MapSet) -> None:
+    with pytest.raises(PlanningError) as exc:
+        plan_path(scene, maps101, start_deg=(105, 75), goal_deg=GOAL, sheet="-")
+    msg = str(exc.value)
+    assert "unstable" in msg and "c_n of contact 1" in msg and "nearest valid" in msg
+    assert "valid on sheet '+'" in msg
+    with pytest.raises(PlanningError) as exc:
+        plan_path(scene, maps101, start_deg=(60, 140), goal_deg=GOAL)
+    msg = str(exc.value)
+    assert msg.startswith("start (60, 140) is not a valid grasp")
+    assert "infeasible" in msg and "nearest valid configuration on the grid: (" in msg
+    with pytest.raises(PlanningError, match=r"goal .* not a valid grasp"):
+        plan_path(scene, maps101, start_deg=START, goal_deg=(160, 40))
+    with pytest.raises(PlanningError, match="outside the map window"):
+        plan_path(scene, maps101, start_deg=START, goal_deg=(250, 110))
+
+
+def test_goal_on_the_other_sheet_is_no_path(scene: Scene, maps101: MapSet) -> None:
+    minus = maps101.sheets["-"].valid & ~maps101.sheets["+"].valid
+    i, j = np.argwhere(minus)[0]
+    goal = (maps101.theta1_deg[i], maps101.theta2_deg[j])
+    with pytest.raises(NoPathError, match="sheet '-'"):
+        plan_path(scene, maps101, start_deg=START, goal_deg=goal)
+
+
+def test_different_components_is_no_path(scene: Scene) -> None:
+    maps = compute_maps(scene, grid=256, workers=1)
+    from scipy import ndimage
+
+    comp, n = ndimage.label(maps.sheets["+"].valid, structure=np.ones((3, 3)))
+    sizes = np.bincount(comp.ravel())
+    assert n > 1
+    small = int(np.argmin(np.where(np.arange(n + 1) == 0, 10**9, sizes)))
+    i, j = np.argwhere(comp == small)[0]
+    start = (maps.theta1_deg[i], maps.theta2_deg[j])
+    with pytest.raises(NoPathError, match="different connected components"):
+        plan_path(scene, maps, start_deg=start, goal_deg=GOAL)
+
+
+# ----------------------------------------------------------------------------
+# dense verification and replanning
+# ----------------------------------------------------------------------------
+
+
+def _with_invalid(monkeypatch: pytest.MonkeyPatch, bad: Any) -> None:
+    """Make the planner's dense check see extra invalid configurations (a thin sliver the
+    grid does not resolve) where ``bad(theta_deg) `` is True."""
+    real = planning.grasp_labels
+
+    def fake(scene: Scene, theta: Any, **kw: Any) -> NDArray[np.int8]:
+        lab = np.array(real(scene, theta, **kw))
+        lab[bad(np.degrees(theta))] = 3
+        return lab
+
+    monkeypatch.setattr(planning, "grasp_labels", fake)
+
+
+def test_a_segment_crossing_an_invalid_sliver_is_removed_and_replanned(
+    scene: Scene, maps101: MapSet, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    p0 = plan_path(scene, maps101, start_deg=START, goal_deg=GOAL, objective="length")
+    assert p0.replans == 0
+    mid = 0.5 * (p0.theta_deg[6] + p0.theta_deg[7])  # between two cells, 0.5+ deg from both
+
+    def blob(th: NDArray[np.float64]) -> NDArray[np.bool_]:
+        return np.hypot(*(th - mid).T) < 0.3
+
+    _with_invalid(monkeypatch, blob)
+    p = plan_path(scene, maps101, start_deg=START, goal_deg=GOAL, objective="length")
+    assert p.replans >= 1
+    t = np.linspace(0, 1, 201)
+    seg = p.theta_deg[:-1, None] + t[None, :, None] * np.diff(p.theta_deg, axis=0)[:, None]
+    assert not blob(seg.reshape(-1, 2)).any()
+    assert p.length_deg >= p0.length_deg - 1e-12
+
+
+def test_a_sliver_wall_across_the_band_fails_verification(
+    scene: Scene, maps101: MapSet, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # theta1 = 118.5 +/- 0.3 lies strictly between grid columns 118 and 119 (step 1 deg)
+    _with_invalid(monkeypatch, lambda th: np.abs(th[..., 0] - 118.5) < 0.3)
+    with pytest.raises(VerificationError, match="replans"):
+        plan_path(scene, maps101, start_deg=START, goal_deg=GOAL)
+
+
+def test_cells_the_engine_rejects_are_removed(scene: Scene, small_maps: MapSet) -> None:
+    # The band bends between these two cells: the true shortest path is longer than the
+    # straight diagonal, whose cells are not valid.
+    start, goal = (100.0, 72.5), (112.5, 85.0)
+    truth = plan_path(scene, small_maps, start_deg=start, goal_deg=goal)
+    sm = small_maps.sheets["+"]
+    diagonal = (np.arange(6), np.arange(6) + 1)  # cell indices from start to goal
+    assert not sm.valid[diagonal].all()
+    label = sm.label.copy()
+    label[diagonal] = VALID  # a corrupted map with a shortcut
+    bad = replace(small_maps, sheets={**small_maps.sheets, "+": replace(sm, label=label)})
+    p = plan_path(scene, bad, start_deg=start, goal_deg=goal)
+    assert p.replans >= 1
+    assert np.all(grasp_labels(scene, np.radians(p.theta_deg), sheet="+") == VALID)
+    assert p.length_deg == pytest.approx(truth.length_deg)
+    assert truth.length_deg > 5 * np.hypot(2.5, 2.5) + 1e-9
+
+
+def test_samples_per_step_sets_the_density(scene: Scene, small_maps: MapSet) -> None:
+    p = plan_path(scene, small_maps, start_deg=START, goal_deg=GOAL, samples_per_step=25)
+    assert p.verified_samples == 25 * (p.n_waypoints - 1) + 1
+    q = plan_path(scene, small_maps, start_deg=START, goal_deg=GOAL)
+    assert q.verified_samples == 10 * (q.n_waypoints - 1) + 1
+
+
+def test_route_graph_rejects_bad_input() -> None:
+    from dexplan.errors import ConfigurationError
+
+    with pytest.raises(ConfigurationError, match="parallel"):
+        route_graph(2, [0, 0], [1, 1], length=[1, 1])
+    with pytest.raises(ConfigurationError, match="self loops"):
+        route_graph(2, [0], [0], length=[1])
+    g = route_graph(3, [0], [1], length=[1])
+    with pytest.raises(ConfigurationError, match="objective"):
+        best_route(g, "speed", 0, 1)
+    with pytest.raises(NoPathError):
+        best_route(g, "length", 0, 2)
+    assert list(itertools.chain(best_route(g, "length", 1, 1).nodes)) == [1]
