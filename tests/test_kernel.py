@@ -96,9 +96,9 @@ def assert_maps_match(got: MapSet, ref: MapSet) -> None:
             f"sheet {sheet}: {int(bad.sum())} label/solvability mismatches in {npts} points"
         )
         for i, j in np.argwhere(bad):
-            assert _near_boundary(r.label, g.label, i, j) or _near_boundary(
-                r_solv, g_solv, i, j
-            ), f"sheet {sheet}: label mismatch at {(i, j)} away from any boundary"
+            assert _near_boundary(r.label, g.label, i, j) or _near_boundary(r_solv, g_solv, i, j), (
+                f"sheet {sheet}: label mismatch at {(i, j)} away from any boundary"
+            )
         keep = ~bad
         _assert_mu_max_match(g.mu_max[keep], r.mu_max[keep], f"sheet {sheet} mu_max")
         for name in FLOAT_FIELDS:
@@ -117,9 +117,7 @@ def assert_maps_match(got: MapSet, ref: MapSet) -> None:
             if not fin.any():
                 continue
             scale = max(1.0, float(np.percentile(np.abs(b[fin]), 99)))
-            np.testing.assert_allclose(
-                a[fin], b[fin], rtol=RTOL, atol=1e-12 * scale, err_msg=where
-            )
+            np.testing.assert_allclose(a[fin], b[fin], rtol=RTOL, atol=1e-12 * scale, err_msg=where)
 
 
 # ----------------------------------------------------------------------------
@@ -183,7 +181,9 @@ def test_worked_example_point(scene: Scene) -> None:
     np.testing.assert_allclose(p.det_wn[0, 0], 0.7088, atol=1e-4)
     np.testing.assert_allclose(p.pose[0, 0], [-0.0120, 1.5092, -8.949], atol=1e-3)
     np.testing.assert_allclose(m.pose[0, 0], [-0.0620, 1.3956, 10.643], atol=1e-3)
-    np.testing.assert_allclose(p.frictionless_normal_forces[0, 0], [1.0471, 10.3520, 1.0471], atol=1e-4)
+    np.testing.assert_allclose(
+        p.frictionless_normal_forces[0, 0], [1.0471, 10.3520, 1.0471], atol=1e-4
+    )
     np.testing.assert_allclose(p.normal_forces[0, 0], [5.6696, 12.8856, 1.1216], atol=1e-4)
     np.testing.assert_allclose(p.tangential_forces[0, 0], [1.7009, -3.8657, 0.3365], atol=1e-4)
     np.testing.assert_allclose(p.joint_torques[0, 0], [6.9639, -1.0173], atol=1e-4)

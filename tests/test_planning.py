@@ -167,50 +167,54 @@ def test_best_route_matches_exhaustive_enumeration_on_random_graphs() -> None:
 
 
 def independent_grid_graph(
-    scene: Scene, maps: MapSet, sheet: str, mu: float
+    scene: Scene, maps: MapSet, sheet: str, mu: float, connectivity: int
 ) -> tuple[dict[tuple[int, int], int], dict[str, NDArray[Any]]]:
     """The planner's graph rebuilt the slow, obvious way: a loop over cells and moves, one
-    engine call per (cell, direction)."""
+    engine call per (point, direction); a knight move also at its midpoint."""
     valid = maps.sheets[sheet].valid
     t1, t2 = maps.theta1_deg, maps.theta2_deg
     step = np.array([t1[1] - t1[0], t2[1] - t2[0]])
     cells = [tuple(c) for c in np.argwhere(valid)]
     index = {c: k for k, c in enumerate(cells)}
-    cache: dict[tuple[tuple[int, int], int], Any] = {}
 
-    def at(c: tuple[int, int], d: int) -> Any:
-        if (c, d) not in cache:
-            w = np.array(MOVES[d], dtype=float) * step
-            th = np.radians([t1[c[0]], t2[c[1]]])
-            cache[(c, d)] = analyse(scene, th, sheet=sheet, mu=mu, joint_velocity=w)
-        return cache[(c, d)]
+    def at(point: NDArray[Any], w: NDArray[Any]) -> Any:
+        return analyse(scene, np.radians(point), sheet=sheet, mu=mu, joint_velocity=w)
 
     edges: dict[tuple[int, int], int] = {}
     cols: dict[str, list[float]] = {k: [] for k in ("length", "mu", "margin", "force", "torque")}
     cols["inv"] = []
     for c in cells:
-        for d, (di, dj) in enumerate(MOVES):
+        for di, dj in MOVES[connectivity]:
             b = (c[0] + di, c[1] + dj)
             if b not in index:
                 continue
-            ra, rb = at(c, d), at(b, d)
+            w = np.array([di, dj], dtype=float) * step
+            pa = np.array([t1[c[0]], t2[c[1]]])
+            ends = [at(pa, w), at(pa + w, w)]
+            rs = list(ends)
+            if max(abs(di), abs(dj)) == 2:
+                rm = at(pa + 0.5 * w, w)
+                if int(rm.label) != 4:
+                    continue
+                rs.append(rm)
             edges[(index[c], index[b])] = len(cols["length"])
-            cols["length"].append(float(np.hypot(di * step[0], dj * step[1])))
-            cols["mu"].append(min(float(ra.mu_max), float(rb.mu_max)))
-            cols["margin"].append(min(float(ra.velocity_margin_deg), float(rb.velocity_margin_deg)))
-            cols["force"].append(max(ra.normal_forces.max(), rb.normal_forces.max()))
-            cols["torque"].append(
-                max(np.abs(ra.joint_torques).max(), np.abs(rb.joint_torques).max())
+            cols["length"].append(float(np.hypot(*w)))
+            cols["mu"].append(min(float(r.mu_max) for r in rs))
+            cols["margin"].append(min(float(r.velocity_margin_deg) for r in rs))
+            cols["force"].append(max(float(r.normal_forces.max()) for r in rs))
+            cols["torque"].append(max(float(np.abs(r.joint_torques).max()) for r in rs))
+            inv = [1 / float(r.mu_max) for r in rs]
+            cols["inv"].append(
+                0.5 * (inv[0] + inv[1]) if len(rs) == 2 else 0.25 * (inv[0] + inv[1] + 2 * inv[2])
             )
-            cols["inv"].append(0.5 * (1 / float(ra.mu_max) + 1 / float(rb.mu_max)))
     return edges, {k: np.array(v) for k, v in cols.items()} | {"cells": np.array(cells)}
 
 
-@pytest.mark.parametrize("mu", [0.0, 0.2])
+@pytest.mark.parametrize(("mu", "connectivity"), [(0.0, 8), (0.2, 8), (0.0, 16), (0.2, 16)])
 def test_plans_are_optimal_against_brute_force_on_a_small_grid(
-    scene: Scene, small_maps: MapSet, mu: float
+    scene: Scene, small_maps: MapSet, mu: float, connectivity: int
 ) -> None:
-    edges, v = independent_grid_graph(scene, small_maps, "+", mu)
+    edges, v = independent_grid_graph(scene, small_maps, "+", mu, connectivity)
     cells = v["cells"]
     n = cells.shape[0]
     assert n > 40 and len(edges) > 200  # the window really has room for detours
@@ -220,7 +224,14 @@ def test_plans_are_optimal_against_brute_force_on_a_small_grid(
     s = int(np.flatnonzero((t1[cells[:, 0]] == START[0]) & (t2[cells[:, 1]] == START[1]))[0])
     g = int(np.flatnonzero((t1[cells[:, 0]] == GOAL[0]) & (t2[cells[:, 1]] == GOAL[1]))[0])
     paths = plan_paths(
-        scene, small_maps, start_deg=START, goal_deg=GOAL, objectives=OBJECTIVES, mu=mu
+        scene,
+        small_maps,
+        start_deg=START,
+        goal_deg=GOAL,
+        objectives=OBJECTIVES,
+        mu=mu,
+        smooth=False,
+        connectivity=connectivity,
     )
     length = v["length"]
     refs = {
@@ -249,20 +260,42 @@ def test_plans_are_optimal_against_brute_force_on_a_small_grid(
     assert paths["margin"].length_deg > paths["length"].length_deg
 
 
-def test_path_summary_is_the_extreme_of_its_waypoints(scene: Scene, maps101: MapSet) -> None:
+@pytest.mark.parametrize("smooth", [False, True])
+def test_path_summary_is_the_extreme_of_its_waypoints(
+    scene: Scene, maps101: MapSet, smooth: bool
+) -> None:
     paths = plan_paths(
-        scene, maps101, start_deg=START, goal_deg=GOAL, objectives=OBJECTIVES, mu=0.1
+        scene,
+        maps101,
+        start_deg=START,
+        goal_deg=GOAL,
+        objectives=OBJECTIVES,
+        mu=0.1,
+        smooth=smooth,
     )
     for p in paths.values():
+        assert p.smoothed == smooth
         assert p.min_mu_max == p.mu_max.min()
         assert p.min_velocity_margin_deg == p.velocity_margin_deg.min()
         assert p.max_normal_force == p.normal_forces.max()
         assert p.max_abs_joint_torque == np.abs(p.joint_torques).max()
-        steps = np.diff(p.cells, axis=0)
-        assert np.all(np.abs(steps).max(axis=1) == 1)  # 8-connected moves
-        assert p.length_deg == pytest.approx(np.hypot(*np.diff(p.theta_deg, axis=0).T).sum())
-        assert np.all(maps101.sheets["+"].valid[p.cells[:, 0], p.cells[:, 1]])
+        seg = np.hypot(*np.diff(p.theta_deg, axis=0).T)
+        assert p.length_deg == pytest.approx(seg.sum())
+        if not smooth:
+            # grid moves (steps of 1 deg here), knight moves split at their midpoints
+            steps = {tuple(s) for s in np.abs(np.diff(p.theta_deg, axis=0)).round(9).tolist()}
+            assert steps <= {(1, 0), (0, 1), (1, 1), (1, 0.5), (0.5, 1)}
+            assert (1, 0.5) in steps or (0.5, 1) in steps
+            on_grid = np.all(p.theta_deg == p.theta_deg.round(), axis=1)
+            c = p.cells[on_grid]
+            assert np.all(maps101.sheets["+"].valid[c[:, 0], c[:, 1]])
+        else:
+            assert seg.max() <= np.sqrt(2.0) + 1e-9  # at most one (diagonal) grid step
+        lab = grasp_labels(scene, np.radians(p.theta_deg), sheet="+")
+        assert np.all(lab == VALID)
         assert min(p.mu_max.min(), 1.0) <= p.mean_mu_max
+    if smooth:
+        return
     # the objectives beat each other where they should
     assert paths["length"].length_deg <= min(q.length_deg for q in paths.values())
     assert paths["mu"].min_mu_max >= max(q.min_mu_max for q in paths.values())
@@ -292,7 +325,14 @@ def test_nominal_mode_reproduces_the_papers_fixed_direction_maps(
     scene: Scene, maps101: MapSet
 ) -> None:
     p = plan_path(
-        scene, maps101, start_deg=START, goal_deg=GOAL, objective="mu", direction="nominal"
+        scene,
+        maps101,
+        start_deg=START,
+        goal_deg=GOAL,
+        objective="mu",
+        direction="nominal",
+        smooth=False,
+        connectivity=8,
     )
     sm = maps101.sheets["+"]
     np.testing.assert_allclose(p.mu_max, sm.mu_max[p.cells[:, 0], p.cells[:, 1]], rtol=1e-12)
@@ -303,7 +343,10 @@ def test_nominal_mode_reproduces_the_papers_fixed_direction_maps(
     # the direction-aware optimum differs from it.
     honest = path_measures(scene, p.theta_deg, sheet="+")
     assert honest.min_mu_max < p.min_mu_max
-    q = plan_path(scene, maps101, start_deg=START, goal_deg=GOAL, objective="mu")
+    q = plan_path(
+        scene, maps101, start_deg=START, goal_deg=GOAL, objective="mu", smooth=False,
+        connectivity=8,
+    )  # fmt: skip
     assert q.min_mu_max >= honest.min_mu_max
     assert not np.array_equal(p.cells, q.cells)
 
@@ -372,12 +415,16 @@ def test_plan_json_document(scene: Scene, small_maps: MapSet) -> None:
 
 
 def test_constraints_hold_everywhere_along_the_path(scene: Scene, maps101: MapSet) -> None:
-    free = plan_path(scene, maps101, start_deg=START, goal_deg=GOAL, objective="length")
-    best_mu = plan_path(scene, maps101, start_deg=START, goal_deg=GOAL, objective="mu")
+    free = plan_path(scene, maps101, start_deg=START, goal_deg=GOAL, smooth=False)
+    best_mu = plan_path(
+        scene, maps101, start_deg=START, goal_deg=GOAL, objective="mu", smooth=False
+    )
     limit = 0.5 * (free.min_mu_max + best_mu.min_mu_max)
     assert free.min_mu_max < limit
-    p = plan_path(scene, maps101, start_deg=START, goal_deg=GOAL, objective="length", min_mu=limit)
+    p = plan_path(scene, maps101, start_deg=START, goal_deg=GOAL, min_mu=limit, smooth=False)
     assert p.min_mu_max >= limit and p.length_deg >= free.length_deg
+    q = plan_path(scene, maps101, start_deg=START, goal_deg=GOAL, min_mu=limit)
+    assert q.min_mu_max >= limit and q.length_deg <= p.length_deg
     assert p.constraints == {"min_mu": limit}
     f = plan_path(scene, maps101, start_deg=START, goal_deg=GOAL, objective="mu", max_force=12.0)
     assert f.max_normal_force <= 12.0
@@ -386,12 +433,14 @@ def test_constraints_hold_everywhere_along_the_path(scene: Scene, maps101: MapSe
 def test_unsatisfiable_constraint_names_itself_and_the_best_value(
     scene: Scene, maps101: MapSet
 ) -> None:
-    best = plan_path(scene, maps101, start_deg=START, goal_deg=GOAL, objective="mu").min_mu_max
+    best = plan_path(
+        scene, maps101, start_deg=START, goal_deg=GOAL, objective="mu", smooth=False
+    ).min_mu_max
     with pytest.raises(PlanningError, match="min_mu") as exc:
         plan_path(scene, maps101, start_deg=START, goal_deg=GOAL, min_mu=best + 0.01)
     assert f"{best:.6g}" in str(exc.value)
     assert not isinstance(exc.value, NoPathError)
-    low = plan_path(scene, maps101, start_deg=START, goal_deg=GOAL, objective="force")
+    low = plan_path(scene, maps101, start_deg=START, goal_deg=GOAL, objective="force", smooth=False)
     with pytest.raises(PlanningError, match="max_force") as exc:
         plan_path(
             scene,
@@ -470,20 +519,24 @@ def _with_invalid(monkeypatch: pytest.MonkeyPatch, bad: Any) -> None:
 def test_a_segment_crossing_an_invalid_sliver_is_removed_and_replanned(
     scene: Scene, maps101: MapSet, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    p0 = plan_path(scene, maps101, start_deg=START, goal_deg=GOAL, objective="length")
+    p0 = plan_path(scene, maps101, start_deg=START, goal_deg=GOAL, smooth=False)
     assert p0.replans == 0
     mid = 0.5 * (p0.theta_deg[6] + p0.theta_deg[7])  # between two cells, 0.5+ deg from both
 
     def blob(th: NDArray[np.float64]) -> NDArray[np.bool_]:
-        return np.hypot(*(th - mid).T) < 0.3
+        return np.hypot(th[..., 0] - mid[0], th[..., 1] - mid[1]) < 0.3
 
     _with_invalid(monkeypatch, blob)
-    p = plan_path(scene, maps101, start_deg=START, goal_deg=GOAL, objective="length")
+    p = plan_path(scene, maps101, start_deg=START, goal_deg=GOAL, smooth=False)
     assert p.replans >= 1
-    t = np.linspace(0, 1, 201)
-    seg = p.theta_deg[:-1, None] + t[None, :, None] * np.diff(p.theta_deg, axis=0)[:, None]
-    assert not blob(seg.reshape(-1, 2)).any()
     assert p.length_deg >= p0.length_deg - 1e-12
+    # the straightened path steers clear of the sliver too (its pieces are checked densely)
+    q = plan_path(scene, maps101, start_deg=START, goal_deg=GOAL)
+    t = np.linspace(0, 1, 201)
+    for path in (p, q):
+        th = path.theta_deg
+        seg = th[:-1, None] + t[None, :, None] * np.diff(th, axis=0)[:, None]
+        assert not blob(seg.reshape(-1, 2)).any()
 
 
 def test_a_sliver_wall_across_the_band_fails_verification(
@@ -499,18 +552,44 @@ def test_cells_the_engine_rejects_are_removed(scene: Scene, small_maps: MapSet) 
     # The band bends between these two cells: the true shortest path is longer than the
     # straight diagonal, whose cells are not valid.
     start, goal = (100.0, 72.5), (112.5, 85.0)
-    truth = plan_path(scene, small_maps, start_deg=start, goal_deg=goal)
+    truth = plan_path(scene, small_maps, start_deg=start, goal_deg=goal, smooth=False)
     sm = small_maps.sheets["+"]
     diagonal = (np.arange(6), np.arange(6) + 1)  # cell indices from start to goal
     assert not sm.valid[diagonal].all()
     label = sm.label.copy()
     label[diagonal] = VALID  # a corrupted map with a shortcut
     bad = replace(small_maps, sheets={**small_maps.sheets, "+": replace(sm, label=label)})
-    p = plan_path(scene, bad, start_deg=start, goal_deg=goal)
+    p = plan_path(scene, bad, start_deg=start, goal_deg=goal, smooth=False)
     assert p.replans >= 1
     assert np.all(grasp_labels(scene, np.radians(p.theta_deg), sheet="+") == VALID)
     assert p.length_deg == pytest.approx(truth.length_deg)
     assert truth.length_deg > 5 * np.hypot(2.5, 2.5) + 1e-9
+
+
+def test_straightening_never_worsens_the_objective_or_a_constraint(
+    scene: Scene, maps101: MapSet
+) -> None:
+    kw: dict[str, Any] = {"start_deg": START, "goal_deg": GOAL, "objectives": OBJECTIVES}
+    grid = plan_paths(scene, maps101, smooth=False, mu=0.1, **kw)
+    smooth = plan_paths(scene, maps101, mu=0.1, **kw)
+    for o in OBJECTIVES:
+        better = -1 if o in ("length", "mean-mu", "force", "torque") else 1
+        assert better * smooth[o].objective_value >= better * grid[o].objective_value - 1e-12
+        assert smooth[o].length_deg <= grid[o].length_deg + 1e-12
+    # the straight segment from start to goal is valid: the shortest path is that segment
+    assert smooth["length"].length_deg == pytest.approx(np.hypot(25.0, 35.0), rel=1e-3)
+    assert grid["length"].length_deg > 1.01 * np.hypot(25.0, 35.0)
+    # 16 directions of motion instead of 8: far better mu_max
+    grid8 = plan_path(
+        scene, maps101, start_deg=START, goal_deg=GOAL, objective="mu", smooth=False, mu=0.1,
+        connectivity=8,
+    )  # fmt: skip
+    assert grid["mu"].min_mu_max > 2 * grid8.min_mu_max
+    limited = plan_path(
+        scene, maps101, start_deg=START, goal_deg=GOAL, min_mu=0.05, max_force=13.0, mu=0.1
+    )
+    assert limited.smoothed and limited.min_mu_max >= 0.05 and limited.max_normal_force <= 13.0
+    assert limited.length_deg < grid["length"].length_deg
 
 
 def test_samples_per_step_sets_the_density(scene: Scene, small_maps: MapSet) -> None:

@@ -158,7 +158,15 @@ def _sign(x: float) -> float:
 
 @_jit
 def _det3(
-    ax: float, ay: float, am: float, bx: float, by: float, bm: float, cx: float, cy: float, cm: float
+    ax: float,
+    ay: float,
+    am: float,
+    bx: float,
+    by: float,
+    bm: float,
+    cx: float,
+    cy: float,
+    cm: float,
 ) -> float:
     """a . (b x c), summed as mechanics._dot(a, mechanics._cross(b, c))."""
     return (ax * (by * cm - bm * cy) + ay * (bm * cx - bx * cm)) + am * (bx * cy - by * cx)
@@ -238,7 +246,7 @@ def _cubic_mu(c0: float, c1: float, c2: float, c3: float) -> float:
 
 
 @_jit
-def map_chunk(  # noqa: C901 - one straight pass, kept in the order of the NumPy path
+def map_chunk(
     start: int,
     stop: int,
     n2: int,

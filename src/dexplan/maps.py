@@ -402,7 +402,7 @@ def compute_maps(
 
     sheets: dict[str, SheetMaps] = {}
     for s, sheet in enumerate(SHEETS):
-        shaped = {k: v[s].reshape((n1, n2) + v.shape[2:]) for k, v in out.items()}
+        shaped = {k: v[s].reshape((n1, n2, *v.shape[2:])) for k, v in out.items()}
         sheets[sheet] = SheetMaps(**shaped)
     return MapSet(
         scene_name=scene.name,

@@ -36,6 +36,14 @@ checked densely with the closed-form engine (``samples_per_step`` samples per gr
 step); an edge whose straight segment leaves the valid region is removed and the
 plan is redone.
 
+With ``smooth=True`` (the default) the verified grid optimum is then shortened by
+straight pieces of any direction (greedy shortcuts, each checked densely, with every
+constraint and the objective re-evaluated for the piece's own direction at points at
+most one grid step apart; a piece is taken only if the objective does not get worse).
+On the default scene this matters beyond length: the 8 grid directions force moves
+whose sliding mode has a small mu_max, and straight pieces in other directions avoid
+them. ``smooth=False`` returns the exact grid optimum.
+
 Waypoint values: at a waypoint where the direction changes, each quantity is the worse
 of its values for the arriving and the leaving move (forces and torques: the vector of
 the move with the larger maximum), so the summary of a path is exactly the extreme of
@@ -88,10 +96,13 @@ from dexplan.scene import Scene
 __all__ = [
     "BOTTLENECK_OBJECTIVES",
     "CONSTRAINTS",
+    "DEFAULT_CONNECTIVITY",
     "DEFAULT_SAMPLES_PER_STEP",
     "DIRECTION_MODES",
+    "KNIGHT_MOVES",
     "MAX_REPLANS",
     "MOVES",
+    "MOVES_8",
     "OBJECTIVES",
     "OBJECTIVE_FIELDS",
     "SUMMARY_KEYS",
@@ -141,7 +152,15 @@ CONSTRAINTS: Final[Mapping[str, tuple[str, int, str, str]]] = {
 DIRECTION_MODES: Final = ("move", "nominal")
 
 #: The 8 grid moves (di, dj) in (theta1 index, theta2 index), counter-clockwise from +theta1.
-MOVES: Final = ((1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1))
+MOVES_8: Final = ((1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1))
+#: The 8 knight moves that a 16-connected grid adds: they give the moves 16 directions
+#: instead of 8, which matters because the mode of motion depends on the direction.
+#: A knight move is also evaluated (and becomes a waypoint) at its midpoint.
+KNIGHT_MOVES: Final = ((2, 1), (1, 2), (-1, 2), (-2, 1), (-2, -1), (-1, -2), (1, -2), (2, -1))
+#: Moves of each supported connectivity.
+MOVES: Final[Mapping[int, tuple[tuple[int, int], ...]]] = {8: MOVES_8, 16: MOVES_8 + KNIGHT_MOVES}
+#: Default connectivity of the grid graph.
+DEFAULT_CONNECTIVITY: Final = 16
 
 #: Default number of dense verification samples per grid step (the issue asks >= 10).
 DEFAULT_SAMPLES_PER_STEP: Final = 10
@@ -150,6 +169,15 @@ DEFAULT_SAMPLES_PER_STEP: Final = 10
 #: cell the last path's dense check found invalid); a thin invalid sliver crossed by
 #: a path is normally avoided after one or two rounds.
 MAX_REPLANS: Final = 25
+
+#: A straight shortcut is cut into ceil(length / grid step) sub-steps; this relative
+#: slack keeps a piece exactly one grid step long (e.g. an axis move) from being cut in
+#: two by rounding of its length.
+SHORTCUT_ROUNDING: Final = 1e-9
+
+#: Rounds of the shortcut pass (the second one straightens what the first left bent,
+#: e.g. where the first greedy choice stopped short; more rarely gain anything).
+SHORTCUT_PASSES: Final = 2
 
 #: Relative tolerance on the uniformity of a map's grid axes: linspace spacing varies
 #: by rounding only (~1e-15 relative); anything larger means a non-uniform axis.
@@ -492,10 +520,11 @@ def _json_float(x: float) -> float | None:
 class Path:
     """A planned joint trajectory on one sheet and its mechanics.
 
-    Per-waypoint arrays have ``k = n_waypoints`` rows; the waypoints are the centres of
-    the grid cells the path visits, from the start cell to the goal cell. Each quantity
-    is for the direction of motion (see the module docstring for waypoints where it
-    changes). Angles in degrees.
+    Per-waypoint arrays have ``k = n_waypoints`` rows, from the start cell to the goal
+    cell: the centres of the grid cells of the optimal grid path, or, when ``smoothed``,
+    points of its straightened version at most one grid step apart. Each quantity is for
+    the direction of motion (see the module docstring for waypoints where it changes).
+    Angles in degrees.
 
     Attributes
     ----------
@@ -508,7 +537,7 @@ class Path:
         ``max_torque``).
     start_deg, goal_deg : (2,) the requested start and goal
     start_cell, goal_cell : (int, int) grid indices of the first and last waypoint
-    cells : int (k, 2) grid indices of every waypoint
+    cells : int (k, 2) grid indices of every waypoint (of its nearest cell when smoothed)
     theta_deg : (k, 2)
     pose : (k, 3) x, y, phi (degrees)
     normal_forces, tangential_forces : (k, n_contacts)
@@ -529,6 +558,8 @@ class Path:
         Configurations checked valid on ``sheet`` by the dense verification.
     replans : int
         Verification rounds that removed an edge or a cell and planned again.
+    smoothed : bool
+        Whether the grid path was shortened by straight pieces (``smooth=True``).
     """
 
     scene_name: str
@@ -559,6 +590,7 @@ class Path:
     objective_value: float
     verified_samples: int
     replans: int = 0
+    smoothed: bool = False
 
     @property
     def n_waypoints(self) -> int:
@@ -599,6 +631,7 @@ class Path:
             **self.summary(),
             "verified_samples": self.verified_samples,
             "replans": self.replans,
+            "smoothed": self.smoothed,
             "waypoints": waypoints,
         }
 
@@ -676,12 +709,13 @@ def why_invalid(scene: Scene, theta_deg: ArrayLike, *, sheet: str, tol: Toleranc
 
 @dataclass(frozen=True)
 class _NodeValues:
-    """Per direction (m, n): mu_max, margin, max normal force, max |tau|."""
+    """Per direction (m, n): mu_max, margin, max normal force, max |tau|, validity."""
 
     mu_max: Array
     margin: Array
     force: Array
     torque: Array
+    valid: NDArray[np.bool_]
 
 
 def _node_values(
@@ -693,23 +727,30 @@ def _node_values(
     mu: float,
     tol: Tolerances,
     workers: int | None,
+    offsets: Array | None = None,
 ) -> _NodeValues:
-    """Mechanics at joint angles ``theta`` (n, 2) rad for each unit direction (m, 2)."""
+    """Mechanics at joint angles ``theta`` (n, 2) rad for each unit direction (m, 2);
+    with ``offsets`` (m, 2) rad, direction d is evaluated at ``theta + offsets[d]``."""
     n, m = theta.shape[0], directions.shape[0]
     out = {k: np.empty((m, n)) for k in ("mu_max", "margin", "force", "torque")}
+    valid = np.empty((m, n), dtype=bool)
     nworkers = min(os.cpu_count() or 1, 8) if workers is None else max(int(workers), 1)
     chunk = max(min(DEFAULT_CHUNK, -(-n // nworkers)), 1)
     starts = list(range(0, n, chunk))
 
+    shift = np.zeros((m, 2)) if offsets is None else np.asarray(offsets, dtype=np.float64)
+
     def work(a: int) -> None:
         b = min(a + chunk, n)
-        g = sheet_geometry(scene, theta[a:b], sheet=sheet)
-        for d in range(m):  # a loop over the (at most 8) directions
-            r = analyse_geometry(scene, g, mu=mu, w=directions[d], tol=tol)
+        g = sheet_geometry(scene, theta[a:b], sheet=sheet) if offsets is None else None
+        for d in range(m):  # a loop over the (at most 16) directions
+            gd = g if g is not None else sheet_geometry(scene, theta[a:b] + shift[d], sheet=sheet)
+            r = analyse_geometry(scene, gd, mu=mu, w=directions[d], tol=tol)
             out["mu_max"][d, a:b] = r.mu_max
             out["margin"][d, a:b] = r.velocity_margin_deg
             out["force"][d, a:b] = r.normal_forces.max(-1)
             out["torque"][d, a:b] = np.abs(r.joint_torques).max(-1)
+            valid[d, a:b] = r.label == VALID
 
     if nworkers == 1 or len(starts) == 1:
         for a in starts:
@@ -717,7 +758,7 @@ def _node_values(
     else:
         with ThreadPoolExecutor(max_workers=nworkers) as pool:
             list(pool.map(work, starts))
-    return _NodeValues(out["mu_max"], out["margin"], out["force"], out["torque"])
+    return _NodeValues(out["mu_max"], out["margin"], out["force"], out["torque"], valid)
 
 
 @dataclass(frozen=True)
@@ -892,6 +933,8 @@ class _Problem:
         direction: str,
         tol: Tolerances,
         max_replans: int,
+        smooth: bool,
+        connectivity: int,
         workers: int | None,
     ) -> None:
         self.scene = scene
@@ -904,6 +947,13 @@ class _Problem:
         if int(max_replans) < 0:
             raise ConfigurationError(f"max_replans must be >= 0, got {max_replans!r}")
         self.max_replans = int(max_replans)
+        self.smooth = bool(smooth)
+        if connectivity not in MOVES:
+            raise ConfigurationError(
+                f"connectivity must be one of {', '.join(map(str, MOVES))}, got {connectivity!r}"
+            )
+        self.connectivity = int(connectivity)
+        self._near_valid: NDArray[np.bool_] | None = None
         self.constraints = {
             k: v
             for k, v in ((k, _check_limit(v, k)) for k, v in constraints.items())
@@ -1023,8 +1073,9 @@ class _Problem:
         ids = np.full(valid.shape, -1, dtype=np.int64)
         cells = np.argwhere(valid).astype(np.int64)
         ids[cells[:, 0], cells[:, 1]] = np.arange(cells.shape[0])
+        moves_i = MOVES[self.connectivity]
         src_l, dst_l, dir_l = [], [], []
-        for d, (di, dj) in enumerate(MOVES):  # a loop over the 8 moves
+        for d, (di, dj) in enumerate(moves_i):  # a loop over the 8 or 16 moves
             a = valid[max(-di, 0) : n1 - max(di, 0), max(-dj, 0) : n2 - max(dj, 0)]
             b = valid[max(di, 0) : n1 + min(di, 0), max(dj, 0) : n2 + min(dj, 0)]
             ii, jj = np.nonzero(a & b)
@@ -1036,7 +1087,9 @@ class _Problem:
         s_node = self._nearest_cell(self.start, cells)
         g_node = self._nearest_cell(self.goal, cells)
         n_all = cells.shape[0]
-        adj = csr_array((np.ones(src.size), (src, dst)), shape=(n_all, n_all))
+        # components of the valid region as region_summary counts them: 8-connected
+        king = dirs < len(MOVES_8)
+        adj = csr_array((np.ones(int(king.sum())), (src[king], dst[king])), shape=(n_all, n_all))
         ncomp, comp = connected_components(adj, directed=False)
         if comp[s_node] != comp[g_node]:
             size_s = int((comp == comp[s_node]).sum())
@@ -1047,50 +1100,70 @@ class _Problem:
                 f"({size_s} and {size_g} cells of {ncomp} components on the "
                 f"{n1}x{n2} grid): no path"
             )
-        # Keep only the start's component.
+        # Keep only the start's component (a knight move may not jump to another one).
         keep = comp == comp[s_node]
         new_id = np.cumsum(keep) - 1
         self.cells = cells[keep]
-        emask = keep[src]
+        emask = keep[src] & keep[dst] & (comp[src] == comp[dst])
         src, dst, dirs = new_id[src[emask]], new_id[dst[emask]], dirs[emask]
         self.s_node, self.g_node = int(new_id[s_node]), int(new_id[g_node])
         n = self.cells.shape[0]
 
-        moves = np.array(MOVES, dtype=np.float64) * self.step  # (8, 2) degrees
+        moves = np.array(moves_i, dtype=np.float64) * self.step  # (m, 2) degrees
         move_len = np.hypot(moves[:, 0], moves[:, 1])
         self.nominal = unit_joint_velocity(self.scene, None)
+        n_knight = len(moves_i) - len(MOVES_8)
         if self.direction == "move":
-            self.dir_vectors = moves / move_len[:, None]
+            dir_vectors = moves / move_len[:, None]
             col = dirs
         else:
-            self.dir_vectors = self.nominal[None, :]
+            dir_vectors = self.nominal[None, :]
             col = np.zeros_like(dirs)
         theta = np.radians(np.stack([self.t1[self.cells[:, 0]], self.t2[self.cells[:, 1]]], -1))
-        self.theta_rad = theta
-        v = _node_values(
-            self.scene,
-            theta,
-            self.dir_vectors,
-            sheet=self.sheet,
-            mu=self.mu,
-            tol=self.tol,
-            workers=None,
-        )
+        kw: dict[str, Any] = {"sheet": self.sheet, "mu": self.mu, "tol": self.tol, "workers": None}
+        v = _node_values(self.scene, theta, dir_vectors, **kw)
+        mu_a, mu_b = v.mu_max[col, src], v.mu_max[col, dst]
         with np.errstate(divide="ignore"):
-            inv_a = 1.0 / v.mu_max[col, src]
-            inv_b = 1.0 / v.mu_max[col, dst]
+            inv_sum = 1.0 / mu_a + 1.0 / mu_b
+        edge_mu = np.minimum(mu_a, mu_b)
+        edge_margin = np.minimum(v.margin[col, src], v.margin[col, dst])
+        edge_force = np.maximum(v.force[col, src], v.force[col, dst])
+        edge_torque = np.maximum(v.torque[col, src], v.torque[col, dst])
+        mean_inv = 0.5 * inv_sum
+        if n_knight:
+            # knight moves: also at their midpoints, which must be valid
+            knight = dirs >= len(MOVES_8)
+            offsets = np.radians(0.5 * moves[len(MOVES_8) :])
+            kdirs = (
+                dir_vectors[len(MOVES_8) :]
+                if self.direction == "move"
+                else np.repeat(dir_vectors, n_knight, axis=0)
+            )
+            mid = _node_values(self.scene, theta, kdirs, offsets=offsets, **kw)
+            ks, kd = src[knight], dirs[knight] - len(MOVES_8)
+            edge_mu[knight] = np.minimum(edge_mu[knight], mid.mu_max[kd, ks])
+            edge_margin[knight] = np.minimum(edge_margin[knight], mid.margin[kd, ks])
+            edge_force[knight] = np.maximum(edge_force[knight], mid.force[kd, ks])
+            edge_torque[knight] = np.maximum(edge_torque[knight], mid.torque[kd, ks])
+            with np.errstate(divide="ignore"):
+                mean_inv[knight] = 0.25 * (inv_sum[knight] + 2.0 / mid.mu_max[kd, ks])
+            ok = np.ones(src.size, dtype=bool)
+            ok[knight] = mid.valid[kd, ks]
+            src, dst, dirs = src[ok], dst[ok], dirs[ok]
+            edge_mu, edge_margin = edge_mu[ok], edge_margin[ok]
+            edge_force, edge_torque, mean_inv = edge_force[ok], edge_torque[ok], mean_inv[ok]
+            col = col[ok]
         self.graph = route_graph(
             n,
             src,
             dst,
             length=move_len[dirs],
-            mu_max=np.minimum(v.mu_max[col, src], v.mu_max[col, dst]),
-            velocity_margin_deg=np.minimum(v.margin[col, src], v.margin[col, dst]),
-            max_normal_force=np.maximum(v.force[col, src], v.force[col, dst]),
-            max_abs_joint_torque=np.maximum(v.torque[col, src], v.torque[col, dst]),
-            mean_inverse_mu=0.5 * (inv_a + inv_b),
+            mu_max=edge_mu,
+            velocity_margin_deg=edge_margin,
+            max_normal_force=edge_force,
+            max_abs_joint_torque=edge_torque,
+            mean_inverse_mu=mean_inv,
         )
-        self.values = v
         allowed = np.ones(self.graph.n_edges, dtype=bool)
         for name, limit in self.constraints.items():
             allowed &= self._satisfies(name, limit)
@@ -1128,13 +1201,30 @@ class _Problem:
 
     # -- verification and result -----------------------------------------------
 
+    def _polyline(self, route: Route) -> tuple[Array, IntArray, IntArray]:
+        """The route as waypoints (degrees): its cells, plus the midpoint of each knight
+        move. Also, per segment, the index of its route edge, and per waypoint its node
+        (-1 for a midpoint)."""
+        th = self._theta_deg(route.nodes)
+        k = th.shape[0]
+        if k == 1:
+            return th, np.zeros(0, dtype=np.int64), route.nodes.copy()
+        delta = np.abs(np.diff(self.cells[route.nodes], axis=0)).max(axis=1)
+        knight = np.flatnonzero(delta == 2)
+        mids = 0.5 * (th[knight] + th[knight + 1])
+        pts = np.insert(th, knight + 1, mids, axis=0)
+        pt_node = np.insert(route.nodes, knight + 1, -1)
+        per_edge = np.where(delta == 2, 2, 1)
+        seg_edge = np.repeat(np.arange(k - 1), per_edge)
+        return pts, seg_edge, pt_node
+
     def _theta_deg(self, nodes: IntArray) -> Array:
         c = self.cells[nodes]
         return np.stack([self.t1[c[:, 0]], self.t2[c[:, 1]]], axis=-1)
 
-    def _verify(self, nodes: IntArray) -> tuple[int, NDArray[np.bool_], NDArray[np.bool_]]:
-        """Dense check: (samples, bad node mask (k,), bad segment mask (k - 1,))."""
-        th = self._theta_deg(nodes)
+    def _verify(self, th: Array) -> tuple[int, NDArray[np.bool_], NDArray[np.bool_]]:
+        """Dense check of a polyline (degrees), ``samples`` per segment: (samples, bad
+        waypoint mask (k,), bad segment-interior mask (k - 1,))."""
         k, s = th.shape[0], self.samples
         if k == 1:
             pts = th
@@ -1153,6 +1243,138 @@ class _Problem:
             inner = ok[:-1].reshape(k - 1, s)[:, 1:]
             bad_seg = ~inner.all(axis=1)
         return int(pts.shape[0]), bad_node, bad_seg
+
+    def _piece(self, a: Array, b: Array) -> Array:
+        """Waypoints of the straight piece a -> b, at most one grid step apart."""
+        h = float(self.step.min())
+        n = max(1, math.ceil(float(np.hypot(*(b - a))) / h * (1.0 - SHORTCUT_ROUNDING)))
+        return np.asarray(a + (np.arange(n + 1) / n)[:, None] * (b - a))
+
+    def _on_valid_cells(self, pts: Array) -> NDArray[np.bool_]:
+        """Cheap pre-check, shape pts.shape[:-1]: the point's nearest grid cell is valid or
+        next to a valid one (so that points just inside the region's edge pass)."""
+        if self._near_valid is None:
+            from scipy import ndimage
+
+            self._near_valid = ndimage.binary_dilation(
+                self.maps.sheets[self.sheet].valid, structure=np.ones((3, 3), dtype=bool)
+            )
+        valid = self._near_valid
+        t0 = np.array([self.t1[0], self.t2[0]])
+        idx = np.rint((pts - t0) / self.step).astype(np.int64)
+        inside = np.all((idx >= 0) & (idx < np.array(valid.shape)), axis=-1)
+        idx = np.where(inside[..., None], idx, 0)
+        return np.asarray(inside & valid[idx[..., 0], idx[..., 1]])
+
+    def _segment_costs(self, th: Array) -> Array:
+        """Per segment of a polyline: its integral of 1/mu_max (trapezoid, own direction)."""
+        a, b = th[:-1], th[1:]
+        w = np.radians(b - a) if self.direction == "move" else None
+        ends = analyse(
+            self.scene,
+            np.radians(np.stack([a, b])),
+            sheet=self.sheet,
+            mu=self.mu,
+            joint_velocity=None if w is None else np.stack([w, w]),
+            tol=self.tol,
+        )
+        with np.errstate(divide="ignore"):
+            inv = 1.0 / ends.mu_max
+        return np.asarray(np.hypot(*(b - a).T) * 0.5 * (inv[0] + inv[1]))
+
+    def _pieces_ok(
+        self, objective: str, a: Array, b: Array, bound: float, old_cost: Array
+    ) -> NDArray[np.bool_]:
+        """For m straight pieces a[p] -> b[p] (degrees, (m, 2)), whether each may replace
+        the path between its ends: valid everywhere (dense check), every constraint met at
+        its waypoints (for its own direction) and the objective not worse than ``bound``
+        (bottleneck) or ``old_cost[p]`` (the replaced part's integral of 1/mu_max).
+        One batched evaluation, cheapest tests first."""
+        h = float(self.step.min())
+        length = np.hypot(*(b - a).T)
+        n = max(1, math.ceil(float(length.max()) / h * (1.0 - SHORTCUT_ROUNDING)))
+        t = np.arange(n + 1) / n
+        pts = a[:, None, :] + t[None, :, None] * (b - a)[:, None, :]  # (m, n + 1, 2)
+        td = np.arange(n * self.samples + 1) / (n * self.samples)
+        dense = a[:, None, :] + td[None, :, None] * (b - a)[:, None, :]
+        ok: NDArray[np.bool_] = np.asarray(self._on_valid_cells(dense).all(axis=1))
+        if not ok.any():
+            return ok
+        if objective != "length" or self.constraints:
+            w = np.radians(b - a)[:, None, :] if self.direction == "move" else None
+            r = analyse(
+                self.scene, np.radians(pts), sheet=self.sheet, mu=self.mu, joint_velocity=w,
+                tol=self.tol,
+            )  # fmt: skip
+            values = {
+                "mu_max": r.mu_max,
+                "velocity_margin_deg": r.velocity_margin_deg,
+                "max_normal_force": r.normal_forces.max(-1),
+                "max_abs_joint_torque": np.abs(r.joint_torques).max(-1),
+            }
+            for name, limit in self.constraints.items():
+                attribute, sign, _, _ = CONSTRAINTS[name]
+                ok = ok & np.all(sign * values[attribute] >= sign * limit, axis=1)
+            if objective in BOTTLENECK_OBJECTIVES:
+                attribute, sign = BOTTLENECK_OBJECTIVES[objective]
+                ok = ok & np.all(sign * values[attribute] >= sign * bound, axis=1)
+            elif objective == "mean-mu":
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    inv = 1.0 / r.mu_max
+                    new = length / n * 0.5 * (inv[:, :-1] + inv[:, 1:]).sum(axis=1)
+                ok = ok & (new <= old_cost)
+            if not ok.any():
+                return ok
+        lab = grasp_labels(self.scene, np.radians(dense[ok]), sheet=self.sheet, tol=self.tol)
+        out = ok.copy()
+        out[ok] = np.all(lab == VALID, axis=1)
+        return out
+
+    def _shortcut(self, objective: str, th: Array, bound: float) -> Array:
+        """Shorten a verified polyline with straight pieces that keep it valid, keep every
+        constraint and do not worsen the objective (greedy: from each kept waypoint the
+        goal if it is reachable in a straight line, else the farthest waypoint found by
+        galloping and bisection; the caller verifies the result again)."""
+        k = th.shape[0]
+        cost = np.zeros(k)
+        if objective == "mean-mu":
+            cost[1:] = np.cumsum(self._segment_costs(th))
+
+        def ok(i: int, j: int) -> bool:
+            one = self._pieces_ok(
+                objective, th[i : i + 1], th[j : j + 1], bound, cost[j : j + 1] - cost[i]
+            )
+            return bool(one[0])
+
+        # which waypoints can skip their successor: one batched test for the whole path
+        two = np.zeros(k, dtype=bool)
+        two[: k - 2] = self._pieces_ok(
+            objective, th[: k - 2], th[2:], bound, cost[2:] - cost[: k - 2]
+        )
+        pieces = [th[:1]]
+        i = 0
+        while i < k - 1:  # a loop over the pieces of the shortened path
+            if i + 2 > k - 1 or not two[i]:
+                lo = i + 1
+            elif ok(i, k - 1):
+                lo = k - 1
+            else:
+                lo, hi = i + 2, k - 2  # reachable: lo; not known beyond hi
+                while lo < hi:  # gallop, then bisect
+                    cand = min(i + 2 * (lo - i), hi)
+                    if cand > lo and ok(i, cand):
+                        lo = cand
+                        continue
+                    hi = cand - 1 if cand > lo else hi
+                    while lo < hi:
+                        mid = (lo + hi + 1) // 2
+                        if ok(i, mid):
+                            lo = mid
+                        else:
+                            hi = mid - 1
+            pieces.append(th[i + 1 : i + 2] if lo == i + 1 else self._piece(th[i], th[lo])[1:])
+            i = lo
+        return np.concatenate(pieces, axis=0)
 
     def solve(self, objective: str) -> Path:
         check_objective(objective)
@@ -1175,14 +1397,25 @@ class _Problem:
                     f"({replans} replans) the goal is unreachable on the "
                     f"{self.maps.shape[0]}x{self.maps.shape[1]} grid; a finer grid may help"
                 ) from None
-            samples, bad_node, bad_seg = self._verify(route.nodes)
-            if not bad_node.any() and not bad_seg.any():
-                return self._make_path(objective, route, samples, replans)
-            if replans >= self.max_replans or bad_node[0] or bad_node[-1]:
-                th = self._theta_deg(route.nodes)
+            th, seg_edge, pt_node = self._polyline(route)
+            samples, bad_pt, bad_seg = self._verify(th)
+            if not bad_pt.any() and not bad_seg.any():
+                if self.smooth and th.shape[0] > 2:
+                    for _ in range(SHORTCUT_PASSES):
+                        shorter = self._shortcut(objective, th, route.value)
+                        if shorter.shape == th.shape and np.array_equal(shorter, th):
+                            break
+                        th = shorter
+                    samples, bad_pt, bad_seg = self._verify(th)
+                    if bad_pt.any() or bad_seg.any():  # cannot happen: every piece was checked
+                        raise VerificationError(
+                            f"the shortened path failed its dense check on sheet '{self.sheet}'"
+                        )
+                return self._make_path(objective, th, samples, replans)
+            if replans >= self.max_replans or bad_pt[0] or bad_pt[-1]:
                 where = (
-                    th[int(np.flatnonzero(bad_node)[0])]
-                    if bad_node.any()
+                    th[int(np.flatnonzero(bad_pt)[0])]
+                    if bad_pt.any()
                     else th[int(np.flatnonzero(bad_seg)[0])]
                 )
                 raise VerificationError(
@@ -1190,9 +1423,11 @@ class _Problem:
                     f"theta = {_fmt_deg(where)} deg) and could not be repaired in {replans} "
                     "replans; a finer grid may help"
                 )
-            dead = route.nodes[bad_node]
+            dead = pt_node[bad_pt & (pt_node >= 0)]
             allowed &= ~(np.isin(self.graph.src, dead) | np.isin(self.graph.dst, dead))
-            e = route.edges[bad_seg]
+            # a bad segment or a bad knight-move midpoint (a waypoint that is no node)
+            bad_mid = np.flatnonzero(bad_pt & (pt_node < 0))
+            e = route.edges[np.union1d(seg_edge[bad_seg], seg_edge[bad_mid])]
             # A segment is invalid both ways: remove the reverse moves too.
             rev_key = self.graph.dst[e] * self.graph.n_nodes + self.graph.src[e]
             key = self.graph.src * self.graph.n_nodes + self.graph.dst
@@ -1200,8 +1435,7 @@ class _Problem:
             allowed[np.isin(key, rev_key)] = False
             replans += 1
 
-    def _make_path(self, objective: str, route: Route, samples: int, replans: int) -> Path:
-        th_deg = self._theta_deg(route.nodes)
+    def _make_path(self, objective: str, th_deg: Array, samples: int, replans: int) -> Path:
         m = path_measures(
             self.scene,
             th_deg,
@@ -1210,7 +1444,8 @@ class _Problem:
             direction=self.direction,
             tol=self.tol,
         )
-        cells = self.cells[route.nodes]
+        t0 = np.array([self.t1[0], self.t2[0]])
+        cells = np.rint((th_deg - t0) / self.step).astype(np.int64)
         return Path(
             scene_name=self.scene.name,
             sheet=self.sheet,
@@ -1226,6 +1461,7 @@ class _Problem:
             objective_value=float(getattr(m, OBJECTIVE_FIELDS[objective])),
             verified_samples=samples,
             replans=replans,
+            smoothed=self.smooth and th_deg.shape[0] > 2,
             **{f.name: getattr(m, f.name) for f in fields(m)},
         )
 
@@ -1248,6 +1484,8 @@ def plan_paths(
     direction: DirectionMode = "move",
     tol: Tolerances = DEFAULT_TOLERANCES,
     max_replans: int = MAX_REPLANS,
+    smooth: bool = True,
+    connectivity: int = DEFAULT_CONNECTIVITY,
 ) -> dict[str, Path]:
     """Plan with several objectives, sharing the graph and the direction-aware mechanics.
 
@@ -1275,6 +1513,8 @@ def plan_paths(
         direction=direction,
         tol=tol,
         max_replans=max_replans,
+        smooth=smooth,
+        connectivity=connectivity,
         workers=None,
     )
     return {o: problem.solve(o) for o in objs}
@@ -1298,6 +1538,8 @@ def plan_path(
     direction: DirectionMode = "move",
     tol: Tolerances = DEFAULT_TOLERANCES,
     max_replans: int = MAX_REPLANS,
+    smooth: bool = True,
+    connectivity: int = DEFAULT_CONNECTIVITY,
 ) -> Path:
     """An optimal joint trajectory from ``start_deg`` to ``goal_deg`` in one sheet's valid region.
 
@@ -1326,6 +1568,15 @@ def plan_path(
     tol : Tolerances
     max_replans : int
         Bound on verification-driven replanning rounds.
+    smooth : bool
+        Shorten the optimal grid path with straight pieces (any angle, waypoints at
+        most one grid step apart) wherever that keeps it valid (dense check), keeps
+        every constraint and does not worsen the objective; False returns the exact
+        grid optimum.
+    connectivity : {8, 16}
+        Moves of the grid graph: to the 8 neighbours, or (default) also the 8 knight
+        moves (2, 1), ..., which give 16 directions of motion. A knight move is evaluated
+        at its two cells and its midpoint, which becomes a waypoint.
 
     Returns
     -------
@@ -1359,5 +1610,7 @@ def plan_path(
         direction=direction,
         tol=tol,
         max_replans=max_replans,
+        smooth=smooth,
+        connectivity=connectivity,
     )
     return paths[objective]

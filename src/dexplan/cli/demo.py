@@ -79,14 +79,19 @@ def run(args: argparse.Namespace) -> int:
     print(f"dexplan demo: scene {scene.name!r}, {n1} x {n2} grid, both sheets -> {out}/")
     for s, d in summary["sheets"].items():
         v = d["labels"]["valid"]
-        comps = ", ".join(
-            f"{c['cells']} cells around ({c['centroid_deg'][0]:.0f}, {c['centroid_deg'][1]:.0f})"
-            for c in d["components"][:3]
+        big = [c for c in d["components"] if c["cells"] >= max(2, 0.01 * v["count"])]
+        small = len(d["components"]) - len(big)
+        comps = "; ".join(
+            f"{c['cells']} cells spanning theta1 {c['theta1_deg'][0]:.0f}-{c['theta1_deg'][1]:.0f},"
+            f" theta2 {c['theta2_deg'][0]:.0f}-{c['theta2_deg'][1]:.0f} deg"
+            for c in big[:3]
         )
+        if small:
+            comps += f"{'; ' if comps else ''}{small} fragment(s) under 1 % of the valid cells"
         print(
             f"  sheet {s}: {v['count']} valid cells ({100 * v['area_fraction']:.2f} % of the "
             f"window), {d['n_components']} component(s), {d['n_holes']} hole(s)"
-            + (f"; largest: {comps}" if comps else "")
+            + (f": {comps}" if comps else "")
         )
     fs = summary.get("figure_sheet", "+")
     rng = summary["ranges_over_valid_region"][fs]

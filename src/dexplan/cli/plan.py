@@ -105,6 +105,18 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
         "fixed nominal joint velocity (nominal, as in the paper)",
     )
     p.add_argument(
+        "--connectivity",
+        type=int,
+        choices=[8, 16],
+        default=16,
+        help="grid moves: the 8 neighbours, or also the knight moves (16 directions; default)",
+    )
+    p.add_argument(
+        "--no-smooth",
+        action="store_true",
+        help="return the exact optimum on the 8-connected grid, without straightening it",
+    )
+    p.add_argument(
         "--speed",
         type=float,
         default=DEFAULT_SPEED_DEG_S,
@@ -327,6 +339,8 @@ def run_plan(args: argparse.Namespace) -> int:
         max_force=args.max_force,
         max_torque=args.max_torque,
         direction=args.direction,
+        smooth=not args.no_smooth,
+        connectivity=args.connectivity,
     )
     out = Path(args.out)
     doc, files = write_plan_outputs(

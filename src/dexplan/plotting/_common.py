@@ -13,6 +13,7 @@ from typing import Any, Final
 
 import numpy as np
 from matplotlib.axes import Axes
+from matplotlib.collections import LineCollection
 from matplotlib.contour import ContourSet
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
@@ -31,6 +32,7 @@ __all__ = [
     "NO_POSE_COLOUR",
     "VALID_COLOUR",
     "angle_axes",
+    "cell_outline",
     "contour_at",
     "grid_extent",
     "message",
@@ -130,31 +132,45 @@ def angle_axes(ax: Axes, maps: MapSet) -> None:
 
 
 def contour_at(
-    ax: Axes,
-    maps: MapSet,
-    field: NDArray[Any],
-    level: float,
-    *,
-    pad: float | None = None,
-    **kwargs: Any,
+    ax: Axes, maps: MapSet, field: NDArray[Any], level: float, **kwargs: Any
 ) -> ContourSet | None:
-    """Draw the curve ``field == level`` (NaN/masked cells excluded); None if there is none.
-
-    ``pad`` (optional) surrounds the grid with one ring of that value, so that the
-    contour of an indicator closes along the border of the window instead of
-    stopping there.
-    """
+    """Draw the curve ``field == level`` (NaN/masked cells excluded); None if there is none."""
     z = np.ma.masked_invalid(np.ma.asarray(field, dtype=np.float64))
-    t1, t2 = maps.theta1_deg, maps.theta2_deg
-    if pad is not None:
-        z = np.ma.masked_invalid(np.pad(np.ma.filled(z, np.nan), 1, constant_values=pad))
-        t1 = np.concatenate([[2 * t1[0] - t1[1]], t1, [2 * t1[-1] - t1[-2]]])
-        t2 = np.concatenate([[2 * t2[0] - t2[1]], t2, [2 * t2[-1] - t2[-2]]])
     vals = z.compressed()
     # contour() warns when the level is outside the data; check first instead.
     if vals.size == 0 or not (vals.min() < level < vals.max()):
         return None
-    return ax.contour(t1, t2, z.T, levels=[level], **kwargs)
+    return ax.contour(maps.theta1_deg, maps.theta2_deg, z.T, levels=[level], **kwargs)
+
+
+def cell_outline(
+    ax: Axes, maps: MapSet, mask: NDArray[np.bool_], **kwargs: Any
+) -> LineCollection | None:
+    """Draw the boundary of a set of grid cells along the cell edges; None if it is empty.
+
+    Unlike a contour of the indicator, the outline follows the pixels exactly: cells
+    that touch at a corner (8-connected, as :func:`dexplan.maps.region_summary`
+    counts components) touch in the drawing too, and holes are the cells' own
+    edges. Cells on the border of the window are closed along the border.
+    """
+    m = np.pad(np.asarray(mask, dtype=bool), 1, constant_values=False)
+    left, right, bottom, top = grid_extent(maps)
+    n1, n2 = maps.shape
+    xe = np.linspace(left, right, n1 + 1)  # cell edges
+    ye = np.linspace(bottom, top, n2 + 1)
+    # edges between cells (i, j) and (i + 1, j): vertical segments at xe[i + 1]
+    di, dj = np.nonzero(m[1:, 1:-1] != m[:-1, 1:-1])
+    vert = np.stack([np.stack([xe[di], ye[dj]], -1), np.stack([xe[di], ye[dj + 1]], -1)], axis=1)
+    # edges between cells (i, j) and (i, j + 1): horizontal segments at ye[j + 1]
+    hi, hj = np.nonzero(m[1:-1, 1:] != m[1:-1, :-1])
+    horiz = np.stack([np.stack([xe[hi], ye[hj]], -1), np.stack([xe[hi + 1], ye[hj]], -1)], axis=1)
+    segments = np.concatenate([vert, horiz])
+    if segments.size == 0:
+        return None
+    kwargs.setdefault("capstyle", "projecting")
+    lines = LineCollection(list(segments), **kwargs)
+    ax.add_collection(lines, autolim=False)
+    return lines
 
 
 def message(ax: Axes, text: str) -> None:

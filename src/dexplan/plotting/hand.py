@@ -171,9 +171,12 @@ def draw_configuration(
         tangents = np.stack([-normals[:, 1], normals[:, 0]], axis=-1)
         forces = np.nan_to_num(cn[:, None] * normals + ct[:, None] * tangents)
         mags.extend(np.hypot(forces[:, 0], forces[:, 1]).tolist())
-        vertex_text = _vertex_label_positions(scene, world, com, normals, forces, size)
     force_per_unit = nice_step(max(mags) / (FORCE_ARROW_FRACTION * size))
     scale = 1.0 / force_per_unit  # length per unit force
+    if has_pose:
+        vertex_text = _vertex_label_positions(
+            scene, world, com, normals, forces, size, weight_tail=com - scale * weight
+        )
     if has_pose:
         pts.extend(cpts + ln * normals)
         pts.extend(cpts - scale * forces)
@@ -377,12 +380,29 @@ def draw_configuration(
 
 
 def _vertex_label_positions(
-    scene: Scene, world: Array, com: Array, normals: Array, forces: Array, size: float
+    scene: Scene,
+    world: Array,
+    com: Array,
+    normals: Array,
+    forces: Array,
+    size: float,
+    *,
+    weight_tail: Array,
 ) -> Array:
-    """Where to write each vertex's number: outward from the centre of mass, except at
-    contacts, where it goes beside the link on the far side from the object and
-    away from the force arrow (which ends at the contact from outside)."""
+    """Where to write each vertex's number: outward from the centre of mass (moved
+    sideways if that is on the weight arrow), except at contacts, where it goes beside
+    the link on the far side from the object and away from the force arrow (which
+    ends at the contact from outside)."""
     out = world + 0.05 * size * _unit_rows(world - com)
+    seg = com - weight_tail
+    seg_len2 = float(seg @ seg)
+    if seg_len2 > 0:
+        side = np.array([-seg[1], seg[0]]) / math.sqrt(seg_len2)
+        s = np.clip(((out - weight_tail) @ seg) / seg_len2, 0.0, 1.0)
+        gap = np.hypot(*(out - (weight_tail + s[:, None] * seg)).T)
+        for k in np.flatnonzero(gap < 0.04 * size):
+            sign = 1.0 if float((world[k] - com) @ side) >= 0 else -1.0
+            out[k] = world[k] + 0.05 * size * sign * side
     for i, c in enumerate(scene.contacts):
         v = world[c.vertex]
         n = normals[i]
@@ -390,8 +410,8 @@ def _vertex_label_positions(
         along = float(forces[i] @ u)
         if abs(along) <= 1e-9 * (float(np.hypot(*forces[i])) + 1.0):
             along = float((v - com) @ u)
-        side = 1.0 if along >= 0 else -1.0
-        d = 0.75 * side * u - 0.65 * n
+        towards = 1.0 if along >= 0 else -1.0
+        d = 0.75 * towards * u - 0.65 * n
         out[c.vertex] = v + 0.06 * size * d / float(np.hypot(*d))
     return out
 

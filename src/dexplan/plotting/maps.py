@@ -33,6 +33,7 @@ from dexplan.plotting._common import (
     NOT_VALID_COLOUR,
     VALID_COLOUR,
     angle_axes,
+    cell_outline,
     contour_at,
     message,
     new_figure,
@@ -277,11 +278,24 @@ def plot_labels(maps: MapSet) -> Figure:
 # ----------------------------------------------------------------------------
 
 
+def _zoom_to(ax: Axes, maps: MapSet, mask: NDArray[np.bool_]) -> None:
+    """Limit the axes to the cells of ``mask`` plus a margin (a tenth of their span, at
+    least 3 grid steps), inside the window; nothing happens if ``mask`` is empty."""
+    idx = np.argwhere(mask)
+    if idx.size == 0:
+        return
+    for axis, t, set_lim in ((0, maps.theta1_deg, ax.set_xlim), (1, maps.theta2_deg, ax.set_ylim)):
+        step = float(np.ptp(t)) / max(t.size - 1, 1)
+        lo, hi = float(t[idx[:, axis].min()]), float(t[idx[:, axis].max()])
+        pad = max(0.1 * (hi - lo), 3.0 * step)
+        set_lim(max(lo - pad, float(t[0]) - 0.5 * step), min(hi + pad, float(t[-1]) + 0.5 * step))
+
+
 def _plural(n: int, word: str) -> str:
     return f"{n} {word}" + ("" if n == 1 else "s")
 
 
-def plot_valid_region(maps: MapSet, *, sheet: str = "+") -> Figure:
+def plot_valid_region(maps: MapSet, *, sheet: str = "+", zoom: bool = False) -> Figure:
     """The paper's figure 3: the valid region (label 4) of one sheet at full resolution.
 
     Valid cells are vermillion, cells with a pose that are not valid grey, cells
@@ -294,6 +308,8 @@ def plot_valid_region(maps: MapSet, *, sheet: str = "+") -> Figure:
     ----------
     maps : MapSet
     sheet : {"+", "-"}
+    zoom : bool, default False
+        Show only the neighbourhood of the valid region instead of the whole window.
 
     Returns
     -------
@@ -309,7 +325,7 @@ def plot_valid_region(maps: MapSet, *, sheet: str = "+") -> Figure:
     category = np.where(valid, 2, np.where(solvable, 1, 0))
     cmap = ListedColormap([NO_POSE_COLOUR, NOT_VALID_COLOUR, VALID_COLOUR])
     show_grid(ax, maps, category, cmap=cmap, norm=BoundaryNorm([-0.5, 0.5, 1.5, 2.5], 3))
-    contour_at(ax, maps, valid.astype(np.float64), 0.5, pad=0.0, **OUTLINE_STYLE, zorder=4)
+    cell_outline(ax, maps, valid, **OUTLINE_STYLE, zorder=4)
     contour_at(
         ax,
         maps,
@@ -321,6 +337,8 @@ def plot_valid_region(maps: MapSet, *, sheet: str = "+") -> Figure:
         zorder=3,
     )
     angle_axes(ax, maps)
+    if zoom:
+        _zoom_to(ax, maps, valid)
     summary = region_summary(maps)["sheets"][sh]
     n_valid = int(valid.sum())
     n1, n2 = maps.shape
@@ -413,8 +431,8 @@ def _colour_range(
         lo, hi = 0.0, float(np.percentile(vals, BOUNDED_TOP_PERCENTILE))
     else:
         lo, hi = (float(p) for p in np.percentile(vals, ROBUST_PERCENTILES))
-    if signed and lo < 0.0 < hi:
-        a = max(-lo, hi)
+    if signed and vals.min() < 0.0 < vals.max():
+        a = max(abs(lo), abs(hi))
         lo, hi = -a, a
         cmap = colormaps["RdBu_r"]
     else:
@@ -457,7 +475,12 @@ def _mark_beyond_mu_max(ax: Axes, maps: MapSet, sm: SheetMaps, valid: NDArray[np
 
 
 def plot_quantity(
-    maps: MapSet, quantity: str, *, sheet: str = "+", index: int | None = None
+    maps: MapSet,
+    quantity: str,
+    *,
+    sheet: str = "+",
+    index: int | None = None,
+    zoom: bool = False,
 ) -> Figure:
     """A quantity over the valid region of one sheet (paper figs. 4, 6, 7, 8).
 
@@ -474,6 +497,8 @@ def plot_quantity(
         Contact index (0-based) for ``normal_force`` (default: the palm contact, as
         in the paper's fig. 7, else contact 0); finger index for ``joint_torque``
         (default: the last finger, the paper's joint 2). Must be None otherwise.
+    zoom : bool, default False
+        Show only the neighbourhood of the valid region instead of the whole window.
 
     Returns
     -------
@@ -485,8 +510,8 @@ def plot_quantity(
     Cells outside the valid region are light grey. The colour range is the 2nd to
     98th percentile over the valid region (0 to the 99th for ``mu_max`` and the
     margin), the colour bar's arrows marking values beyond it; a signed quantity
-    whose range straddles 0 gets a symmetric diverging map, and its zero curve is
-    drawn dashed. Cells where mu_max is unbounded are white, outlined, and named in
+    that changes sign over the valid region gets a symmetric diverging map, and its
+    zero curve is drawn dashed. Cells where mu_max is unbounded are white, outlined, and named in
     the legend.
     """
     sh = check_sheet(sheet)
@@ -518,16 +543,8 @@ def plot_quantity(
                 cmap=ListedColormap([UNBOUNDED_COLOUR]),
                 norm=Normalize(0.0, 2.0),
             )
-            contour_at(
-                ax,
-                maps,
-                unbounded.astype(np.float64),
-                0.5,
-                pad=0.0,
-                colors="0.25",
-                linewidths=0.9,
-                linestyles="dotted",
-                zorder=3,
+            cell_outline(
+                ax, maps, unbounded, colors="0.25", linewidths=0.9, linestyles="dotted", zorder=3
             )
         handles.append(
             Patch(
@@ -565,12 +582,12 @@ def plot_quantity(
                 label=f"mu_max < mu = {maps.mu:g}: the 3S forces\nare not physical here",
             )
         )
-    contour_at(ax, maps, valid.astype(np.float64), 0.5, pad=0.0, **OUTLINE_STYLE, zorder=4)
+    cell_outline(ax, maps, valid, **OUTLINE_STYLE, zorder=4)
     angle_axes(ax, maps)
+    if zoom:
+        _zoom_to(ax, maps, valid)
 
-    # an inset colour bar follows the (equal-aspect) box of the map, not the figure's slot
-    cax = ax.inset_axes((1.04, 0.0, 0.045, 1.0))
-    cbar = fig.colorbar(im, cax=cax, extend=extend)
+    cbar = fig.colorbar(im, ax=ax, extend=extend, fraction=0.06, pad=0.03)
     if extend != "neither" and vals.size:
         lo, hi = float(norm.vmin or 0.0), float(norm.vmax or 0.0)
         cbar_label += f"\ncolours clipped to [{_fmt(lo)}, {_fmt(hi)}]"

@@ -103,15 +103,24 @@ def _check_paths(paths: Sequence[Path]) -> list[Path]:
 
 
 def draw_paths(
-    ax: Axes, paths: Sequence[Path], *, legend: bool = True, maps: MapSet | None = None
+    ax: Axes,
+    paths: Sequence[Path],
+    *,
+    legend: bool = True,
+    maps: MapSet | None = None,
+    labels: Sequence[str] | None = None,
 ) -> list[Line2D]:
     """Draw paths (theta1 on x, theta2 on y, degrees) with the start I and the goal G.
 
-    Returns the legend handles (one per path, then I and G); with ``legend`` an axes
-    legend with them is added in the corner with the fewest valid cells of ``maps``
-    (if given) and path points (call it after setting the axes limits).
+    Returns the legend handles (one per path, labelled ``labels`` or by
+    :func:`path_label`, then I and G); with ``legend`` an axes legend with them is added
+    in the corner with the fewest valid cells of ``maps`` (if given) and path points
+    (call it after setting the axes limits).
     """
     ps = _check_paths(paths)
+    names = [path_label(p) for p in ps] if labels is None else list(labels)
+    if len(names) != len(ps):
+        raise ConfigurationError(f"labels must have one entry per path ({len(ps)})")
     handles: list[Line2D] = []
     for k, p in enumerate(ps):
         colour = PATH_COLOURS[k % len(PATH_COLOURS)]
@@ -130,7 +139,7 @@ def draw_paths(
             lw=PATH_WIDTH,
             solid_capstyle="round",
             zorder=8 + k,
-            label=path_label(p),
+            label=names[k],
         )
         line.set_path_effects(stroke)
         handles.append(line)
@@ -242,10 +251,10 @@ def _subtitle(paths: Sequence[Path], *, on_map: bool = False) -> str:
     if p.direction_mode == "move":
         mode = "path measures for each move's own joint-velocity direction"
         if on_map:
-            mode += ",\ncolours for the map's fixed direction"
+            mode += "\n(the map's colours: for its fixed direction)"
     else:
         mode = "path measures for the fixed nominal joint velocity"
-    return f"paths on sheet {p.sheet} ({mode}; mu = {p.mu:g})"
+    return f"paths on sheet {p.sheet}, mu = {p.mu:g}: {mode}"
 
 
 def plot_paths_on_labels(maps: MapSet, paths: Sequence[Path]) -> Figure:
@@ -290,9 +299,33 @@ def plot_paths_on_quantity(
     ax = fig.axes[0]
     if zoom:
         _zoom(ax, maps, ps)
-    draw_paths(ax, ps, maps=maps)
-    ax.set_title(f"{ax.get_title()}\n{_subtitle(ps, on_map=True)}", fontsize=FONT_TITLE)
+    if index is None and quantity == "normal_force":
+        palm = [i for i, link in enumerate(maps.contact_links) if link == "palm"]
+        index = palm[0] if palm else 0
+    if index is None and quantity == "joint_torque":
+        index = len(maps.finger_names) - 1
+    labels = [f"{path_label(p)};\n    {_measure_on_map(p, quantity, index)}" for p in ps]
+    draw_paths(ax, ps, maps=maps, labels=labels)
+    directional = quantity in ("mu_max", "velocity_margin_deg") or maps.mu > 0 or ps[0].mu > 0
+    ax.set_title(f"{ax.get_title()}\n{_subtitle(ps, on_map=directional)}", fontsize=FONT_TITLE)
     return fig
+
+
+def _measure_on_map(path: Path, quantity: str, index: int | None) -> str:
+    """The path's own extreme of the quantity a map shows (for its legend entry)."""
+    if quantity == "mu_max":
+        return f"along it: smallest mu_max {path.min_mu_max:.4g}"
+    if quantity == "velocity_margin_deg":
+        return f"along it: smallest margin {path.min_velocity_margin_deg:.3g} deg"
+    if quantity == "normal_force":
+        i = 0 if index is None else index
+        v = path.normal_forces[:, i]
+        return f"along it: c_n,{i + 1} from {v.min():.4g} to {v.max():.4g}"
+    if quantity == "joint_torque":
+        j = index if index is not None else path.joint_torques.shape[1] - 1
+        v = path.joint_torques[:, j]
+        return f"along it: tau_{j + 1} from {v.min():.4g} to {v.max():.4g}"
+    return ""
 
 
 def _frame_indices(path: Path, n: int) -> NDArray[np.int64]:
@@ -471,6 +504,7 @@ def plot_path_comparison(
         head = table[0, c]
         head.set_facecolor(PATH_COLOURS[c % len(PATH_COLOURS)])
         head.get_text().set_fontweight("bold")
+        head.get_text().set_color(PATH_STROKES[c % len(PATH_STROKES)])
     for r, best in enumerate(bold):
         for b in best:
             table[r + 1, b].get_text().set_fontweight("bold")

@@ -1,0 +1,476 @@
+"""Smoke and content tests of dexplan.plotting (small grids; figures are drawn, not looked at)."""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import subprocess
+import sys
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+from matplotlib.collections import LineCollection
+from matplotlib.contour import ContourSet
+from matplotlib.figure import Figure
+from matplotlib.patches import Polygon
+
+from dexplan.errors import ConfigurationError
+from dexplan.maps import MapSet, compute_maps, region_summary
+from dexplan.mechanics import analyse
+from dexplan.plotting import (
+    QUANTITIES,
+    draw_configuration,
+    plot_labels,
+    plot_quantity,
+    plot_valid_region,
+    save_figure,
+)
+from dexplan.plotting._common import cell_outline
+from dexplan.plotting.maps import fold_field
+from dexplan.scene import default_scene, load_scene
+
+SCENES = Path("/work/shared/scenes")
+GRID = 31
+
+
+@pytest.fixture(scope="module")
+def maps() -> MapSet:
+    # grid 21 over the default windows puts (105, 75) on a grid point (step 5 degrees)
+    return compute_maps(default_scene(), grid=21)
+
+
+@pytest.fixture(scope="module")
+def maps31() -> MapSet:
+    return compute_maps(default_scene(), grid=GRID, mu=0.3)
+
+
+def _without_valid(ms: MapSet, sheet: str) -> MapSet:
+    sm = ms.sheets[sheet]
+    label = np.where(sm.label == 4, 3, sm.label).astype(np.int8)
+    sheets = dict(ms.sheets)
+    sheets[sheet] = dataclasses.replace(sm, label=label)
+    return dataclasses.replace(ms, sheets=sheets)
+
+
+@pytest.fixture(autouse=True)
+def quiet(
+    capsys: pytest.CaptureFixture[str],
+    caplog: pytest.LogCaptureFixture,
+    recwarn: pytest.WarningsRecorder,
+) -> Iterator[None]:
+    """Plotting never prints, logs a warning (e.g. matplotlib's layout complaints) or warns."""
+    caplog.set_level(logging.WARNING)
+    yield
+    out, err = capsys.readouterr()
+    assert out == "" and err == ""
+    logged = [r.getMessage() for r in caplog.get_records("call") if r.levelno >= logging.WARNING]
+    assert logged == []
+    assert [str(w.message) for w in recwarn] == []
+
+
+def _drawn(fig: Figure) -> Figure:
+    assert isinstance(fig, Figure)
+    fig.draw_without_rendering()
+    return fig
+
+
+def _contours(ax: object) -> list[ContourSet]:
+    return [c for c in ax.collections if isinstance(c, ContourSet)]  # type: ignore[attr-defined]
+
+
+def _outlines(ax: object) -> list[LineCollection]:
+    return [c for c in ax.collections if type(c) is LineCollection]  # type: ignore[attr-defined]
+
+
+def _legend_texts(fig: Figure) -> list[str]:
+    legends = fig.legends or [ax.get_legend() for ax in fig.axes if ax.get_legend()]
+    assert len(legends) == 1
+    return [t.get_text() for t in legends[0].get_texts()]
+
+
+# ----------------------------------------------------------------------------
+# save_figure
+# ----------------------------------------------------------------------------
+
+
+def test_save_figure_writes_png_atomically(tmp_path: Path, maps: MapSet) -> None:
+    dest = tmp_path / "sub" / "labels.png"
+    out = save_figure(plot_valid_region(maps), dest, dpi=40)
+    assert out == dest
+    assert dest.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert [p.name for p in dest.parent.iterdir()] == ["labels.png"]  # no temporary left
+
+
+def test_save_figure_failure_leaves_nothing(tmp_path: Path) -> None:
+    class Boom(Exception):
+        pass
+
+    fig = Figure()
+
+    def fail(*args: object, **kwargs: object) -> None:
+        raise Boom
+
+    fig.savefig = fail  # type: ignore[method-assign]
+    with pytest.raises(Boom):
+        save_figure(fig, tmp_path / "x.png")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_plotting_does_not_import_pyplot() -> None:
+    code = "import sys, dexplan.plotting; print('matplotlib.pyplot' in sys.modules)"
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert res.stdout.strip() == "False"
+
+
+# ----------------------------------------------------------------------------
+# fig. 2: labels
+# ----------------------------------------------------------------------------
+
+
+def test_plot_labels_panels_images_and_legend(maps: MapSet) -> None:
+    fig = _drawn(plot_labels(maps))
+    assert len(fig.axes) == 2
+    assert "paper-figure-1" in fig.get_suptitle() and "21 x 21" in fig.get_suptitle()
+    for ax, sheet in zip(fig.axes, "+-", strict=True):
+        assert ax.get_title().startswith(f"sheet {sheet}")
+        sm = maps.sheets[sheet]
+        img = ax.images[0]
+        arr = np.asarray(img.get_array())
+        # transposed, origin lower: row = theta2 index, column = theta1 index
+        want = np.where(np.isfinite(sm.det_wn), sm.label, 0).T
+        np.testing.assert_array_equal(arr, want)
+        assert img.origin == "lower"
+        # cell centres on the grid points: half a step (2.5 degrees) beyond each end
+        assert img.get_extent() == pytest.approx((57.5, 162.5, 37.5, 142.5))
+        assert ax.get_xlim() == pytest.approx((57.5, 162.5))
+        assert "finger1" in ax.get_xlabel() and "(deg)" in ax.get_xlabel()
+        assert "finger2" in ax.get_ylabel()
+    # (105, 75) is valid on "+": grid index i = 9 (theta1), j = 7 (theta2)
+    assert np.asarray(fig.axes[0].images[0].get_array())[7, 9] == 4
+    texts = _legend_texts(fig)
+    assert texts[:5] == [
+        "1 infeasible",
+        "1 infeasible: no pose",
+        "2 singular",
+        "3 unstable",
+        "4 valid",
+    ]
+    assert texts[5].startswith("2 singular: fold")
+    # gravity is parallel to the palm normal: c_n,1 = 0 exactly where c_n,3 = 0, one curve
+    assert texts[6].startswith("c_n,1 = c_n,3 = 0: vertex 1 on finger1 and vertex 3 on finger2")
+    assert texts[7].startswith("c_n,2 = 0: vertex 5 on palm")
+    assert len(texts) == 8
+
+
+def test_plot_labels_contours(maps: MapSet) -> None:
+    fig = _drawn(plot_labels(maps))
+    for ax, sheet in zip(fig.axes, "+-", strict=True):
+        sm = maps.sheets[sheet]
+        ok = np.isfinite(sm.det_wn)
+        expected = 1  # the fold: the window has cells with and without a pose
+        for i in (0, 1):  # contact 2 (index 2) is drawn with contact 0
+            c = sm.frictionless_normal_forces[..., i][ok]
+            expected += int((c < 0).any() and (c > 0).any())
+        assert len(_contours(ax)) == expected
+
+
+def test_plot_labels_example_scene_keeps_curves_apart() -> None:
+    ms = compute_maps(load_scene(SCENES / "example1.toml"), grid=GRID)
+    texts = _legend_texts(_drawn(plot_labels(ms)))
+    curves = [t for t in texts if t.startswith("c_n,")]
+    assert [t.split(" = 0")[0] for t in curves] == ["c_n,1", "c_n,2", "c_n,3"]
+    assert "left_finger" in texts[6]
+
+
+def test_plot_labels_sheet_without_valid_cells(maps: MapSet) -> None:
+    fig = _drawn(plot_labels(_without_valid(maps, "-")))
+    assert fig.axes[1].get_title().endswith(": 0 valid cells")
+    assert any("no valid configurations on sheet -" in t.get_text() for t in fig.axes[1].texts)
+    assert not any("no valid" in t.get_text() for t in fig.axes[0].texts)
+
+
+def test_plot_labels_without_any_pose(maps: MapSet) -> None:
+    sheets = {
+        s: dataclasses.replace(
+            sm,
+            label=np.ones_like(sm.label),
+            det_wn=np.full_like(sm.det_wn, np.nan),
+            frictionless_normal_forces=np.full_like(sm.frictionless_normal_forces, np.nan),
+        )
+        for s, sm in maps.sheets.items()
+    }
+    fig = _drawn(plot_labels(dataclasses.replace(maps, sheets=sheets)))
+    assert all(_contours(ax) == [] for ax in fig.axes)
+    assert "(none in window)" in _legend_texts(fig)[5]
+
+
+def test_cell_outline_follows_cell_edges(maps: MapSet) -> None:
+    fig = Figure()
+    ax = fig.subplots()
+    mask = np.zeros(maps.shape, dtype=bool)
+    mask[3, 4] = True  # the cell centred at (75, 60); cells are 5 degrees wide
+    mask[0, 0] = True  # a corner cell: closed along the window border
+    mask[4, 5] = True  # touches (3, 4) at a corner only
+    lines = cell_outline(ax, maps, mask)
+    assert lines is not None
+    segs = {tuple(map(tuple, np.round(s, 9))) for s in lines.get_segments()}
+    assert len(segs) == 12
+    assert ((72.5, 57.5), (72.5, 62.5)) in segs and ((72.5, 62.5), (77.5, 62.5)) in segs
+    assert ((57.5, 37.5), (57.5, 42.5)) in segs and ((57.5, 37.5), (62.5, 37.5)) in segs
+    assert cell_outline(ax, maps, np.zeros(maps.shape, dtype=bool)) is None
+
+
+def test_fold_field_zero_between_cells() -> None:
+    # det^2 = theta - 0.3 on a line of cells at 0, 1, 2, ...: no pose at 0, fold at 0.3
+    d = np.sqrt(np.clip(np.arange(6.0) - 0.3, 0, None))
+    d[0] = np.nan
+    f = fold_field(np.tile(d, (4, 1)))
+    assert f[2, 0] == pytest.approx(-0.3)
+    np.testing.assert_allclose(f[2, 1:], np.arange(1.0, 6.0) - 0.3)
+    # far from the pose set nothing is extrapolated
+    far = np.full((5, 5), np.nan)
+    far[4, 4] = 1.0
+    assert np.isnan(fold_field(far)[0, 0])
+
+
+# ----------------------------------------------------------------------------
+# fig. 3: valid region
+# ----------------------------------------------------------------------------
+
+
+def test_plot_valid_region(maps: MapSet) -> None:
+    fig = _drawn(plot_valid_region(maps, sheet="+"))
+    assert len(fig.axes) == 1
+    ax = fig.axes[0]
+    summary = region_summary(maps)["sheets"]["+"]
+    n = summary["n_components"]
+    title = ax.get_title()
+    assert "fig. 3" in title and "sheet +" in title
+    assert f"{n} connected component" in title and f"{summary['n_holes']} hole" in title
+    assert f"{int(maps.sheets['+'].valid.sum())} valid cells" in title
+    assert len(_contours(ax)) == 1  # the fold
+    (outline,) = _outlines(ax)
+    # one cell edge per valid/non-valid neighbour pair (the window border counts as non-valid)
+    v = np.pad(maps.sheets["+"].valid, 1)
+    edges = int((v[1:, :] != v[:-1, :]).sum() + (v[:, 1:] != v[:, :-1]).sum())
+    assert len(outline.get_segments()) == edges
+    assert len(_legend_texts(fig)) == 5
+    arr = np.asarray(ax.images[0].get_array())
+    np.testing.assert_array_equal(arr == 2, maps.sheets["+"].valid.T)
+
+
+def test_plot_valid_region_empty_sheet_and_bad_sheet(maps: MapSet) -> None:
+    fig = _drawn(plot_valid_region(_without_valid(maps, "-"), sheet="-"))
+    ax = fig.axes[0]
+    assert any("no valid configurations on sheet -" in t.get_text() for t in ax.texts)
+    assert "no valid cells" in ax.get_title()
+    assert len(_contours(ax)) == 1  # the fold
+    assert _outlines(ax) == []
+    with pytest.raises(ConfigurationError, match="sheet"):
+        plot_valid_region(maps, sheet="0")
+
+
+# ----------------------------------------------------------------------------
+# figs. 4, 6, 7, 8: quantities
+# ----------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("quantity", "fig_no", "unit"),
+    [
+        ("mu_max", "fig. 4", "dimensionless"),
+        ("velocity_margin_deg", "fig. 6", "(deg)"),
+        ("normal_force", "fig. 7", "(N"),
+        ("joint_torque", "fig. 8", "(N m"),
+    ],
+)
+def test_plot_quantity(maps: MapSet, quantity: str, fig_no: str, unit: str) -> None:
+    assert quantity in QUANTITIES
+    fig = _drawn(plot_quantity(maps, quantity))
+    assert len(fig.axes) == 2  # map and colour bar
+    ax, cax = fig.axes
+    title = ax.get_title()
+    assert fig_no in title and "paper-figure-1" in title and "sheet +" in title
+    assert unit in cax.get_ylabel()
+    valid = maps.sheets["+"].valid
+    arr = np.ma.asarray(ax.images[0].get_array())
+    np.testing.assert_array_equal(np.ma.getmaskarray(arr), ~valid.T)
+    assert _legend_texts(fig)[:2] == ["not valid (labels 1-3)", "outline of the valid region"]
+    assert len(_outlines(ax)) == 1
+
+
+def test_plot_quantity_titles_defaults_and_colours(maps: MapSet) -> None:
+    f7 = _drawn(plot_quantity(maps, "normal_force"))
+    assert f7.axes[0].get_title().startswith("Normal force at vertex 5 on palm (fig. 7)")
+    assert "mu = 0 (frictionless)" in f7.axes[0].get_title()
+    f7b = _drawn(plot_quantity(maps, "normal_force", index=0))
+    assert f7b.axes[0].get_title().startswith("Normal force at vertex 1 on finger1 (fig. 7)")
+    f8 = _drawn(plot_quantity(maps, "joint_torque"))
+    assert f8.axes[0].get_title().startswith("Joint torque, finger2 (fig. 8)")
+    # tau_2 changes sign over the valid region: a symmetric diverging map and a zero curve
+    tau = maps.sheets["+"].joint_torques[..., 1][maps.sheets["+"].valid]
+    assert tau.min() < 0 < tau.max()
+    norm = f8.axes[0].images[0].norm
+    assert norm.vmin == pytest.approx(-norm.vmax)
+    assert f8.axes[0].images[0].get_cmap().name.startswith("RdBu")
+    assert "zero" in _legend_texts(f8)
+    f4 = _drawn(plot_quantity(maps, "mu_max"))
+    assert f4.axes[0].images[0].norm.vmin == 0.0
+    assert f4.axes[0].images[0].get_cmap().name.startswith("viridis")
+    assert "joint velocity direction (0.707, 0.707)" in f4.axes[0].get_title()
+
+
+def test_plot_quantity_unbounded_mu_max(maps: MapSet) -> None:
+    sm = maps.sheets["+"]
+    mu = sm.mu_max.copy()
+    cells = np.argwhere(sm.valid)[:5]
+    mu[tuple(cells.T)] = np.inf
+    ms = dataclasses.replace(maps, sheets={**maps.sheets, "+": dataclasses.replace(sm, mu_max=mu)})
+    fig = _drawn(plot_quantity(ms, "mu_max"))
+    ax = fig.axes[0]
+    assert "mu_max unbounded (5 cells)" in _legend_texts(fig)
+    overlay = np.ma.asarray(ax.images[1].get_array())
+    assert int((~np.ma.getmaskarray(overlay)).sum()) == 5
+    assert np.all(np.isfinite(np.ma.compressed(np.ma.asarray(ax.images[0].get_array()))))
+    assert "(finite cells)" in ax.get_title()
+
+
+def test_plot_quantity_with_friction_marks_unphysical_cells(maps31: MapSet) -> None:
+    fig = _drawn(plot_quantity(maps31, "normal_force", index=0))
+    title = fig.axes[0].get_title()
+    assert "mu = 0.3" in title and "3S" in title
+    assert any(t.startswith("mu_max < mu = 0.3") for t in _legend_texts(fig))
+
+
+def test_plot_quantity_empty_sheet(maps: MapSet) -> None:
+    ms = _without_valid(maps, "-")
+    for q in QUANTITIES:
+        fig = _drawn(plot_quantity(ms, q, sheet="-"))
+        assert any("no valid configurations" in t.get_text() for t in fig.axes[0].texts)
+        assert len(fig.axes) == 2
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"quantity": "torque"}, "quantity must be one of"),
+        ({"quantity": "mu_max", "index": 0}, "index is not used"),
+        ({"quantity": "normal_force", "index": 3}, "contact index in 0..2"),
+        ({"quantity": "joint_torque", "index": -1}, "finger index in 0..1"),
+        ({"quantity": "mu_max", "sheet": "+-"}, "sheet"),
+    ],
+)
+def test_plot_quantity_rejects_bad_arguments(
+    maps: MapSet, kwargs: dict[str, object], match: str
+) -> None:
+    with pytest.raises(ConfigurationError, match=match):
+        plot_quantity(maps, **kwargs)  # type: ignore[arg-type]
+
+
+# ----------------------------------------------------------------------------
+# fig. 1: one configuration
+# ----------------------------------------------------------------------------
+
+
+def _object_polygons(fig: Figure) -> list[Polygon]:
+    return [p for p in fig.axes[0].patches if isinstance(p, Polygon) and p.get_hatch() is None]
+
+
+def test_draw_configuration_valid() -> None:
+    scene = default_scene()
+    a = analyse(scene, np.radians([105.0, 75.0]), sheet="+")
+    fig = _drawn(draw_configuration(scene, a))
+    assert len(fig.axes) == 1
+    ax = fig.axes[0]
+    title = ax.get_title()
+    assert "(105.0, 75.0) deg" in title and "sheet +" in title and "label 4 valid" in title
+    (poly,) = _object_polygons(fig)
+    xy = poly.get_xy()[:5]
+    # the contact vertices are the analysis's contact points (vertices 1, 5, 3)
+    np.testing.assert_allclose(xy[[0, 4, 2]], a.contact_points, atol=1e-12)
+    texts = {t.get_text() for t in ax.texts}
+    assert {"1", "2", "3", "4", "5", "palm"} <= texts
+    legend = _legend_texts(fig)
+    assert len(legend) == 7
+    assert any("1 length unit = 5 N" in t for t in legend)
+    assert any("c_n = 10.35 N" in t for t in legend)
+    assert ax.get_aspect() == 1.0
+    # everything drawn lies inside the limits
+    (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+    for f in scene.fingers:
+        assert x0 < f.joint[0] < x1 and y0 < f.joint[1] < y1
+    assert x0 < xy[:, 0].min() and xy[:, 0].max() < x1 and y1 > xy[:, 1].max()
+
+
+def test_draw_configuration_with_friction_and_given_axes() -> None:
+    scene = default_scene()
+    a = analyse(scene, np.radians([105.0, 75.0]), sheet="+", mu=0.3)
+    host = Figure(figsize=(7, 9), layout="constrained")
+    ax = host.subplots()
+    fig = _drawn(draw_configuration(scene, a, ax=ax, title="Start"))
+    assert fig is host
+    assert ax.get_title().startswith("Start\n")
+    assert "forces at mu = 0.3" in ax.get_title()
+    assert any("c_t = -3.866 N" in t for t in _legend_texts(fig))
+
+
+def test_draw_configuration_without_pose() -> None:
+    scene = default_scene()
+    a = analyse(scene, np.radians([60.0, 140.0]), sheet="+")
+    assert not bool(a.solvable)
+    fig = _drawn(draw_configuration(scene, a))
+    ax = fig.axes[0]
+    assert "no pose on sheet +" in ax.get_title()
+    assert _object_polygons(fig) == []
+    assert fig.legends == [] and ax.get_legend() is None
+    assert {"palm", *(f"{f.name}\nθ{j + 1}" for j, f in enumerate(scene.fingers))} <= {
+        t.get_text().split(" =")[0] for t in ax.texts
+    }
+
+
+def test_draw_configuration_infeasible_pose_and_other_sheet() -> None:
+    scene = default_scene()
+    for theta, sheet, name in (((80.0, 50.0), "+", "infeasible"), ((105.0, 75.0), "-", "unstable")):
+        a = analyse(scene, np.radians(theta), sheet=sheet)
+        fig = _drawn(draw_configuration(scene, a))
+        assert f"sheet {sheet}" in fig.axes[0].get_title()
+        assert name in fig.axes[0].get_title()
+        assert len(_object_polygons(fig)) == 1
+
+
+def test_draw_configuration_rejects_batches() -> None:
+    scene = default_scene()
+    a = analyse(scene, np.radians([[105.0, 75.0], [100.0, 70.0]]), sheet="+")
+    with pytest.raises(ConfigurationError, match="one configuration"):
+        draw_configuration(scene, a)
+
+
+@pytest.mark.parametrize("name", ["example2", "example3"])
+def test_every_figure_on_example_scenes(tmp_path: Path, name: str) -> None:
+    scene = load_scene(SCENES / f"{name}.toml")
+    ms = compute_maps(scene, grid=GRID)
+    makers: list[Callable[[], Figure]] = [
+        lambda: plot_labels(ms),
+        lambda: plot_valid_region(ms, sheet="-"),
+        *(lambda q=q: plot_quantity(ms, q, sheet="-") for q in QUANTITIES),  # type: ignore[misc]
+    ]
+    for k, make in enumerate(makers):
+        save_figure(make(), tmp_path / f"{k}.png", dpi=30)
+    assert sorted(p.name for p in tmp_path.iterdir()) == [f"{k}.png" for k in range(6)]
+
+
+def test_zoom_frames_the_valid_region(maps: MapSet) -> None:
+    valid = maps.sheets["+"].valid
+    idx = np.argwhere(valid)
+    t1, t2 = maps.theta1_deg, maps.theta2_deg
+    for fig in (
+        _drawn(plot_quantity(maps, "mu_max", zoom=True)),
+        _drawn(plot_valid_region(maps, zoom=True)),
+    ):
+        (x0, x1), (y0, y1) = fig.axes[0].get_xlim(), fig.axes[0].get_ylim()
+        assert x0 < t1[idx[:, 0].min()] and t1[idx[:, 0].max()] < x1
+        assert y0 < t2[idx[:, 1].min()] and t2[idx[:, 1].max()] < y1
+        assert x0 >= 57.5 and x1 <= 162.5 and y0 >= 37.5 and y1 <= 142.5
+        assert (x1 - x0) < 100 or (y1 - y0) < 100  # smaller than the window
