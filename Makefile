@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 TSTAMP := $(VENV)/.installed-test
 
-.PHONY: demo test lint typecheck unit bench docs-figures clean
+.PHONY: demo test test-browser lint typecheck unit bench docs-figures clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -34,6 +34,12 @@ unit: $(TSTAMP)
 	$(BIN)/python -m pytest -q
 
 test: lint typecheck unit
+
+# Real-browser tests of the explorer page (Debian's chromium, installed if absent).
+test-browser: $(TSTAMP)
+	bash tools/install-chromium.sh
+	$(BIN)/python -m pip install --quiet -e '.[test,explore,browser]'
+	DEXPLAN_BROWSER=1 $(BIN)/python -m pytest -q -p no:cacheprovider tests/browser
 
 bench: $(STAMP)
 	$(BIN)/python bench/run.py

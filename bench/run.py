@@ -120,7 +120,9 @@ def child_maps(grid: int, repeats: int, workers: str, backend: str) -> dict[str,
 
     scene = default_scene()
     t0 = time.perf_counter()
-    compute_maps(scene, grid=8, backend=backend)  # import numba, load the cached kernel
+    if backend != "numpy":  # import numba, load the cached kernel (both storage dtypes)
+        for dt in ("float64", "float32"):
+            compute_maps(scene, grid=8, backend="compiled", dtype=dt)
     load_s = time.perf_counter() - t0
     rss_before = _peak_rss_mb()
     wlist = [int(w) for w in workers.split(",")]
@@ -183,23 +185,41 @@ def child_kernel(grid: int, repeats: int) -> dict[str, Any]:
 
     out = fresh()
     _kernel.map_chunk(0, 0, grid, *trig, *packed, *out)
-    cold, warm = [], []
+    cold, warm, warm_cpu = [], [], []
     for _ in range(repeats):
         out = fresh()
         t = time.perf_counter()
         _kernel.map_chunk(0, n, grid, *trig, *packed, *out)
         cold.append(time.perf_counter() - t)
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.thread_time()
         _kernel.map_chunk(0, n, grid, *trig, *packed, *out)
+        warm_cpu.append(time.thread_time() - c)
         warm.append(time.perf_counter() - t)
     return {
         "grid": grid,
         "fresh_outputs_ns_per_point": _median(cold) / n * 1e9,
         "warm_outputs_ns_per_point": _median(warm) / n * 1e9,
+        # CPU time of the computing thread: what the arithmetic comparison uses, as it is
+        # not inflated by other processes taking the core away (the machine is shared)
+        "warm_outputs_cpu_ns_per_point": _median(warm_cpu) / n * 1e9,
         "output_bytes_per_point": sum(
             np.empty(s[0][2:] or (), s[1]).nbytes * 2 for s in shapes.values()
         ),
     }
+
+
+def child_memtouch(mb: int) -> dict[str, Any]:
+    """How fast this process can write memory it has just been given (first touch), and
+    the same amount again into memory it already holds."""
+    n = mb * 2**20 // 8
+    t = time.perf_counter()
+    a = np.empty(n)
+    a.fill(1.0)
+    first = time.perf_counter() - t
+    t = time.perf_counter()
+    a.fill(2.0)
+    again = time.perf_counter() - t
+    return {"mb": mb, "first_touch_gb_s": n * 8 / first / 1e9, "rewrite_gb_s": n * 8 / again / 1e9}
 
 
 def child_plan(sizes: str, repeats: int) -> dict[str, Any]:
@@ -366,7 +386,9 @@ def bench_end_to_end(runs: int) -> dict[str, Any]:
 
 
 def bench_big() -> dict[str, Any]:
-    res: dict[str, Any] = {"compute_maps": child("maps", grid=BIG, repeats=1, workers="2")}
+    res: dict[str, Any] = {
+        "compute_maps": child("maps", grid=BIG, repeats=1, workers="2", backend="auto")
+    }
     with tempfile.TemporaryDirectory(dir=RESULTS) as tmp:
         out = Path(tmp) / "map4096"
         r = run_measured(
@@ -407,7 +429,7 @@ def flops_model(kernel: dict[str, Any]) -> dict[str, Any]:
     per_point = counts["per_point"]
     m_simd = flops.arithmetic_cost_ns(per_point, simd)
     m_scalar = flops.arithmetic_cost_ns(per_point, scalar)
-    warm = kernel["warm_outputs_ns_per_point"]
+    warm = kernel["warm_outputs_cpu_ns_per_point"]
     fresh = kernel["fresh_outputs_ns_per_point"]
     return {
         "counts": counts,
@@ -449,6 +471,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             "plan": lambda: child_plan(a.sizes, a.repeats),
             "npz": lambda: child_npz(a.grid, a.repeats, a.compressed_repeats),
             "breakdown": lambda: child_breakdown(a.grid, a.repeats),
+            "memtouch": lambda: child_memtouch(a.grid),
         }
         print(json.dumps(fn[a.child]()))
         return 0
@@ -457,6 +480,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     q = a.quick
     reps = 2 if q else 5
     res: dict[str, Any] = {"machine": machine(), "quick": q}
+    if res["machine"]["numba"] is None:  # no compiled kernel: measure the NumPy path only
+        skip |= {"kernel", "flops"}
+        backend = "numpy"
+        res["note"] = "numba is not installed: the map set is the NumPy path"
+    else:
+        backend = "compiled"
     t_all = time.perf_counter()
 
     def section(name: str, f: Callable[[], Any]) -> None:
@@ -472,9 +501,15 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     section("baseline", lambda: baseline.run(grid=60, repeats=1 if q else 3))
     section(
+        "memory_first_touch",
+        lambda: [child("memtouch", grid=320) for _ in range(3)],
+    )
+    section(
         "maps",
         lambda: {
-            str(g): child("maps", grid=g, repeats=max(2, reps - (2 if g >= 2048 else 0)))
+            str(g): child(
+                "maps", grid=g, repeats=max(2, reps - (2 if g >= 2048 else 0)), backend=backend
+            )
             for g in MAP_SIZES
         },
     )
@@ -551,6 +586,15 @@ def table(res: dict[str, Any]) -> str:
         + (" (virtual machine)" if m["hypervisor"] else ""),
         "",
     ]
+    mt = res.get("memory_first_touch")
+    if mt:
+        lines.append(
+            "memory: a fresh process writes 320 MB it has just allocated at "
+            + ", ".join(f"{r['first_touch_gb_s']:.2f}" for r in mt)
+            + " GB/s (again: "
+            + ", ".join(f"{r['rewrite_gb_s']:.1f}" for r in mt)
+            + " GB/s)"
+        )
     b = res.get("baseline")
     if b:
         lines.append(
@@ -594,7 +638,7 @@ def table(res: dict[str, Any]) -> str:
             f"  arithmetic cost: {f['arithmetic_ns_scalar']['ns_per_point']:.0f} ns/pt at "
             "scalar rates, "
             f"{f['arithmetic_ns_simd']['ns_per_point']:.0f} ns/pt at SIMD rates (libm scalar)",
-            f"  kernel, 1 core: {f['kernel']['warm_outputs_ns_per_point']:.0f} ns/pt computing "
+            f"  kernel, 1 core: {f['kernel']['warm_outputs_cpu_ns_per_point']:.0f} ns/pt computing "
             f"({f['kernel_over_arithmetic_scalar']:.2f}x scalar, "
             f"{f['kernel_over_arithmetic_simd']:.2f}x SIMD "
             f"arithmetic), {f['kernel']['fresh_outputs_ns_per_point']:.0f} ns/pt into fresh memory",

@@ -214,3 +214,21 @@ def test_import_is_light_and_layers_hold() -> None:
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+def test_only_the_cli_prints() -> None:
+    import ast
+
+    import dexplan
+
+    root = Path(dexplan.__file__).parent
+    offenders = []
+    for path in root.rglob("*.py"):
+        if "cli" in path.relative_to(root).parts:
+            continue
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        for node in ast.walk(tree):
+            is_print = isinstance(node, ast.Call) and getattr(node.func, "id", None) == "print"
+            if is_print or (isinstance(node, ast.Attribute) and node.attr in ("stdout", "stderr")):
+                offenders.append(f"{path.relative_to(root)}:{node.lineno}")
+    assert offenders == []

@@ -9,6 +9,7 @@ numba, threads and chunks, and that ``import dexplan`` / ``dexplan point`` never
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import subprocess
 import sys
@@ -239,6 +240,12 @@ def test_dtype_auto_switches_to_float32_above_the_threshold(
     assert compute_maps(scene, grid=10, dtype=np.float64).sheets["+"].xi.dtype == np.float64
 
 
+def test_compiled_backend_needs_three_contacts_and_two_fingers(scene: Scene) -> None:
+    two = dataclasses.replace(scene, contacts=scene.contacts[:2])
+    with pytest.raises(ConfigurationError, match="3 contacts and 2 fingers"):
+        compute_maps(two, grid=5, backend="compiled")
+
+
 @pytest.mark.parametrize("kwargs", [{"backend": "fast"}, {"dtype": "int32"}, {"dtype": "half"}])
 def test_bad_backend_or_dtype(scene: Scene, kwargs: dict[str, Any]) -> None:
     with pytest.raises(ConfigurationError, match=next(iter(kwargs))):
@@ -263,7 +270,7 @@ def test_auto_backend_picks_by_size(scene: Scene, monkeypatch: pytest.MonkeyPatc
 
 
 def test_without_numba(scene: Scene, monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(maps_mod, "_numba_installed", lambda: False)
+    monkeypatch.setattr(maps_mod, "_kernel_module", lambda: None)
     monkeypatch.setattr(maps_mod, "AUTO_COMPILED_MIN_POINTS", 1)
     with pytest.raises(ConfigurationError, match="numba"):
         compute_maps(scene, grid=5, backend="compiled")

@@ -170,15 +170,17 @@ def independent_grid_graph(
     scene: Scene, maps: MapSet, sheet: str, mu: float, connectivity: int
 ) -> tuple[dict[tuple[int, int], int], dict[str, NDArray[Any]]]:
     """The planner's graph rebuilt the slow, obvious way: a loop over cells and moves, one
-    engine call per (point, direction); a knight move also at its midpoint."""
+    engine call per (cell, direction). A knight move also needs the two cells it passes
+    between to be valid."""
     valid = maps.sheets[sheet].valid
     t1, t2 = maps.theta1_deg, maps.theta2_deg
     step = np.array([t1[1] - t1[0], t2[1] - t2[0]])
     cells = [tuple(c) for c in np.argwhere(valid)]
     index = {c: k for k, c in enumerate(cells)}
 
-    def at(point: NDArray[Any], w: NDArray[Any]) -> Any:
-        return analyse(scene, np.radians(point), sheet=sheet, mu=mu, joint_velocity=w)
+    def at(c: tuple[int, int], w: NDArray[Any]) -> Any:
+        th = np.radians([t1[c[0]], t2[c[1]]])
+        return analyse(scene, th, sheet=sheet, mu=mu, joint_velocity=w)
 
     edges: dict[tuple[int, int], int] = {}
     cols: dict[str, list[float]] = {k: [] for k in ("length", "mu", "margin", "force", "torque")}
@@ -188,25 +190,25 @@ def independent_grid_graph(
             b = (c[0] + di, c[1] + dj)
             if b not in index:
                 continue
+            if abs(di) == 2 and not (
+                (c[0] + di // 2, c[1]) in index and (c[0] + di // 2, b[1]) in index
+            ):
+                continue
+            if abs(dj) == 2 and not (
+                (c[0], c[1] + dj // 2) in index and (b[0], c[1] + dj // 2) in index
+            ):
+                continue
             w = np.array([di, dj], dtype=float) * step
-            pa = np.array([t1[c[0]], t2[c[1]]])
-            ends = [at(pa, w), at(pa + w, w)]
-            rs = list(ends)
-            if max(abs(di), abs(dj)) == 2:
-                rm = at(pa + 0.5 * w, w)
-                if int(rm.label) != 4:
-                    continue
-                rs.append(rm)
+            ra, rb = at(c, w), at(b, w)
             edges[(index[c], index[b])] = len(cols["length"])
             cols["length"].append(float(np.hypot(*w)))
-            cols["mu"].append(min(float(r.mu_max) for r in rs))
-            cols["margin"].append(min(float(r.velocity_margin_deg) for r in rs))
-            cols["force"].append(max(float(r.normal_forces.max()) for r in rs))
-            cols["torque"].append(max(float(np.abs(r.joint_torques).max()) for r in rs))
-            inv = [1 / float(r.mu_max) for r in rs]
-            cols["inv"].append(
-                0.5 * (inv[0] + inv[1]) if len(rs) == 2 else 0.25 * (inv[0] + inv[1] + 2 * inv[2])
+            cols["mu"].append(min(float(ra.mu_max), float(rb.mu_max)))
+            cols["margin"].append(min(float(ra.velocity_margin_deg), float(rb.velocity_margin_deg)))
+            cols["force"].append(max(ra.normal_forces.max(), rb.normal_forces.max()))
+            cols["torque"].append(
+                max(np.abs(ra.joint_torques).max(), np.abs(rb.joint_torques).max())
             )
+            cols["inv"].append(0.5 * (1 / float(ra.mu_max) + 1 / float(rb.mu_max)))
     return edges, {k: np.array(v) for k, v in cols.items()} | {"cells": np.array(cells)}
 
 
@@ -282,15 +284,13 @@ def test_path_summary_is_the_extreme_of_its_waypoints(
         seg = np.hypot(*np.diff(p.theta_deg, axis=0).T)
         assert p.length_deg == pytest.approx(seg.sum())
         if not smooth:
-            # grid moves (steps of 1 deg here), knight moves split at their midpoints
-            steps = {tuple(s) for s in np.abs(np.diff(p.theta_deg, axis=0)).round(9).tolist()}
-            assert steps <= {(1, 0), (0, 1), (1, 1), (1, 0.5), (0.5, 1)}
-            assert (1, 0.5) in steps or (0.5, 1) in steps
-            on_grid = np.all(p.theta_deg == p.theta_deg.round(), axis=1)
-            c = p.cells[on_grid]
-            assert np.all(maps101.sheets["+"].valid[c[:, 0], c[:, 1]])
+            # grid moves between cells (1 deg apart here), knight moves included
+            steps = {tuple(s) for s in np.abs(np.diff(p.cells, axis=0)).tolist()}
+            assert steps <= {(1, 0), (0, 1), (1, 1), (2, 1), (1, 2)}
+            assert (2, 1) in steps or (1, 2) in steps
+            assert np.all(maps101.sheets["+"].valid[p.cells[:, 0], p.cells[:, 1]])
         else:
-            assert seg.max() <= np.sqrt(2.0) + 1e-9  # at most one (diagonal) grid step
+            assert seg.max() <= np.sqrt(5.0) + 1e-9  # at most one (knight) grid move
         lab = grasp_labels(scene, np.radians(p.theta_deg), sheet="+")
         assert np.all(lab == VALID)
         assert min(p.mu_max.min(), 1.0) <= p.mean_mu_max
@@ -552,14 +552,15 @@ def test_cells_the_engine_rejects_are_removed(scene: Scene, small_maps: MapSet) 
     # The band bends between these two cells: the true shortest path is longer than the
     # straight diagonal, whose cells are not valid.
     start, goal = (100.0, 72.5), (112.5, 85.0)
-    truth = plan_path(scene, small_maps, start_deg=start, goal_deg=goal, smooth=False)
+    kw: dict[str, Any] = {"start_deg": start, "goal_deg": goal, "smooth": False, "connectivity": 8}
+    truth = plan_path(scene, small_maps, **kw)
     sm = small_maps.sheets["+"]
     diagonal = (np.arange(6), np.arange(6) + 1)  # cell indices from start to goal
     assert not sm.valid[diagonal].all()
     label = sm.label.copy()
     label[diagonal] = VALID  # a corrupted map with a shortcut
     bad = replace(small_maps, sheets={**small_maps.sheets, "+": replace(sm, label=label)})
-    p = plan_path(scene, bad, start_deg=start, goal_deg=goal, smooth=False)
+    p = plan_path(scene, bad, **kw)
     assert p.replans >= 1
     assert np.all(grasp_labels(scene, np.radians(p.theta_deg), sheet="+") == VALID)
     assert p.length_deg == pytest.approx(truth.length_deg)
@@ -589,14 +590,21 @@ def test_straightening_never_worsens_the_objective_or_a_constraint(
         scene, maps101, start_deg=START, goal_deg=GOAL, min_mu=0.05, max_force=13.0, mu=0.1
     )
     assert limited.smoothed and limited.min_mu_max >= 0.05 and limited.max_normal_force <= 13.0
-    assert limited.length_deg < grid["length"].length_deg
+    limited_grid = plan_path(
+        scene, maps101, start_deg=START, goal_deg=GOAL, min_mu=0.05, max_force=13.0, mu=0.1,
+        smooth=False,
+    )  # fmt: skip
+    assert limited.length_deg < limited_grid.length_deg
 
 
 def test_samples_per_step_sets_the_density(scene: Scene, small_maps: MapSet) -> None:
-    p = plan_path(scene, small_maps, start_deg=START, goal_deg=GOAL, samples_per_step=25)
-    assert p.verified_samples == 25 * (p.n_waypoints - 1) + 1
-    q = plan_path(scene, small_maps, start_deg=START, goal_deg=GOAL)
-    assert q.verified_samples == 10 * (q.n_waypoints - 1) + 1
+    for n in (10, 25):
+        p = plan_path(scene, small_maps, start_deg=START, goal_deg=GOAL, samples_per_step=n)
+        cells_crossed = np.ceil(
+            (np.abs(np.diff(p.theta_deg, axis=0)) / 2.5).max(axis=1) - 1e-9
+        ).clip(min=1)
+        assert p.verified_samples == n * int(cells_crossed.sum()) + 1
+        assert p.verified_samples >= n * p.length_deg / (2.5 * np.sqrt(2))
 
 
 def test_route_graph_rejects_bad_input() -> None:

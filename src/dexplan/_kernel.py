@@ -3,10 +3,11 @@
 One pass over a chunk of grid points computes, per point and per sheet, exactly what
 :func:`dexplan.kinematics.sheet_geometry` followed by
 :func:`dexplan.mechanics.analyse_geometry` compute - the same formulas evaluated in the
-same order (so the results agree to rounding of the few transcendental functions,
-which NumPy and the C library round differently), the same named tolerances, the same
-NaN / inf rules - without the ~150 temporary arrays of the NumPy path. That NumPy path
-stays the reference; ``tests/test_kernel.py`` compares the two field by field.
+same order, the same named tolerances, the same NaN / inf rules - without the ~150
+temporary arrays of the NumPy path. Results agree to rounding, mostly bit for bit: NumPy's
+SIMD acos, atan2, asin, cbrt and power round differently from the C library's (by an ulp),
+and the cubic's (p/3)^3 is a product here. That NumPy path stays the reference;
+``tests/test_kernel.py`` compares the two field by field.
 
 The scene enters as small arrays (:func:`pack_scene`), so any contact order, finger
 order, palm orientation, contact sides, gravity direction or external wrench is handled
@@ -14,15 +15,28 @@ by the one compiled function. The kernel is compiled lazily on first use and cac
 disk (``cache=True``); it releases the GIL (``nogil=True``), so the thread pool of
 :func:`~dexplan.maps.compute_maps` runs chunks on every core.
 
-Importing this module imports numba; nothing in ``import dexplan`` does.
+Importing this module imports numba (if installed); nothing in ``import dexplan`` does.
+
+Examples
+--------
+>>> from dexplan.mechanics import DEFAULT_TOLERANCES, unit_joint_velocity
+>>> from dexplan.scene import default_scene
+>>> scene = default_scene()
+>>> w = unit_joint_velocity(scene, None)
+>>> cpar, cfin, fpar, gpar = pack_scene(scene, mu=0.0, w=w, tol=DEFAULT_TOLERANCES)
+>>> cfin.tolist()  # contacts: vertex 1 on finger1, vertex 5 on the palm, vertex 3 on finger2
+[0, -1, 1]
+>>> gpar[:3].tolist()  # the external wrench: the object's weight
+[0.0, -9.81, 0.0]
 """
 
 from __future__ import annotations
 
+import contextlib
+import importlib
 import math
 from typing import Any
 
-import numba
 import numpy as np
 from numpy.typing import NDArray
 
@@ -55,9 +69,19 @@ _FOUR_PI_3 = 4.0 * math.pi / 3.0
 _PI = math.pi
 _TWO_PI = 2.0 * math.pi
 
-#: Compiled lazily (on first call), cached on disk, GIL released; division by zero gives
-#: inf / NaN as in NumPy instead of raising.
-_jit = numba.njit(cache=True, nogil=True, error_model="numpy")
+# compute_maps checks that numba is installed before it uses this module; without it the
+# module still imports (for doctests and tools), its functions then plain Python.
+_numba: Any = None
+with contextlib.suppress(ImportError):
+    _numba = importlib.import_module("numba")
+
+
+def _jit(f: Any) -> Any:
+    """Compiled lazily (on first call), cached on disk, GIL released; division by zero
+    gives inf / NaN as in NumPy instead of raising."""
+    if _numba is None:  # pragma: no cover
+        return f
+    return _numba.njit(cache=True, nogil=True, error_model="numpy")(f)
 
 
 def pack_scene(
@@ -426,12 +450,12 @@ def map_chunk(
                 cn0[i] = -num / det
                 if cn0[i] < 0:
                     unstable = True
-            col_norms = (
-                math.sqrt(1.0 + mn[0] * mn[0]) * math.sqrt(1.0 + mn[1] * mn[1])
-            ) * math.sqrt(1.0 + mn[2] * mn[2])
             if geom_bad:
                 lab = 1
-            elif abs(det) <= det_tol * col_norms:
+            elif abs(det) <= det_tol * (
+                (math.sqrt(1.0 + mn[0] * mn[0]) * math.sqrt(1.0 + mn[1] * mn[1]))
+                * math.sqrt(1.0 + mn[2] * mn[2])
+            ):  # the product of W_n's column norms
                 lab = 2
             elif unstable:
                 lab = 3

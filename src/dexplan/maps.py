@@ -217,10 +217,12 @@ def _grid_axes(
 #: grid is large enough to repay loading it.
 BACKENDS = ("auto", "numpy", "compiled")
 
-#: "auto" uses the compiled kernel from this many grid points on: below it the NumPy path
-#: (~2 us per point and sheet) costs less than importing numba and loading the cached
-#: kernel (~0.3 s), and small maps stay bit-for-bit the reference's.
-AUTO_COMPILED_MIN_POINTS = 65536
+#: "auto" uses the compiled kernel from this many grid points (512 x 512) on. Its first
+#: use in a process costs ~0.5 s (importing numba, which initialises its NumPy support and
+#: with it scipy.linalg, and loading the cached machine code): what the NumPy path (~2.3 us
+#: per point on 2 cores, ~0.2 us compiled) spends on about this many points. Smaller maps
+#: stay bit-for-bit the reference's.
+AUTO_COMPILED_MIN_POINTS = 512 * 512
 
 #: dtype="auto" stores the float maps as float64 up to this many grid points (2048 x 2048,
 #: 1.35 GB for both sheets) and as float32 above it, so that a 4096 x 4096 map set needs
@@ -228,8 +230,8 @@ AUTO_COMPILED_MIN_POINTS = 65536
 #: summary or plan uses, and the labels (int8) are computed in float64 either way.
 FLOAT64_MAX_POINTS = 2048 * 2048
 
-_FLOAT_FIELDS = (
-    "pose",
+#: GraspAnalysis fields stored in the maps as they are (the pose's phi becomes degrees).
+_FIELDS_AS_COMPUTED = (
     "det_wn",
     "frictionless_normal_forces",
     "normal_forces",
@@ -241,25 +243,33 @@ _FLOAT_FIELDS = (
 )
 
 
-def _numba_installed() -> bool:
-    import importlib.util
+def _kernel_module() -> Any:
+    """dexplan._kernel if numba imports, else None (imports numba: call only when needed)."""
+    from dexplan import _kernel
 
-    return importlib.util.find_spec("numba") is not None
+    return _kernel if _kernel._numba is not None else None
 
 
-def _resolve_backend(backend: str, npts: int) -> str:
+def _resolve_backend(backend: str, scene: Scene, npts: int) -> Any:
+    """The kernel module for the compiled backend, None for the NumPy path."""
     if backend not in BACKENDS:
         raise ConfigurationError(f"backend must be one of {BACKENDS}, got {backend!r}")
-    if backend == "numpy":
-        return "numpy"
-    if backend == "compiled":
-        if not _numba_installed():
-            raise ConfigurationError(
-                "backend='compiled' needs numba, which is not installed: "
-                "install it with 'pip install numba', or use backend='numpy'"
-            )
-        return "compiled"
-    return "compiled" if npts >= AUTO_COMPILED_MIN_POINTS and _numba_installed() else "numpy"
+    if backend == "numpy" or (backend == "auto" and npts < AUTO_COMPILED_MIN_POINTS):
+        return None
+    if (scene.n_contacts, scene.n_joints) != (3, 2):  # what scene files allow
+        if backend == "auto":
+            return None
+        raise ConfigurationError(
+            "backend='compiled' handles 3 contacts and 2 fingers, got "
+            f"{scene.n_contacts} and {scene.n_joints}"
+        )
+    kernel = _kernel_module()
+    if kernel is None and backend == "compiled":
+        raise ConfigurationError(
+            "backend='compiled' needs numba, which is not installed (or does not import): "
+            "install it with 'pip install numba', or use backend='numpy'"
+        )
+    return kernel
 
 
 def _resolve_dtype(dtype: Any, npts: int) -> np.dtype[Any]:
@@ -333,7 +343,7 @@ def compute_maps(
     npts = n1 * n2
     nc, nj = scene.n_contacts, scene.n_joints
     th1r, th2r = np.radians(t1), np.radians(t2)
-    engine = _resolve_backend(backend, npts)
+    kernel = _resolve_backend(backend, scene, npts)
     fdt = _resolve_dtype(dtype, npts)
 
     # Every map of both sheets: leading axis the sheet (SHEETS order), then the flat grid
@@ -353,22 +363,20 @@ def compute_maps(
     step = max(int(chunk), 1)
     starts = list(range(0, npts, step))
 
-    if engine == "compiled":
-        from dexplan import _kernel
-
-        packed = _kernel.pack_scene(scene, mu=mu_f, w=w, tol=tol)
+    if kernel is not None:
+        packed = kernel.pack_scene(scene, mu=mu_f, w=w, tol=tol)
         # np.cos / np.sin of the grid axes: the values the NumPy path computes per point
         trig = (np.cos(th1r), np.sin(th1r), np.cos(th2r), np.sin(th2r))
-        arrays = tuple(out[name] for name in _kernel.FIELDS)
+        arrays = tuple(out[name] for name in kernel.FIELDS)
 
         def work(start: int) -> int:
             stop = min(start + step, npts)
-            _kernel.map_chunk(start, stop, n2, *trig, *packed, *arrays)
+            kernel.map_chunk(start, stop, n2, *trig, *packed, *arrays)
             return stop - start
 
         # compile (first use after installation) or load the cached machine code here,
         # once, before any worker thread calls it
-        _kernel.map_chunk(0, 0, n2, *trig, *packed, *arrays)
+        kernel.map_chunk(0, 0, n2, *trig, *packed, *arrays)
     else:
 
         def work(start: int) -> int:
@@ -379,10 +387,10 @@ def compute_maps(
                 g = sheet_geometry(scene, theta, sheet=sheet)
                 r = analyse_geometry(scene, g, mu=mu_f, w=w, tol=tol)
                 out["label"][s, start:stop] = r.label
-                pose = out["pose"][s, start:stop]
-                pose[:] = r.pose
-                pose[:, 2] = np.degrees(r.pose[:, 2])
-                for name in _FLOAT_FIELDS[1:]:
+                pose = r.pose
+                out["pose"][s, start:stop] = pose
+                out["pose"][s, start:stop, 2] = np.degrees(pose[:, 2])
+                for name in _FIELDS_AS_COMPUTED:
                     out[name][s, start:stop] = getattr(r, name)
             return stop - start
 

@@ -2,13 +2,17 @@
 
 The planner works on a map set's grid (MECHANICS.md; paper sections 2.2 and 3-7). The
 valid cells (label 4) of one sheet are the nodes of a directed graph whose edges are
-the 8 moves to neighbouring valid cells. A move has a joint-velocity direction (its
-step in degrees, ``(di * dtheta1, dj * dtheta2)``), and the mode of motion depends on
-it, so every edge carries the mechanics *for its own direction*: mu_max, the velocity
-margin and the friction-dependent forces and torques are evaluated with
-:func:`dexplan.mechanics.analyse` at both end cells of the move with the move's
-joint velocity, and an edge's value is the worse of its two end values. Moving
-backwards reverses every sliding direction, so the graph is directed.
+moves to other valid cells: the 8 neighbours and (with the default ``connectivity=16``)
+the 8 knight moves (2, 1), (1, 2), ..., which need the two cells they pass between to
+be valid as well. A move has a joint-velocity direction (its step in degrees,
+``(di * dtheta1, dj * dtheta2)``; cells may be non-square), and the mode of motion
+depends on it, so every edge carries the mechanics *for its own direction*: mu_max,
+the velocity margin and the friction-dependent forces and torques are evaluated with
+the closed-form engine (:func:`dexplan.mechanics.analyse`) at both end cells of the
+move with the move's joint velocity, and an edge's value is the worse of its two end
+values. Moving backwards reverses every sliding direction, so the graph is directed.
+With ``direction="nominal"`` every move uses the scene's nominal joint velocity
+instead, as the paper does.
 
 Objectives (all exact on the grid graph):
 
@@ -40,9 +44,7 @@ With ``smooth=True`` (the default) the verified grid optimum is then shortened b
 straight pieces of any direction (greedy shortcuts, each checked densely, with every
 constraint and the objective re-evaluated for the piece's own direction at points at
 most one grid step apart; a piece is taken only if the objective does not get worse).
-On the default scene this matters beyond length: the 8 grid directions force moves
-whose sliding mode has a small mu_max, and straight pieces in other directions avoid
-them. ``smooth=False`` returns the exact grid optimum.
+``smooth=False`` returns the exact grid optimum.
 
 Waypoint values: at a waypoint where the direction changes, each quantity is the worse
 of its values for the arriving and the leaving move (forces and torques: the vector of
@@ -86,9 +88,9 @@ from dexplan.mechanics import (
     VALID,
     Tolerances,
     analyse,
-    analyse_geometry,
     check_mu,
     grasp_labels,
+    sliding_velocity_matrix,
     unit_joint_velocity,
 )
 from dexplan.scene import Scene
@@ -155,7 +157,6 @@ DIRECTION_MODES: Final = ("move", "nominal")
 MOVES_8: Final = ((1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1))
 #: The 8 knight moves that a 16-connected grid adds: they give the moves 16 directions
 #: instead of 8, which matters because the mode of motion depends on the direction.
-#: A knight move is also evaluated (and becomes a waypoint) at its midpoint.
 KNIGHT_MOVES: Final = ((2, 1), (1, 2), (-1, 2), (-2, 1), (-2, -1), (-1, -2), (1, -2), (2, -1))
 #: Moves of each supported connectivity.
 MOVES: Final[Mapping[int, tuple[tuple[int, int], ...]]] = {8: MOVES_8, 16: MOVES_8 + KNIGHT_MOVES}
@@ -174,6 +175,10 @@ MAX_REPLANS: Final = 25
 #: slack keeps a piece exactly one grid step long (e.g. an axis move) from being cut in
 #: two by rounding of its length.
 SHORTCUT_ROUNDING: Final = 1e-9
+
+#: The shortcut pass tests, in one batch, every piece that skips up to this many
+#: waypoints; only a waypoint that reaches that far is then extended one test at a time.
+SHORTCUT_LOOKAHEAD: Final = 4
 
 #: Rounds of the shortcut pass (the second one straightens what the first left bent,
 #: e.g. where the first greedy choice stopped short; more rarely gain anything).
@@ -709,13 +714,12 @@ def why_invalid(scene: Scene, theta_deg: ArrayLike, *, sheet: str, tol: Toleranc
 
 @dataclass(frozen=True)
 class _NodeValues:
-    """Per direction (m, n): mu_max, margin, max normal force, max |tau|, validity."""
+    """Per direction (m, n): mu_max, margin (deg), max normal force, max |tau|."""
 
     mu_max: Array
     margin: Array
     force: Array
     torque: Array
-    valid: NDArray[np.bool_]
 
 
 def _node_values(
@@ -727,30 +731,59 @@ def _node_values(
     mu: float,
     tol: Tolerances,
     workers: int | None,
-    offsets: Array | None = None,
 ) -> _NodeValues:
-    """Mechanics at joint angles ``theta`` (n, 2) rad for each unit direction (m, 2);
-    with ``offsets`` (m, 2) rad, direction d is evaluated at ``theta + offsets[d]``."""
+    """Mechanics at joint angles ``theta`` (n, 2) rad for each unit direction (m, 2).
+
+    mu_max and the forces and torques at ``mu`` depend on the direction only through
+    the sign pattern of the sliding velocities xi = K w (MECHANICS sections 7, 8), so the
+    engine is run once per distinct pattern at each point (at most 6 of any number of
+    directions: 3 lines through the origin cut the plane of directions into 6 cones)
+    with a representative direction; the velocity margin, which depends on the
+    direction itself, is computed from K for every direction with the engine's formula
+    (section 9). A point where some direction makes a contact roll is evaluated for that
+    direction directly.
+    """
     n, m = theta.shape[0], directions.shape[0]
     out = {k: np.empty((m, n)) for k in ("mu_max", "margin", "force", "torque")}
-    valid = np.empty((m, n), dtype=bool)
     nworkers = min(os.cpu_count() or 1, 8) if workers is None else max(int(workers), 1)
     chunk = max(min(DEFAULT_CHUNK, -(-n // nworkers)), 1)
     starts = list(range(0, n, chunk))
-
-    shift = np.zeros((m, 2)) if offsets is None else np.asarray(offsets, dtype=np.float64)
+    bits = 1 << np.arange(scene.n_contacts)
 
     def work(a: int) -> None:
         b = min(a + chunk, n)
-        g = sheet_geometry(scene, theta[a:b], sheet=sheet) if offsets is None else None
-        for d in range(m):  # a loop over the (at most 16) directions
-            gd = g if g is not None else sheet_geometry(scene, theta[a:b] + shift[d], sheet=sheet)
-            r = analyse_geometry(scene, gd, mu=mu, w=directions[d], tol=tol)
-            out["mu_max"][d, a:b] = r.mu_max
-            out["margin"][d, a:b] = r.velocity_margin_deg
-            out["force"][d, a:b] = r.normal_forces.max(-1)
-            out["torque"][d, a:b] = np.abs(r.joint_torques).max(-1)
-            valid[d, a:b] = r.label == VALID
+        th = theta[a:b]
+        k_mat = sliding_velocity_matrix(scene, th, sheet=sheet)  # (c, 3, 2)
+        k_norm = np.sqrt((k_mat * k_mat).sum(-1))  # (c, 3)
+        xi = np.einsum("cij,dj->dci", k_mat, directions)  # (m, c, 3)
+        with np.errstate(invalid="ignore"):
+            rolling = np.abs(xi) <= tol.rolling * k_norm
+            ratio = np.where(k_norm > 0, np.abs(xi) / np.where(k_norm > 0, k_norm, 1.0), 0.0)
+            margin = np.degrees(np.arcsin(np.clip(ratio, 0.0, 1.0))).min(-1)
+        margin = np.where(rolling.any(-1), 0.0, margin)
+        out["margin"][:, a:b] = np.where(np.isfinite(k_norm).all(-1), margin, np.nan)
+        # pattern code per (direction, point); -1 where a contact rolls (or no pose)
+        code = np.where(rolling.any(-1) | ~np.isfinite(xi).all(-1), -1, (xi > 0) @ bits)
+        done = np.zeros((m, b - a), dtype=bool)
+        for d in range(m):  # a loop over the directions: evaluate new patterns only
+            todo = ~done[d]
+            if not todo.any():
+                continue
+            idx = np.flatnonzero(todo)
+            r = analyse(scene, th[idx], sheet=sheet, mu=mu, joint_velocity=directions[d], tol=tol)
+            vals = (
+                r.mu_max,
+                r.normal_forces.max(-1),
+                np.abs(r.joint_torques).max(-1),
+            )
+            # every later direction with the same pattern at these points shares them
+            same = (code[:, idx] == code[d, idx]) & (code[d, idx] >= 0)
+            same[d] = True
+            same &= ~done[:, idx]
+            for key, v in zip(("mu_max", "force", "torque"), vals, strict=True):
+                o = out[key][:, a:b]
+                o[:, idx] = np.where(same, v, o[:, idx])
+            done[:, idx] |= same
 
     if nworkers == 1 or len(starts) == 1:
         for a in starts:
@@ -758,7 +791,7 @@ def _node_values(
     else:
         with ThreadPoolExecutor(max_workers=nworkers) as pool:
             list(pool.map(work, starts))
-    return _NodeValues(out["mu_max"], out["margin"], out["force"], out["torque"], valid)
+    return _NodeValues(out["mu_max"], out["margin"], out["force"], out["torque"])
 
 
 @dataclass(frozen=True)
@@ -913,6 +946,14 @@ def _check_limit(value: float | None, name: str) -> float | None:
 def _fmt_deg(theta: ArrayLike) -> str:
     t = np.asarray(theta, dtype=np.float64)
     return f"({t[0]:.6g}, {t[1]:.6g})"
+
+
+def _shifted(mask: NDArray[np.bool_], oi: int, oj: int, di: int, dj: int) -> NDArray[np.bool_]:
+    """``mask[i + oi, j + oj]`` over the cells (i, j) from which the move (di, dj) stays on
+    the grid (the same cells for every offset (oi, oj) between 0 and the move)."""
+    n1, n2 = mask.shape
+    i0, j0 = max(-di, 0) + oi, max(-dj, 0) + oj
+    return mask[i0 : i0 + n1 - abs(di), j0 : j0 + n2 - abs(dj)]
 
 
 class _Problem:
@@ -1076,9 +1117,15 @@ class _Problem:
         moves_i = MOVES[self.connectivity]
         src_l, dst_l, dir_l = [], [], []
         for d, (di, dj) in enumerate(moves_i):  # a loop over the 8 or 16 moves
-            a = valid[max(-di, 0) : n1 - max(di, 0), max(-dj, 0) : n2 - max(dj, 0)]
-            b = valid[max(di, 0) : n1 + min(di, 0), max(dj, 0) : n2 + min(dj, 0)]
-            ii, jj = np.nonzero(a & b)
+            ok = _shifted(valid, 0, 0, di, dj) & _shifted(valid, di, dj, di, dj)
+            if max(abs(di), abs(dj)) == 2:
+                # a knight move passes half-way between two cells: both must be valid
+                if abs(di) == 2:
+                    h1, h2 = (di // 2, 0), (di // 2, dj)
+                else:
+                    h1, h2 = (0, dj // 2), (di, dj // 2)
+                ok &= _shifted(valid, *h1, di, dj) & _shifted(valid, *h2, di, dj)
+            ii, jj = np.nonzero(ok)
             ii, jj = ii + max(-di, 0), jj + max(-dj, 0)
             src_l.append(ids[ii, jj])
             dst_l.append(ids[ii + di, jj + dj])
@@ -1104,7 +1151,7 @@ class _Problem:
         keep = comp == comp[s_node]
         new_id = np.cumsum(keep) - 1
         self.cells = cells[keep]
-        emask = keep[src] & keep[dst] & (comp[src] == comp[dst])
+        emask = keep[src] & keep[dst]
         src, dst, dirs = new_id[src[emask]], new_id[dst[emask]], dirs[emask]
         self.s_node, self.g_node = int(new_id[s_node]), int(new_id[g_node])
         n = self.cells.shape[0]
@@ -1112,7 +1159,6 @@ class _Problem:
         moves = np.array(moves_i, dtype=np.float64) * self.step  # (m, 2) degrees
         move_len = np.hypot(moves[:, 0], moves[:, 1])
         self.nominal = unit_joint_velocity(self.scene, None)
-        n_knight = len(moves_i) - len(MOVES_8)
         if self.direction == "move":
             dir_vectors = moves / move_len[:, None]
             col = dirs
@@ -1120,48 +1166,22 @@ class _Problem:
             dir_vectors = self.nominal[None, :]
             col = np.zeros_like(dirs)
         theta = np.radians(np.stack([self.t1[self.cells[:, 0]], self.t2[self.cells[:, 1]]], -1))
-        kw: dict[str, Any] = {"sheet": self.sheet, "mu": self.mu, "tol": self.tol, "workers": None}
-        v = _node_values(self.scene, theta, dir_vectors, **kw)
+        v = _node_values(
+            self.scene, theta, dir_vectors, sheet=self.sheet, mu=self.mu, tol=self.tol,
+            workers=None,
+        )  # fmt: skip
         mu_a, mu_b = v.mu_max[col, src], v.mu_max[col, dst]
         with np.errstate(divide="ignore"):
-            inv_sum = 1.0 / mu_a + 1.0 / mu_b
-        edge_mu = np.minimum(mu_a, mu_b)
-        edge_margin = np.minimum(v.margin[col, src], v.margin[col, dst])
-        edge_force = np.maximum(v.force[col, src], v.force[col, dst])
-        edge_torque = np.maximum(v.torque[col, src], v.torque[col, dst])
-        mean_inv = 0.5 * inv_sum
-        if n_knight:
-            # knight moves: also at their midpoints, which must be valid
-            knight = dirs >= len(MOVES_8)
-            offsets = np.radians(0.5 * moves[len(MOVES_8) :])
-            kdirs = (
-                dir_vectors[len(MOVES_8) :]
-                if self.direction == "move"
-                else np.repeat(dir_vectors, n_knight, axis=0)
-            )
-            mid = _node_values(self.scene, theta, kdirs, offsets=offsets, **kw)
-            ks, kd = src[knight], dirs[knight] - len(MOVES_8)
-            edge_mu[knight] = np.minimum(edge_mu[knight], mid.mu_max[kd, ks])
-            edge_margin[knight] = np.minimum(edge_margin[knight], mid.margin[kd, ks])
-            edge_force[knight] = np.maximum(edge_force[knight], mid.force[kd, ks])
-            edge_torque[knight] = np.maximum(edge_torque[knight], mid.torque[kd, ks])
-            with np.errstate(divide="ignore"):
-                mean_inv[knight] = 0.25 * (inv_sum[knight] + 2.0 / mid.mu_max[kd, ks])
-            ok = np.ones(src.size, dtype=bool)
-            ok[knight] = mid.valid[kd, ks]
-            src, dst, dirs = src[ok], dst[ok], dirs[ok]
-            edge_mu, edge_margin = edge_mu[ok], edge_margin[ok]
-            edge_force, edge_torque, mean_inv = edge_force[ok], edge_torque[ok], mean_inv[ok]
-            col = col[ok]
+            mean_inv = 0.5 * (1.0 / mu_a + 1.0 / mu_b)
         self.graph = route_graph(
             n,
             src,
             dst,
             length=move_len[dirs],
-            mu_max=edge_mu,
-            velocity_margin_deg=edge_margin,
-            max_normal_force=edge_force,
-            max_abs_joint_torque=edge_torque,
+            mu_max=np.minimum(mu_a, mu_b),
+            velocity_margin_deg=np.minimum(v.margin[col, src], v.margin[col, dst]),
+            max_normal_force=np.maximum(v.force[col, src], v.force[col, dst]),
+            max_abs_joint_torque=np.maximum(v.torque[col, src], v.torque[col, dst]),
             mean_inverse_mu=mean_inv,
         )
         allowed = np.ones(self.graph.n_edges, dtype=bool)
@@ -1201,48 +1221,34 @@ class _Problem:
 
     # -- verification and result -----------------------------------------------
 
-    def _polyline(self, route: Route) -> tuple[Array, IntArray, IntArray]:
-        """The route as waypoints (degrees): its cells, plus the midpoint of each knight
-        move. Also, per segment, the index of its route edge, and per waypoint its node
-        (-1 for a midpoint)."""
-        th = self._theta_deg(route.nodes)
-        k = th.shape[0]
-        if k == 1:
-            return th, np.zeros(0, dtype=np.int64), route.nodes.copy()
-        delta = np.abs(np.diff(self.cells[route.nodes], axis=0)).max(axis=1)
-        knight = np.flatnonzero(delta == 2)
-        mids = 0.5 * (th[knight] + th[knight + 1])
-        pts = np.insert(th, knight + 1, mids, axis=0)
-        pt_node = np.insert(route.nodes, knight + 1, -1)
-        per_edge = np.where(delta == 2, 2, 1)
-        seg_edge = np.repeat(np.arange(k - 1), per_edge)
-        return pts, seg_edge, pt_node
-
     def _theta_deg(self, nodes: IntArray) -> Array:
         c = self.cells[nodes]
         return np.stack([self.t1[c[:, 0]], self.t2[c[:, 1]]], axis=-1)
 
     def _verify(self, th: Array) -> tuple[int, NDArray[np.bool_], NDArray[np.bool_]]:
-        """Dense check of a polyline (degrees), ``samples`` per segment: (samples, bad
-        waypoint mask (k,), bad segment-interior mask (k - 1,))."""
+        """Dense check of a polyline (degrees): ``samples`` per grid step, i.e. per cell a
+        segment advances along the axis where it advances most (a knight move: two).
+        Returns (samples, bad waypoint mask (k,), bad segment-interior mask (k - 1,))."""
         k, s = th.shape[0], self.samples
         if k == 1:
-            pts = th
-        else:
-            t = np.arange(s) / s
-            seg = th[:-1, None, :] + t[None, :, None] * (th[1:] - th[:-1])[:, None, :]
-            pts = np.concatenate([seg.reshape(-1, 2), th[-1:]], axis=0)
+            ok = grasp_labels(self.scene, np.radians(th), sheet=self.sheet, tol=self.tol) == VALID
+            return 1, ~ok, np.zeros(0, dtype=bool)
+        delta = np.diff(th, axis=0)
+        cells = np.abs(delta) / self.step
+        per = s * np.maximum(1, np.ceil(cells.max(axis=1) * (1.0 - SHORTCUT_ROUNDING))).astype(
+            np.int64
+        )
+        seg = np.repeat(np.arange(k - 1), per)
+        first = np.concatenate([[0], np.cumsum(per)[:-1]])
+        t = (np.arange(seg.size) - first[seg]) / per[seg]
+        pts = np.concatenate([th[seg] + t[:, None] * delta[seg], th[-1:]], axis=0)
         ok = grasp_labels(self.scene, np.radians(pts), sheet=self.sheet, tol=self.tol) == VALID
-        bad_node = np.zeros(k, dtype=bool)
-        bad_seg = np.zeros(max(k - 1, 0), dtype=bool)
-        if k == 1:
-            bad_node[0] = not ok[0]
-        else:
-            at_node = np.concatenate([ok[:-1].reshape(k - 1, s)[:, 0], ok[-1:]])
-            bad_node = ~at_node
-            inner = ok[:-1].reshape(k - 1, s)[:, 1:]
-            bad_seg = ~inner.all(axis=1)
-        return int(pts.shape[0]), bad_node, bad_seg
+        bad_pt = np.concatenate([~ok[first], ~ok[-1:]])
+        interior = np.ones(seg.size, dtype=bool)
+        interior[first] = False
+        bad_seg = np.zeros(k - 1, dtype=bool)
+        np.logical_or.at(bad_seg, seg[interior], ~ok[:-1][interior])
+        return int(pts.shape[0]), bad_pt, bad_seg
 
     def _piece(self, a: Array, b: Array) -> Array:
         """Waypoints of the straight piece a -> b, at most one grid step apart."""
@@ -1332,9 +1338,9 @@ class _Problem:
 
     def _shortcut(self, objective: str, th: Array, bound: float) -> Array:
         """Shorten a verified polyline with straight pieces that keep it valid, keep every
-        constraint and do not worsen the objective (greedy: from each kept waypoint the
-        goal if it is reachable in a straight line, else the farthest waypoint found by
-        galloping and bisection; the caller verifies the result again)."""
+        constraint and do not worsen the objective (greedy: the goal if it is reachable
+        from the start in a straight line, else from each kept waypoint the farthest
+        waypoint found by galloping and bisection; the caller verifies the result again)."""
         k = th.shape[0]
         cost = np.zeros(k)
         if objective == "mean-mu":
@@ -1346,26 +1352,28 @@ class _Problem:
             )
             return bool(one[0])
 
-        # which waypoints can skip their successor: one batched test for the whole path
-        two = np.zeros(k, dtype=bool)
-        two[: k - 2] = self._pieces_ok(
-            objective, th[: k - 2], th[2:], bound, cost[2:] - cost[: k - 2]
-        )
+        if ok(0, k - 1):  # the straight segment from start to goal
+            return self._piece(th[0], th[-1])
+        # how far each waypoint reaches within SHORTCUT_LOOKAHEAD waypoints: one batched test
+        look = min(SHORTCUT_LOOKAHEAD, k - 1)
+        reach = np.ones(k, dtype=np.int64)
+        if look >= 2:
+            ii = np.concatenate([np.arange(k - m) for m in range(2, look + 1)])
+            jj = np.concatenate([np.arange(m, k) for m in range(2, look + 1)])
+            good = self._pieces_ok(objective, th[ii], th[jj], bound, cost[jj] - cost[ii])
+            np.maximum.at(reach, ii[good], (jj - ii)[good])
         pieces = [th[:1]]
         i = 0
         while i < k - 1:  # a loop over the pieces of the shortened path
-            if i + 2 > k - 1 or not two[i]:
-                lo = i + 1
-            elif ok(i, k - 1):
-                lo = k - 1
-            else:
-                lo, hi = i + 2, k - 2  # reachable: lo; not known beyond hi
-                while lo < hi:  # gallop, then bisect
+            lo = i + int(reach[i])
+            if reach[i] == look and lo < k - 1:
+                hi = k - 1  # reachable: lo; not known beyond hi
+                while lo < hi:  # gallop (double the reach), then bisect
                     cand = min(i + 2 * (lo - i), hi)
-                    if cand > lo and ok(i, cand):
+                    if ok(i, cand):
                         lo = cand
                         continue
-                    hi = cand - 1 if cand > lo else hi
+                    hi = cand - 1
                     while lo < hi:
                         mid = (lo + hi + 1) // 2
                         if ok(i, mid):
@@ -1397,7 +1405,7 @@ class _Problem:
                     f"({replans} replans) the goal is unreachable on the "
                     f"{self.maps.shape[0]}x{self.maps.shape[1]} grid; a finer grid may help"
                 ) from None
-            th, seg_edge, pt_node = self._polyline(route)
+            th = self._theta_deg(route.nodes)
             samples, bad_pt, bad_seg = self._verify(th)
             if not bad_pt.any() and not bad_seg.any():
                 if self.smooth and th.shape[0] > 2:
@@ -1423,11 +1431,9 @@ class _Problem:
                     f"theta = {_fmt_deg(where)} deg) and could not be repaired in {replans} "
                     "replans; a finer grid may help"
                 )
-            dead = pt_node[bad_pt & (pt_node >= 0)]
+            dead = route.nodes[bad_pt]
             allowed &= ~(np.isin(self.graph.src, dead) | np.isin(self.graph.dst, dead))
-            # a bad segment or a bad knight-move midpoint (a waypoint that is no node)
-            bad_mid = np.flatnonzero(bad_pt & (pt_node < 0))
-            e = route.edges[np.union1d(seg_edge[bad_seg], seg_edge[bad_mid])]
+            e = route.edges[bad_seg]
             # A segment is invalid both ways: remove the reverse moves too.
             rev_key = self.graph.dst[e] * self.graph.n_nodes + self.graph.src[e]
             key = self.graph.src * self.graph.n_nodes + self.graph.dst
@@ -1575,8 +1581,8 @@ def plan_path(
         grid optimum.
     connectivity : {8, 16}
         Moves of the grid graph: to the 8 neighbours, or (default) also the 8 knight
-        moves (2, 1), ..., which give 16 directions of motion. A knight move is evaluated
-        at its two cells and its midpoint, which becomes a waypoint.
+        moves (2, 1), ..., which give 16 directions of motion (a knight move needs the
+        two cells it passes between to be valid too).
 
     Returns
     -------

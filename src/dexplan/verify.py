@@ -47,7 +47,7 @@ Examples
 --------
 >>> import numpy as np
 >>> from dexplan.scene import default_scene
->>> xml = model_xml(default_scene())
+>>> xml = model_xml(default_scene(), np.radians([105.0, 75.0]), sheet="+")
 >>> xml.count("<pair "), 'axis="0 -1 0"' in xml
 (3, True)
 """
@@ -55,9 +55,8 @@ Examples
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
-from typing import Any, Final, Literal
+from dataclasses import dataclass
+from typing import Any, Final
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -70,9 +69,9 @@ from dexplan.mechanics import (
     Tolerances,
     analyse,
     external_wrench,
-    sliding_velocity_matrix,
     unit_joint_velocity,
 )
+from dexplan.planning import Path as PlannedPath
 from dexplan.scene import PALM, Scene
 
 __all__ = [
@@ -93,6 +92,7 @@ __all__ = [
     "model_xml",
     "mujoco_available",
     "replay_path",
+    "require_mujoco",
     "settle",
     "slide",
 ]
@@ -107,6 +107,12 @@ STICK: Final = 0  # rolls / sticks (xi = 0)
 SEPARATE: Final = 2  # no contact force
 MODE_NAMES: Final = {1: "slide+", -1: "slide-", 0: "stick", 2: "separate"}
 
+#: Largest relative normal-force error of a frictionless settle that counts as agreement.
+#: The engine's soft contacts penetrate by ~1e-5 of the scene's size, which moves the
+#: pose and changes the forces by ~3e-4 relative on the default scene (at the simulated
+#: pose the statics agree to ~1e-7); 1e-2 flags a wrong model, not that.
+SETTLE_TOL: Final = 1e-2
+
 #: Default joint speed (rad/s): the issue's measurement found about 0.002 rad/s the
 #: fastest drive that keeps the quasi-static mode near mu_max (faster drives add
 #: inertial and friction-damping forces that shift the mode switch).
@@ -115,10 +121,11 @@ DEFAULT_SPEED: Final = 0.002
 #: Default joint-space distance of a slide, degrees ("a few degrees").
 DEFAULT_SLIDE_DEG: Final = 1.0
 
-#: Default width of the final bisection bracket on mu: the accuracy measured for the
-#: mode switch from a sliding start (about +/- 5e-4); a narrower bracket would
-#: resolve the engine's own bias (see :attr:`MuBracket.bias`), not mu_max.
-BRACKET_TOL: Final = 5e-4
+#: Default width of the final bisection bracket on mu: about the accuracy of the
+#: simulated mode switch at :data:`BRACKET_SPEED` (measured: the bracket lies within
+#: ~1e-4 of dexplan's mu_max on four scenes); a narrower bracket would resolve the
+#: engine's own speed-dependent bias, not mu_max.
+BRACKET_TOL: Final = 1e-4
 
 #: Default joint speed of the bracket's evaluations (rad/s): slower than
 #: :data:`DEFAULT_SPEED`, so that the joint angles (hence mu_max) hardly move while the
@@ -126,10 +133,12 @@ BRACKET_TOL: Final = 5e-4
 #: separating push (proportional to the speed) stays negligible.
 BRACKET_SPEED: Final = 5e-4
 
-#: Duration (s) of the friction ramp of a sliding start: friction grows from 0 to mu
-#: while the contacts slide, so that it meets them already moving in the predicted
-#: directions instead of jerking them (a step in friction makes a ~0.4 s transient).
-RAMP_TIME: Final = 0.15
+#: Joint-space distance (degrees) of the friction ramp of a sliding start: friction
+#: grows from 0 to mu while the contacts already slide in the predicted directions.
+#: A step in friction, or a ramp much shorter than this, jerks the contacts (one of
+#: them sticks or separates for ~0.4 s); the ramp is a distance, not a time, because
+#: what matters is how fast the forces change compared with the sliding speeds.
+RAMP_DEG: Final = 0.02
 
 #: Duration (s) over which the bracket judges the mode after the transient.
 JUDGE_TIME: Final = 0.5
@@ -144,7 +153,9 @@ def mujoco_available() -> bool:
     return True
 
 
-def _mujoco() -> Any:
+def require_mujoco() -> Any:
+    """The ``mujoco`` module; ConfigurationError naming ``pip install 'dexplan[sim]'`` if
+    it is not installed."""
     try:
         import mujoco
     except ImportError:
@@ -186,15 +197,20 @@ class SimSettings:
         Thickness of the palm and finger boxes, as a fraction of the scene's length scale.
     depth : float
         Half-depth of every prism out of the plane, as a fraction of the length scale.
-    vertex_region : float
-        Size of a contact's vertex region as a fraction of its two adjacent edges.
+    vertex_radius : float
+        Radius of the sphere that models a contacting vertex, as a fraction of the
+        length scale: far larger than the contact penetration (~1e-5), small enough
+        that the contact point stays within ``radius * delta`` of the vertex.
     settle_time : float
         Duration of the frictionless settle (s).
     sample_steps : int
         Time steps between recorded samples.
     transient_time : float
-        Time after friction is switched on or the joint direction changes during which
-        samples are recorded but not judged (the mode is still forming).
+        Time after friction reaches mu during which samples are recorded but not judged
+        (the mode is still forming).
+    corner_time : float
+        The same after the joint direction changes at a waypoint (contacts whose sliding
+        direction reverses pass through sticking; measured ~1 s on the default scene).
     """
 
     timestep: float = 1e-4
@@ -208,10 +224,11 @@ class SimSettings:
     servo_gain: float = 1e8
     link_thickness: float = 0.02
     depth: float = 0.1
-    vertex_region: float = 0.25
+    vertex_radius: float = 1e-4
     settle_time: float = 0.2
     sample_steps: int = 100
-    transient_time: float = 0.3
+    transient_time: float = 0.5
+    corner_time: float = 1.2
 
     @property
     def friction_damping(self) -> float:
@@ -224,28 +241,36 @@ DEFAULT_SETTINGS: Final = SimSettings()
 
 @dataclass(frozen=True)
 class ModeTolerances:
-    """How simulated samples are classified (all relative, so they fit any scene's units).
+    """How simulated samples are classified (relative, so they fit any scene's units).
+
+    A contact has *separated* where MuJoCo reports no contact point or its normal force
+    is at most ``separation`` times the force scale (object weight plus external force).
+    Otherwise it *slides* where its friction force is on the friction cone,
+    ``|c_t| >= (1 - cone) mu c_n`` (every contact slides when mu = 0), with the sign of
+    its sliding velocity; else it *sticks*. The friction force tells sliding from
+    sticking better than the sliding speed: a stuck contact of MuJoCo's soft friction
+    still creeps (its slip decays at the friction damping rate), while a contact that
+    dexplan predicts sliding may move slowly (at sin(velocity margin) of its full speed).
 
     Attributes
     ----------
     separation : float
-        A contact has separated where its normal force is at most ``separation`` times
-        the force scale (object weight plus external force). Soft contacts leave a
-        rounding-level force only; 1e-5 is far below any force the model predicts
-        for a grasp that dexplan calls valid and far above the solver's tolerance.
-    stick : float
-        A contact sticks where its sliding velocity is at most ``stick`` times the
-        speed the contact would have for the worst joint direction (row norm of K,
-        MECHANICS section 7). A stuck contact creeps at about 1e-2 of that through
-        the soft friction; a sliding one of dexplan's valid grasps moves at
-        sin(velocity margin), a few 1e-2 or more.
-    friction_ratio : float
-        Allowed deviation of |friction| / (mu * normal) from 1 on a sliding contact.
+        Soft contacts leave no force at all once separated; 1e-5 is far below any force
+        of a grasp that dexplan calls valid and far above the solver's tolerance.
+    cone : float
+        On the elliptic cone the engine's friction is exactly mu c_n up to the solver
+        tolerance; 1e-3 leaves room for that and for the damping of a sample taken
+        mid-transition, while a stuck contact stays well inside (0.9 and less).
+    margin_deg : float
+        Samples where dexplan's velocity margin (MECHANICS section 9) is below this many
+        degrees are not judged: there a predicted sliding velocity passes through zero,
+        the contact rolls, and the mode is undefined in any engine (MuJoCo's friction is
+        also viscous, not Coulomb, at such low sliding speeds).
     """
 
     separation: float = 1e-5
-    stick: float = 0.05
-    friction_ratio: float = 0.02
+    cone: float = 1e-3
+    margin_deg: float = 0.5
 
 
 DEFAULT_MODE_TOLERANCES: Final = ModeTolerances()
@@ -302,9 +327,14 @@ def _link_geom(name: str, length: float, side_sign: float, thick: float, depth: 
 
 
 def model_xml(
-    scene: Scene, *, mu: float = 0.0, settings: SimSettings = DEFAULT_SETTINGS
+    scene: Scene,
+    theta: ArrayLike,
+    *,
+    sheet: str,
+    mu: float = 0.0,
+    settings: SimSettings = DEFAULT_SETTINGS,
 ) -> str:
-    """The MuJoCo model (MJCF text) of a scene.
+    """The MuJoCo model (MJCF text) of a scene, for a motion starting at ``theta``.
 
     Bodies: ``palm`` (fixed), one body per finger named as the finger with a hinge
     joint of the same name (joint angle = theta, the body frame at the joint),
@@ -313,9 +343,20 @@ def model_xml(
     ``qpos`` of these joints is dexplan's pose (x, y, phi). Contact pair ``contact<i>``
     joins the vertex region ``vertex<i>`` of contact i with its link's box.
 
+    A vertex region is a small sphere (radius ``settings.vertex_radius`` times the
+    length scale) whose lowest point along the link normal *at the start pose* is the
+    vertex: the contact point is then the vertex itself, with the link's exact normal
+    (sphere-box collisions are analytic; a sharp corner would make the engine's contact
+    normal ambiguous where a neighbouring edge lies nearly flat on the link). As the
+    object turns relative to the link by delta, the contact point moves off the vertex
+    by about radius * delta.
+
     Parameters
     ----------
     scene : Scene
+    theta : (2,) start joint angles (radians)
+    sheet : {"+", "-"}
+        Pose sheet of the start configuration.
     mu : float
         Friction coefficient written into the contact pairs (it can be changed in
         the compiled model).
@@ -325,13 +366,25 @@ def model_xml(
     -------
     str
         MJCF text for ``mujoco.MjModel.from_xml_string``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from dexplan.scene import default_scene
+    >>> xml = model_xml(default_scene(), np.radians([105.0, 75.0]), sheet="+")
+    >>> xml.count("<pair "), xml.count('axis="0 -1 0"')
+    (3, 3)
     """
     s = settings
+    th = _as_config(scene, theta)
+    g = sheet_geometry(scene, th, sheet=check_sheet(sheet))
+    if not bool(g.solvable):
+        raise ConfigurationError(f"no pose on sheet '{sheet}' at theta = {np.degrees(th)} deg")
     scale = scene.length_scale
     thick = s.link_thickness * scale
     depth = s.depth * scale
+    radius = s.vertex_radius * scale
     off = scene.object.offsets
-    nv = off.shape[0]
     gv = scene.gravity.vector
     mu = float(mu)
     lines = [
@@ -343,13 +396,9 @@ def model_xml(
         f'gravity="{_v3(gv[0], gv[1])}"/>',
         "  <asset>",
         f'    <mesh name="object" vertex="{_prism(off, depth)}"/>',
+        "  </asset>",
+        "  <worldbody>",
     ]
-    for i, c in enumerate(scene.contacts):
-        a = c.vertex
-        w, wn, wp = off[a], off[(a + 1) % nv], off[(a - 1) % nv]
-        pts = np.array([w, w + s.vertex_region * (wn - w), w + s.vertex_region * (wp - w)])
-        lines.append(f'    <mesh name="vertex{i}" vertex="{_prism(pts, depth)}"/>')
-    lines += ["  </asset>", "  <worldbody>"]
     p = scene.palm
     u = p.direction
     lines += [
@@ -383,10 +432,15 @@ def model_xml(
         '      <geom name="object" type="mesh" mesh="object" contype="0" conaffinity="0" '
         'group="1" rgba="0.9 0.6 0.2 0.4"/>',
     ]
-    for i in range(scene.n_contacts):
+    cp, sp = math.cos(float(g.phi)), math.sin(float(g.phi))
+    for i, c in enumerate(scene.contacts):
+        # the link normal in the object frame at the start pose: R(-phi) n
+        nx, ny = float(g.nx[i]), float(g.ny[i])
+        bx, by = cp * nx + sp * ny, -sp * nx + cp * ny
+        cx, cy = off[c.vertex, 0] + radius * bx, off[c.vertex, 1] + radius * by
         lines.append(
-            f'      <geom name="vertex{i}" type="mesh" mesh="vertex{i}" contype="0" '
-            'conaffinity="0" rgba="0.8 0.2 0.1 1"/>'
+            f'      <geom name="vertex{i}" type="sphere" size="{_f(radius)}" '
+            f'pos="{_v3(cx, cy)}" contype="0" conaffinity="0" rgba="0.8 0.2 0.1 1"/>'
         )
     lines += ["    </body>", "  </worldbody>", "  <actuator>"]
     for f in scene.fingers:
@@ -426,12 +480,14 @@ class _Sample:
 class _Simulation:
     """A compiled scene with helpers to place, settle, drive and measure it."""
 
-    def __init__(self, scene: Scene, settings: SimSettings) -> None:
-        mj = _mujoco()
+    def __init__(self, scene: Scene, theta: Array, sheet: str, settings: SimSettings) -> None:
+        mj = require_mujoco()
         self.mj = mj
         self.scene = scene
         self.settings = settings
-        self.model = mj.MjModel.from_xml_string(model_xml(scene, settings=settings))
+        self.model = mj.MjModel.from_xml_string(
+            model_xml(scene, theta, sheet=sheet, settings=settings)
+        )
         self.data = mj.MjData(self.model)
         m = self.model
         self.finger_q = np.array([m.joint(f.name).qposadr[0] for f in scene.fingers])
@@ -569,12 +625,16 @@ def _start(
 ) -> tuple[_Simulation, Array]:
     """A simulation placed at dexplan's pose and settled without friction."""
     _check_valid(scene, theta, sheet, tol)
-    sim = _Simulation(scene, settings)
+    sim = _Simulation(scene, theta, sheet, settings)
     pose = sheet_geometry(scene, theta, sheet=sheet).pose
     sim.set_friction(0.0)
     sim.place(theta, pose)
     sim.hold(settings.settle_time)
     return sim, pose
+
+
+def _contact_labels(scene: Scene) -> tuple[str, ...]:
+    return tuple(f"vertex {c.vertex + 1} on {c.link}" for c in scene.contacts)
 
 
 def _force_scale(scene: Scene) -> float:
@@ -622,6 +682,10 @@ class Settle:
     def max_relative_error(self) -> float:
         """Largest relative normal-force error."""
         return float(self.relative_error.max())
+
+    def agrees(self, *, tol: float = SETTLE_TOL) -> bool:
+        """Every simulated normal force is within ``tol`` (relative) of dexplan's."""
+        return bool(self.max_relative_error <= tol)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready document (angles in degrees)."""
@@ -685,6 +749,7 @@ def settle(
     ConfigurationError
         If MuJoCo is missing or ``theta`` is not a valid grasp on ``sheet``.
     """
+    require_mujoco()
     sh = check_sheet(sheet)
     th = _as_config(scene, theta)
     sim, pose = _start(scene, th, sh, settings, tol)
@@ -736,6 +801,19 @@ def _segments(waypoints: Array) -> list[tuple[Array, Array]]:
     return out
 
 
+#: Fraction of a sliding start's lead distance driven without friction before the
+#: friction ramp begins: the joints start with a step in velocity, and the object
+#: takes ~0.05 s to follow it; friction that arrives during that jerk sticks a contact.
+FRICTIONLESS_LEAD: Final = 0.25
+
+
+def _ramp(x: float) -> float:
+    """Friction ramp profile over the lead (0 -> 1): zero for the first
+    :data:`FRICTIONLESS_LEAD`, then a smoothstep (no jump in its rate at either end)."""
+    u = min(max((x - FRICTIONLESS_LEAD) / (1.0 - FRICTIONLESS_LEAD), 0.0), 1.0)
+    return u * u * (3.0 - 2.0 * u)
+
+
 @dataclass(frozen=True)
 class _Leg:
     start: Array
@@ -779,6 +857,7 @@ class Motion:
     Attributes
     ----------
     scene_name, sheet : str
+    contact_labels : tuple of str, "vertex <k> on <link>" per contact (1-based vertex)
     mu : float
         Friction coefficient once friction is on.
     speed : float
@@ -789,9 +868,11 @@ class Motion:
     direction : (k, 2) unit joint-velocity direction of the sample's segment
     travel : (k,) joint-space distance travelled from the start (rad)
     segment : (k,) int, index of the straight segment of the path (collinear moves merged)
-    friction_on : (k,) bool, friction already switched on
-    judged : (k,) bool, friction on and no transient (``settings.transient_time`` after
-        friction came on or the direction last changed): the samples whose mode counts
+    friction : (k,) friction coefficient in effect (it ramps up from 0 over a sliding start)
+    friction_on : (k,) bool, friction is at ``mu`` (the ramp is over)
+    judged : (k,) bool, the samples whose mode counts: friction on, no transient
+        (``settings.transient_time`` after friction came on or the direction last
+        changed) and a velocity margin of at least ``mode_tol.margin_deg``
     pose, predicted_pose : (k, 3)
     normal_forces, tangential_forces : (k, n_contacts) simulated c_n and c_t (the
         friction force along t, MECHANICS section 10)
@@ -802,17 +883,21 @@ class Motion:
         dexplan's all-sliding (3S) forces and sliding velocities
     predicted_modes : (k, n_contacts) int, sign of the predicted xi (+1 / -1, 0 rolling)
     predicted_mu_max : (k,)
+    predicted_margin_deg : (k,) dexplan's velocity margin (degrees)
     predicted_sliding : (k,) bool, dexplan predicts all contacts sliding: a valid grasp
         with mu < mu_max
     matches : (k,) bool, the simulated modes agree with the prediction (all sliding with
         the predicted signs where it predicts sliding, otherwise not)
-    friction_ratio : (k, n_contacts) |c_t| / (mu c_n) (NaN where separated or mu = 0)
-    separating_push : (k, n_contacts) the engine's spurious separating force on a sliding
-        contact, mu * friction damping * |sliding speed|
+    friction_ratio : (k, n_contacts) |c_t| / (friction c_n), 1 on a sliding contact (NaN
+        where separated or frictionless)
+    separating_push : (k, n_contacts) estimate of the engine's spurious separating force on
+        a sliding contact, friction * friction damping * |sliding speed|: compare it with
+        the smallest normal force
     """
 
     scene_name: str
     sheet: str
+    contact_labels: tuple[str, ...]
     mu: float
     speed: float
     waypoints: Array
@@ -821,6 +906,7 @@ class Motion:
     direction: Array
     travel: Array
     segment: IntArray
+    friction: Array
     friction_on: NDArray[np.bool_]
     judged: NDArray[np.bool_]
     pose: Array
@@ -835,6 +921,7 @@ class Motion:
     predicted_xi: Array
     predicted_modes: NDArray[np.int8]
     predicted_mu_max: Array
+    predicted_margin_deg: Array
     predicted_sliding: NDArray[np.bool_]
     matches: NDArray[np.bool_]
     friction_ratio: Array
@@ -864,15 +951,12 @@ class Motion:
     @property
     def mode_summary(self) -> tuple[str, ...]:
         """Per contact, the most frequent simulated mode over the judged samples."""
-        out = []
-        sel = self.modes[self.judged]
-        for i in range(self.modes.shape[1]):
-            if sel.shape[0] == 0:
-                out.append("-")
-                continue
-            codes, counts = np.unique(sel[:, i], return_counts=True)
-            out.append(MODE_NAMES[int(codes[np.argmax(counts)])])
-        return tuple(out)
+        return _most_frequent(self.modes[self.judged], self.modes.shape[1])
+
+    @property
+    def predicted_summary(self) -> tuple[str, ...]:
+        """Per contact, the most frequent predicted sliding sign over the judged samples."""
+        return _most_frequent(self.predicted_modes[self.judged], self.modes.shape[1])
 
     def sliding_friction_ratio(self) -> Array:
         """(n_contacts,) mean |c_t| / (mu c_n) over the judged samples where the contact
@@ -894,15 +978,27 @@ class Motion:
         if not sel.any():
             return (math.nan, math.nan)
         err = np.abs(self.normal_forces[sel] - self.predicted_normal_forces[sel])
-        return (float(err.max()), float(err.max() / np.abs(self.predicted_normal_forces[sel]).max()))
+        return (
+            float(err.max()),
+            float(err.max() / np.abs(self.predicted_normal_forces[sel]).max()),
+        )
 
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-ready document (angles in degrees; NaN stays NaN for the caller to map)."""
+    def to_dict(self, *, every: int = 1) -> dict[str, Any]:
+        """JSON-ready document (angles in degrees; NaN stays NaN for the caller to map).
+
+        ``every`` keeps every ``every``-th sample (and the last) in ``"samples"``; the
+        summary always covers all of them.
+        """
+        if every < 1:
+            raise ConfigurationError(f"every must be >= 1, got {every!r}")
+        keep = np.unique(np.r_[np.arange(0, self.n_samples, every), self.n_samples - 1])
+        keep = keep[keep >= 0]
         fm = self.first_mismatch
         abs_err, rel_err = self.force_errors()
         return {
             "scene": self.scene_name,
             "sheet": self.sheet,
+            "contacts": list(self.contact_labels),
             "mu": self.mu,
             "speed_deg_s": math.degrees(self.speed),
             "waypoints_deg": np.degrees(self.waypoints).tolist(),
@@ -918,7 +1014,7 @@ class Motion:
                 "predicted_mu_max": float(self.predicted_mu_max[fm]),
             },
             "mode_summary": list(self.mode_summary),
-            "predicted_signs": [MODE_NAMES[int(v)] for v in self.predicted_modes[-1]],
+            "predicted_summary": list(self.predicted_summary),
             "sliding_friction_ratio": self.sliding_friction_ratio().tolist(),
             "max_normal_force_error": abs_err,
             "max_relative_normal_force_error": rel_err,
@@ -926,22 +1022,36 @@ class Motion:
             if self.n_samples
             else None,
             "samples": {
-                "time": self.time.tolist(),
-                "theta_deg": np.degrees(self.theta).tolist(),
-                "travel_deg": np.degrees(self.travel).tolist(),
-                "judged": self.judged.tolist(),
-                "normal_forces": self.normal_forces.tolist(),
-                "tangential_forces": self.tangential_forces.tolist(),
-                "xi": self.xi.tolist(),
-                "modes": [[MODE_NAMES[int(v)] for v in row] for row in self.modes],
-                "predicted_normal_forces": self.predicted_normal_forces.tolist(),
-                "predicted_tangential_forces": self.predicted_tangential_forces.tolist(),
-                "predicted_xi": self.predicted_xi.tolist(),
-                "predicted_mu_max": self.predicted_mu_max.tolist(),
-                "predicted_sliding": self.predicted_sliding.tolist(),
-                "matches": self.matches.tolist(),
+                "time": self.time[keep].tolist(),
+                "theta_deg": np.degrees(self.theta[keep]).tolist(),
+                "travel_deg": np.degrees(self.travel[keep]).tolist(),
+                "friction": self.friction[keep].tolist(),
+                "judged": self.judged[keep].tolist(),
+                "normal_forces": self.normal_forces[keep].tolist(),
+                "tangential_forces": self.tangential_forces[keep].tolist(),
+                "xi": self.xi[keep].tolist(),
+                "modes": [[MODE_NAMES[int(v)] for v in row] for row in self.modes[keep]],
+                "predicted_normal_forces": self.predicted_normal_forces[keep].tolist(),
+                "predicted_tangential_forces": self.predicted_tangential_forces[keep].tolist(),
+                "predicted_xi": self.predicted_xi[keep].tolist(),
+                "predicted_mu_max": self.predicted_mu_max[keep].tolist(),
+                "predicted_margin_deg": self.predicted_margin_deg[keep].tolist(),
+                "predicted_sliding": self.predicted_sliding[keep].tolist(),
+                "matches": self.matches[keep].tolist(),
             },
         }
+
+
+def _most_frequent(codes: NDArray[np.int8], n: int) -> tuple[str, ...]:
+    """Per column, the name of the most frequent mode code ("-" without samples)."""
+    out = []
+    for i in range(n):
+        if codes.shape[0] == 0:
+            out.append("-")
+            continue
+        vals, counts = np.unique(codes[:, i], return_counts=True)
+        out.append(MODE_NAMES[int(vals[np.argmax(counts)])])
+    return tuple(out)
 
 
 def _run(
@@ -962,28 +1072,33 @@ def _run(
     dirs: list[Array] = []
     travel: list[float] = []
     seg_idx: list[int] = []
-    fric: list[bool] = []
-    since: list[float] = []  # time since the last event (friction on / direction change)
+    fric: list[float] = []  # friction coefficient during the sample's chunk
+    settled: list[bool] = []  # past the transient of the last event (friction on / corner)
     done = 0.0
     seg = -1
-    event_time = sim.data.time
+    event_time, wait = sim.data.time, s.transient_time
+    ramping = lead > 0
     for leg in _legs(waypoints, lead):
         vec = leg.end - leg.start
         length = float(np.linalg.norm(vec))
         unit = vec / length
         if leg.new_direction:
             seg += 1
-        if leg.new_direction or (leg.ramp is None and not (fric and fric[-1])):
-            event_time = sim.data.time
+        if leg.new_direction and seg > 0:
+            event_time, wait = sim.data.time, s.corner_time
+        if leg.ramp is None and ramping:
+            event_time, wait = sim.data.time, max(s.transient_time, wait)
+            ramping = False
         n = max(1, round(length / (speed * s.timestep)))
         k = 0
         while k < n:
             steps = min(s.sample_steps, n - k)
             if leg.ramp is None:
-                sim.set_friction(mu)
-            else:  # friction at the middle of this chunk of the ramp
+                now = mu
+            else:  # the ramp's friction at the middle of this chunk
                 r0, r1 = leg.ramp
-                sim.set_friction(mu * (r0 + (r1 - r0) * (k + 0.5 * steps) / n))
+                now = mu * _ramp(r0 + (r1 - r0) * (k + 0.5 * steps) / n)
+            sim.set_friction(now)
             k += steps
             sim.step_towards(leg.start + vec * (k / n), steps)
             smp = sim.measure()
@@ -991,35 +1106,41 @@ def _run(
             dirs.append(unit)
             travel.append(done + length * k / n)
             seg_idx.append(seg)
-            fric.append(leg.ramp is None)
-            since.append(smp.time - event_time)
+            fric.append(now if leg.ramp is not None else mu)
+            settled.append(smp.time - event_time >= wait - 0.5 * s.timestep)
         done += length
     theta = np.array([x.theta for x in samples])
     direction = np.array(dirs)
-    r = analyse(scene, theta, sheet=sheet, mu=mu, joint_velocity=direction, tol=tol)
-    k_norm = np.sqrt((sliding_velocity_matrix(scene, theta, sheet=sheet) ** 2).sum(-1))
+    with np.errstate(invalid="ignore", divide="ignore"):  # forces are inf on a pole of beta
+        r = analyse(scene, theta, sheet=sheet, mu=mu, joint_velocity=direction, tol=tol)
     normal = np.array([x.normal for x in samples])
     tangential = np.array([x.tangential for x in samples])
     slip = np.array([x.slip for x in samples])
     counts = np.array([x.counts for x in samples])
     rate = np.linalg.norm(np.array([x.joint_rate for x in samples]), axis=-1)
     rate = np.where(rate > 0, rate, speed)[:, None]
+    friction = np.array(fric)
+    fric_now = friction[:, None]
     separated = (counts == 0) | (normal <= mode_tol.separation * _force_scale(scene))
-    sticking = np.abs(slip) <= mode_tol.stick * k_norm * rate
-    modes = np.where(separated, SEPARATE, np.where(sticking, STICK, np.sign(slip))).astype(np.int8)
+    on_cone = np.abs(tangential) >= (1.0 - mode_tol.cone) * fric_now * normal
+    modes = np.where(separated, SEPARATE, np.where(on_cone, np.sign(slip), STICK)).astype(np.int8)
     pred_modes = np.sign(np.where(np.isfinite(r.xi), r.xi, 0.0)).astype(np.int8)
     pred_sliding = (r.label == VALID) & (mu < r.mu_max) & np.all(pred_modes != 0, axis=-1)
     same = np.all(modes == pred_modes, axis=-1)
-    fric_on = np.array(fric)
-    judged = fric_on & (np.array(since) >= s.transient_time - 0.5 * s.timestep)
+    fric_on = friction == mu
+    if lead > 0:
+        fric_on &= np.array(travel) >= lead * (1 - 1e-12)
+    judged = fric_on & np.array(settled) & ~(r.velocity_margin_deg < mode_tol.margin_deg)
     with np.errstate(invalid="ignore", divide="ignore"):
         ratio = np.where(
-            (normal > 0) & (mu > 0), np.abs(tangential) / (mu * np.where(normal > 0, normal, 1)), np.nan
+            (normal > 0) & (fric_now > 0),
+            np.abs(tangential) / (fric_now * np.where(normal > 0, normal, 1.0)),
+            np.nan,
         )
-    push = mu * s.friction_damping * np.abs(slip)
     return Motion(
         scene_name=scene.name,
         sheet=sheet,
+        contact_labels=_contact_labels(scene),
         mu=mu,
         speed=speed,
         waypoints=waypoints,
@@ -1028,6 +1149,7 @@ def _run(
         direction=direction,
         travel=np.array(travel),
         segment=np.array(seg_idx, dtype=np.int64),
+        friction=friction,
         friction_on=fric_on,
         judged=judged,
         pose=np.array([x.pose for x in samples]),
@@ -1042,10 +1164,11 @@ def _run(
         predicted_xi=r.xi,
         predicted_modes=pred_modes,
         predicted_mu_max=r.mu_max,
+        predicted_margin_deg=r.velocity_margin_deg,
         predicted_sliding=pred_sliding,
         matches=np.where(pred_sliding, same, ~same),
         friction_ratio=ratio,
-        separating_push=push,
+        separating_push=fric_now * s.friction_damping * np.abs(slip),
     )
 
 
@@ -1072,7 +1195,7 @@ def slide(
     joint_velocity: ArrayLike | None = None,
     distance: float = math.radians(DEFAULT_SLIDE_DEG),
     speed: float = DEFAULT_SPEED,
-    lead: float = 0.0,
+    lead: float = math.radians(RAMP_DEG),
     settings: SimSettings = DEFAULT_SETTINGS,
     mode_tol: ModeTolerances = DEFAULT_MODE_TOLERANCES,
     tol: Tolerances = DEFAULT_TOLERANCES,
@@ -1094,8 +1217,9 @@ def slide(
         Joint-space speed (rad/s).
     lead : float
         Joint-space distance (radians) over which friction ramps up linearly from 0 to
-        ``mu`` before the drive of ``distance`` starts: a *sliding start*. 0 switches
-        friction on at rest (the contacts stick first, then break loose).
+        ``mu`` before the drive of ``distance`` starts: a *sliding start* (default
+        :data:`RAMP_DEG` degrees). 0 switches friction on at rest (the contacts stick
+        first, then break loose).
     settings : SimSettings
     mode_tol : ModeTolerances
     tol : Tolerances
@@ -1104,6 +1228,7 @@ def slide(
     -------
     Motion
     """
+    require_mujoco()
     sh = check_sheet(sheet)
     th = _as_config(scene, theta)
     m = float(mu)
@@ -1131,26 +1256,49 @@ def slide(
 # bracketing mu_max
 # ----------------------------------------------------------------------------
 
+#: Fraction of the judged samples that must have every contact sliding with dexplan's
+#: signs for an evaluation to count as "all sliding". Next to the switch a vanishing
+#: contact flickers between sliding and separated; a majority vote puts the switch
+#: in the middle of that band.
+SLIDING_MAJORITY: Final = 0.5
+
+#: mu_max is a *pole* of the 3S forces (a root of beta = det(W_n - mu W_t Xi): the grasp
+#: self-locks and every force grows without bound as mu -> mu_max) rather than a zero
+#: of one normal force when, just below it (at mu_max * (1 - POLE_PROBE)), the largest
+#: force exceeds POLE_RATIO times the largest frictionless one. At a zero the forces
+#: stay of the order of the frictionless ones; at a pole they are ~1/POLE_PROBE times
+#: larger.
+POLE_PROBE: Final = 1e-6
+POLE_RATIO: Final = 1e3
+
 
 @dataclass(frozen=True)
 class MuBracket:
     """Where the simulated mode leaves "all contacts sliding", beside dexplan's mu_max.
 
-    Every evaluation starts from the same frictionless settle at ``theta``, ramps
-    friction up to the tested mu while the joints move along ``joint_velocity`` (a
-    sliding start), and judges the mode over the next :data:`JUDGE_TIME` seconds after
-    the transient: "all sliding" if at least half of the judged samples have every
-    contact sliding with dexplan's signs.
+    Every evaluation starts from the same frictionless settle a little before
+    ``theta``, ramps friction up to the tested mu while the joints move along
+    ``joint_velocity`` (a sliding start), and judges the mode over
+    ``judge_time`` seconds of motion centred on ``theta``: "all sliding" if at least
+    :data:`SLIDING_MAJORITY` of the judged samples have every contact sliding with
+    dexplan's signs.
 
     Attributes
     ----------
     scene_name, sheet : str
-    theta : (2,) start joint angles (radians)
+    theta : (2,) joint angles (radians) the judged motion is centred on
     joint_velocity : (2,) unit joint direction
     speed : float, joint speed of the evaluations (rad/s)
     mu_max : float, dexplan's mu_max at ``theta``
-    mu_max_range : (2,) smallest and largest dexplan mu_max at the simulated joint angles of
-        the judged samples of every evaluation (the joints move while the mode is judged)
+    mu_max_range : (2,) smallest and largest dexplan mu_max at the simulated joint angles
+        once friction is fully on, over every evaluation: the joints move while the
+        mode forms, so this is what the simulated switch should be compared with
+    kind : {"zero", "pole", "unbounded"}
+        What bounds mu_max: a normal force falls to zero (``vanishing_contact``), or the
+        forces grow without bound (a pole of the 3S forces: the grasp self-locks; the
+        simulation then leaves the mode earlier, when its forces become large, and the
+        bracket is only a lower bound).
+    vanishing_contact : int or None, 0-based contact whose force vanishes at mu_max
     low, high : float
         The simulated bracket: all sliding at ``low``, not at ``high`` (NaN if no such mu
         was found).
@@ -1171,6 +1319,8 @@ class MuBracket:
     speed: float
     mu_max: float
     mu_max_range: Array
+    kind: str
+    vanishing_contact: int | None
     low: float
     high: float
     tol: float
@@ -1186,17 +1336,28 @@ class MuBracket:
         )
 
     @property
+    def consistent(self) -> bool:
+        """Every tested mu at or below ``low`` slid and every one at or above ``high`` did
+        not: the simulated mode switches once, cleanly, inside the bracket."""
+        if not self.converged:
+            return False
+        slid = self.sliding_fraction >= SLIDING_MAJORITY
+        below = self.tested_mu <= self.low
+        above = self.tested_mu >= self.high
+        return bool(np.all(slid[below]) and not np.any(slid[above]))
+
+    @property
     def estimate(self) -> float:
         """The simulated mu_max: the middle of the bracket."""
         return 0.5 * (self.low + self.high)
 
     @property
     def agrees(self) -> bool:
-        """dexplan's mu_max over the judged samples lies within the bracket widened by its
-        own width and the estimated bias (the accuracy the method supports)."""
-        if not self.converged:
+        """The bracket is consistent and, widened by its own width and the estimated bias
+        on either side, overlaps dexplan's mu_max over the simulated joint angles."""
+        if not self.consistent:
             return False
-        slack = (self.high - self.low) + abs(self.bias)
+        slack = (self.high - self.low) + (abs(self.bias) if math.isfinite(self.bias) else 0.0)
         return bool(
             self.low - slack <= self.mu_max_range[1] and self.mu_max_range[0] <= self.high + slack
         )
@@ -1211,30 +1372,38 @@ class MuBracket:
             "speed_deg_s": math.degrees(self.speed),
             "mu_max": self.mu_max,
             "mu_max_range": self.mu_max_range.tolist(),
+            "kind": self.kind,
+            "vanishing_contact": None
+            if self.vanishing_contact is None
+            else self.vanishing_contact + 1,
             "low": self.low,
             "high": self.high,
             "estimate": self.estimate,
             "tol": self.tol,
             "bias": self.bias,
             "converged": self.converged,
+            "consistent": self.consistent,
             "agrees": self.agrees,
             "tested_mu": self.tested_mu.tolist(),
             "sliding_fraction": self.sliding_fraction.tolist(),
         }
 
 
-def _switch_bias(
+def _bound_kind(
     scene: Scene, theta: Array, sheet: str, w: Array, mu_max: float, speed: float, damping: float
-) -> float:
-    """Shift of the simulated mode switch caused by the separating push (see MuBracket.bias)."""
-    h = 1e-6 * max(mu_max, 1e-3)
-    lo = analyse(scene, theta, sheet=sheet, mu=mu_max - h, joint_velocity=w)
-    hi = analyse(scene, theta, sheet=sheet, mu=mu_max + h, joint_velocity=w)
-    at = analyse(scene, theta, sheet=sheet, mu=mu_max, joint_velocity=w)
-    i = int(np.argmin(np.abs(at.normal_forces)))
-    slope = abs(float(hi.normal_forces[i] - lo.normal_forces[i])) / (2 * h)
-    push = mu_max * damping * abs(float(at.xi[i])) * speed
-    return push / slope if slope > 0 and math.isfinite(slope) else math.nan
+) -> tuple[str, int | None, float]:
+    """(kind, vanishing contact, bias) of dexplan's mu_max (see :class:`MuBracket`)."""
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        r0 = analyse(scene, theta, sheet=sheet, mu=0.0, joint_velocity=w)
+        below = analyse(scene, theta, sheet=sheet, mu=mu_max * (1 - POLE_PROBE), joint_velocity=w)
+        above = analyse(scene, theta, sheet=sheet, mu=mu_max * (1 + POLE_PROBE), joint_velocity=w)
+    scale = float(np.abs(r0.normal_forces).max())
+    if float(np.abs(below.normal_forces).max()) > POLE_RATIO * scale:
+        return "pole", None, math.nan
+    i = int(np.argmin(np.abs(below.normal_forces)))
+    slope = float(below.normal_forces[i] - above.normal_forces[i]) / (2 * POLE_PROBE * mu_max)
+    push = mu_max * damping * abs(float(below.xi[i])) * speed
+    return "zero", i, (push / slope if slope > 0 else math.nan)
 
 
 def bracket_mu_max(
@@ -1247,6 +1416,8 @@ def bracket_mu_max(
     high: float | None = None,
     tol: float = BRACKET_TOL,
     speed: float = BRACKET_SPEED,
+    lead: float = math.radians(RAMP_DEG),
+    judge_time: float = JUDGE_TIME,
     max_evaluations: int = 30,
     settings: SimSettings = DEFAULT_SETTINGS,
     mode_tol: ModeTolerances = DEFAULT_MODE_TOLERANCES,
@@ -1268,6 +1439,10 @@ def bracket_mu_max(
         Stop when ``high - low <= tol``.
     speed : float
         Joint speed of every evaluation (rad/s).
+    lead : float
+        Joint-space distance of the friction ramp (radians).
+    judge_time : float
+        Duration of the judged motion (s).
     max_evaluations : int
         Bound on the number of simulations.
     settings, mode_tol, geometry_tol
@@ -1280,16 +1455,21 @@ def bracket_mu_max(
     Raises
     ------
     ConfigurationError
-        If MuJoCo is missing, ``theta`` is not a valid grasp, or dexplan's mu_max there
-        is 0 (a rolling contact) or unbounded and no ``low``/``high`` are given.
+        If MuJoCo is missing, the start is not a valid grasp, or dexplan's mu_max at
+        ``theta`` is 0 (a rolling contact) or unbounded and no ``low``/``high`` are given.
     """
+    require_mujoco()
     sh = check_sheet(sheet)
     th = _as_config(scene, theta)
     w = unit_joint_velocity(scene, joint_velocity)
     v = _check_speed(speed)
     width = _check_positive(tol, "bracket tolerance tol")
+    jt = _check_positive(judge_time, "judge_time")
+    if not math.isfinite(lead) or lead < 0:
+        raise ConfigurationError(f"lead distance must be >= 0, got {lead!r}")
     mm = float(analyse(scene, th, sheet=sh, joint_velocity=w, tol=geometry_tol).mu_max)
-    if (low is None or high is None) and not (0 < mm < math.inf):
+    bounded = 0 < mm < math.inf
+    if (low is None or high is None) and not bounded:
         raise ConfigurationError(
             f"dexplan's mu_max at this configuration is {mm:g}: nothing to bracket "
             "(give low and high to bracket anyway)"
@@ -1298,10 +1478,12 @@ def bracket_mu_max(
     hi = 1.02 * mm if high is None else float(high)
     if not (0 <= lo < hi < math.inf):
         raise ConfigurationError(f"need 0 <= low < high, got low = {lo!r}, high = {hi!r}")
-    sim, _ = _start(scene, th, sh, settings, geometry_tol)
+    # start far enough before theta that the judged window is centred on it
+    after = 0.5 * jt * v
+    before = lead + (settings.transient_time + 0.5 * jt) * v
+    th0 = th - before * w
+    sim, _ = _start(scene, th0, sh, settings, geometry_tol)
     state = sim.save()
-    lead = RAMP_TIME * v
-    dist = (settings.transient_time + JUDGE_TIME) * v
     tested: list[float] = []
     fractions: list[float] = []
     mm_seen: list[Array] = []
@@ -1310,7 +1492,7 @@ def bracket_mu_max(
         sim.restore(state)
         mo = _run(
             sim,
-            np.array([th, th + (lead + dist) * w]),
+            np.array([th0, th + after * w]),
             sheet=sh,
             mu=mu,
             speed=v,
@@ -1323,8 +1505,8 @@ def bracket_mu_max(
         frac = float(ok.mean()) if ok.size else 0.0
         tested.append(mu)
         fractions.append(frac)
-        mm_seen.append(mo.predicted_mu_max[sel])
-        return frac >= 0.5
+        mm_seen.append(mo.predicted_mu_max[mo.friction_on])
+        return frac >= SLIDING_MAJORITY
 
     found_lo = found_hi = False
     step = hi - lo
@@ -1332,15 +1514,17 @@ def bracket_mu_max(
         if not found_lo:
             if slides(lo):
                 found_lo = True
-            else:
+            else:  # not sliding even at low: it is a new high, look lower
                 hi, found_hi = lo, True
+                if lo == 0.0:
+                    break
                 lo = max(lo - step, 0.0)
                 step *= 2
                 continue
         if not found_hi:
             if not slides(hi):
                 found_hi = True
-            else:
+            else:  # still sliding at high: it is a new low, look higher
                 lo = hi
                 hi = hi + step
                 step *= 2
@@ -1352,6 +1536,10 @@ def bracket_mu_max(
             hi = mid
     seen = np.concatenate(mm_seen) if mm_seen else np.array([mm])
     seen = seen[np.isfinite(seen)]
+    if bounded:
+        kind, vanishing, bias = _bound_kind(scene, th, sh, w, mm, v, settings.friction_damping)
+    else:
+        kind, vanishing, bias = ("zero" if mm == 0 else "unbounded"), None, math.nan
     return MuBracket(
         scene_name=scene.name,
         sheet=sh,
@@ -1360,12 +1548,87 @@ def bracket_mu_max(
         speed=v,
         mu_max=mm,
         mu_max_range=np.array([seen.min(), seen.max()]) if seen.size else np.array([mm, mm]),
+        kind=kind,
+        vanishing_contact=vanishing,
         low=lo if found_lo else math.nan,
         high=hi if found_hi else math.nan,
         tol=width,
-        bias=_switch_bias(scene, th, sh, w, mm, v, settings.friction_damping)
-        if 0 < mm < math.inf
-        else math.nan,
+        bias=bias,
         tested_mu=np.array(tested),
         sliding_fraction=np.array(fractions),
     )
+
+
+# ----------------------------------------------------------------------------
+# replaying a plan
+# ----------------------------------------------------------------------------
+
+
+def replay_path(
+    scene: Scene,
+    path: PlannedPath | ArrayLike,
+    *,
+    mu: float,
+    sheet: str | None = None,
+    speed: float = DEFAULT_SPEED,
+    lead: float = math.radians(RAMP_DEG),
+    settings: SimSettings = DEFAULT_SETTINGS,
+    mode_tol: ModeTolerances = DEFAULT_MODE_TOLERANCES,
+    tol: Tolerances = DEFAULT_TOLERANCES,
+) -> Motion:
+    """Drive the joints along a planned path and compare the contacts with the planned mode.
+
+    The joints move at constant joint-space speed through the waypoints; along each
+    straight segment dexplan plans all three contacts sliding with the signs of xi for
+    that segment's direction (for ``mu`` below mu_max). :attr:`Motion.keeps_mode` says
+    whether the simulation keeps that mode along the whole path (samples within
+    ``settings.transient_time`` of a change of direction are not judged: the contacts
+    whose sliding direction reverses must pass through sticking), and
+    :attr:`Motion.first_mismatch` where it first does not.
+
+    Parameters
+    ----------
+    scene : Scene
+    path : dexplan.planning.Path or array_like (k, 2)
+        A plan (its waypoints ``theta_deg`` and sheet are used) or waypoints in radians.
+    mu : float
+        Friction coefficient of the replay.
+    sheet : {"+", "-"}, optional
+        Required for plain waypoints; must match a Path's sheet if given.
+    speed : float
+        Joint-space speed (rad/s).
+    lead : float
+        Joint-space distance of the friction ramp at the start (radians; 0: friction on
+        from rest).
+    settings, mode_tol, tol
+        As for :func:`slide`.
+
+    Returns
+    -------
+    Motion
+    """
+    require_mujoco()
+    if isinstance(path, PlannedPath):
+        pts = np.radians(np.asarray(path.theta_deg, dtype=np.float64))
+        if sheet is not None and check_sheet(sheet) != path.sheet:
+            raise ConfigurationError(f"sheet {sheet!r} does not match the plan's {path.sheet!r}")
+        sh = check_sheet(path.sheet)
+    else:
+        if sheet is None:
+            raise ConfigurationError("sheet is required when the path is given as waypoints")
+        sh = check_sheet(sheet)
+        pts = np.asarray(path, dtype=np.float64)
+    if pts.ndim != 2 or pts.shape[1] != scene.n_joints or not np.all(np.isfinite(pts)):
+        raise ConfigurationError(
+            f"path waypoints must be finite and of shape (k, {scene.n_joints}), got {pts.shape}"
+        )
+    if pts.shape[0] < 2 or not _segments(pts):
+        raise ConfigurationError("a path needs at least two distinct waypoints")
+    m = float(mu)
+    if not math.isfinite(m) or m < 0:
+        raise ConfigurationError(f"friction coefficient mu must be finite and >= 0, got {mu!r}")
+    v = _check_speed(speed)
+    if not math.isfinite(lead) or lead < 0:
+        raise ConfigurationError(f"lead distance must be >= 0, got {lead!r}")
+    sim, _ = _start(scene, pts[0], sh, settings, tol)
+    return _run(sim, pts, sheet=sh, mu=m, speed=v, lead=lead, mode_tol=mode_tol, tol=tol)

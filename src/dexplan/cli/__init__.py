@@ -33,6 +33,7 @@ SUBCOMMANDS = (
     "dexplan.cli.scene_cmd",
     "dexplan.cli.analysis",
     "dexplan.cli.plan",
+    "dexplan.cli.explore",
     "dexplan.cli.demo",
 )
 

@@ -407,7 +407,9 @@ def _view(
         n = contact_frames(scene, np.radians(th)).normal
         t = np.stack([-n[..., 1], n[..., 0]], axis=-1)
         vec = (cn[..., None] * n + ct[..., None] * t) / force_per_unit
-        vec = np.concatenate([vec, np.broadcast_to(weight_vec / force_per_unit, (len(th), 1, 2))], 1)
+        vec = np.concatenate(
+            [vec, np.broadcast_to(weight_vec / force_per_unit, (len(th), 1, 2))], 1
+        )
         heads = np.concatenate([cpts, pose[:, None, :2]], axis=1)
         length = np.hypot(vec[..., 0], vec[..., 1])[..., None]
         cap = ARROW_CAP_FRACTION * size
@@ -521,10 +523,10 @@ def explorer_data(
     configs = _configurations(scene, shown_cells, paths)
     xr, yr, size, force_per_unit = _view(scene, configs, (t1, t2))
 
-    # the configuration drawn first: the first path's start, else the valid cell of the
-    # shown sheet nearest the centroid of its valid cells (in grid index space)
+    # the configuration drawn first: the first path's start (if on the shown sheet), else
+    # the valid cell of the shown sheet nearest the centroid of its valid cells (grid index)
     initial: dict[str, Any]
-    if paths:
+    if paths and paths[0].sheet == sh0:
         initial = {"path": 0, "waypoint": 0}
     else:
         lab = maps.sheets[sh0].label[np.ix_(ii, jj)]
@@ -562,9 +564,7 @@ def explorer_data(
             "diverging": _colourscale("RdBu_r"),
         },
         "not_valid_colour": NOT_VALID_COLOUR,
-        "maps": [
-            {k: v for k, v in s.items() if k not in ("zero_floor", "signed")} for s in specs
-        ],
+        "maps": [{k: v for k, v in s.items() if k not in ("zero_floor", "signed")} for s in specs],
         "initial_map": map_key,
         "initial_sheet": sh0,
         "initial": initial,
@@ -718,7 +718,7 @@ _PAGE: Final = """<!DOCTYPE html>
   <div class="panel hand"><div id="hand" class="plot"></div></div>
   <div class="panel side">
     <table id="readout">
-      <thead><tr><th></th><th>drawn</th><th>under the cursor</th></tr></thead>
+      <thead><tr><th></th><th>drawn</th><th>at the cursor</th></tr></thead>
       <tbody></tbody>
     </table>
     <p class="help">Hover over a map for the values there; click a cell to draw the hand and
@@ -736,6 +736,7 @@ _PAGE: Final = """<!DOCTYPE html>
 """
 
 _CSS: Final = """
+*, *::before, *::after { box-sizing: border-box; }
 body { font-family: system-ui, -apple-system, "Segoe UI", Roboto, "DejaVu Sans", sans-serif;
   margin: 0; color: #222; background: #fafafa; }
 header { padding: 8px 16px 4px; background: #fff; border-bottom: 1px solid #ddd; }
@@ -752,16 +753,18 @@ h1 { font-size: 20px; margin: 0 0 4px; }
 #path-slider { width: 260px; }
 #path-pos { font-variant-numeric: tabular-nums; min-width: 11em; }
 main { display: flex; flex-wrap: wrap; gap: 10px; padding: 10px 16px; align-items: flex-start; }
-.panel { background: #fff; border: 1px solid #ddd; border-radius: 4px; }
+.panel { background: #fff; border: 1px solid #ddd; border-radius: 4px; overflow: hidden; }
 .panel.map { flex: 1 1 560px; min-width: 480px; }
 .panel.hand { flex: 1 1 520px; min-width: 440px; }
 .plot { width: 100%; height: 590px; }
-.side { flex: 0 0 350px; padding: 8px 10px; font-size: 13px; }
-#readout { border-collapse: collapse; width: 100%; font-variant-numeric: tabular-nums; }
+.side { flex: 0 0 400px; padding: 8px 10px; font-size: 13px; }
+#readout { border-collapse: collapse; width: 100%; font-variant-numeric: tabular-nums;
+  table-layout: fixed; overflow-wrap: anywhere; }
+#readout th:first-child { width: 46%; }
 #readout th, #readout td { text-align: left; padding: 2px 6px; border-bottom: 1px solid #eee;
   vertical-align: top; }
-#readout th { font-weight: 600; }
-#readout td:first-child { color: #555; white-space: nowrap; }
+#readout th { font-weight: 600; white-space: nowrap; }
+#readout td:first-child { color: #555; }
 .help { color: #555; line-height: 1.35; }
 """
 
@@ -813,7 +816,6 @@ _APP_JS: Final = r"""
     const s = Number(x).toPrecision(digits || 4), e = s.indexOf("e");
     return e < 0 ? trimZeros(s) : trimZeros(s.slice(0, e)) + s.slice(e);
   }
-  function vec(a, digits) { return "(" + a.map(function (x) { return fmt(x, digits); }).join(", ") + ")"; }
 
   // One configuration: {source, sheet, theta, label, pose|null, cn, ct, mu_max, margin, tau}
   function cellState(sheet, i, j) {
@@ -844,7 +846,8 @@ _APP_JS: Final = r"""
     if (key === "label") return S.label[c];
     const p = S.slot[c];
     if (p < 0) return NaN;
-    const arr = S.v[m.field], width = m.index === null ? 1 : (m.field === "joint_torques" ? NJ : NC);
+    const arr = S.v[m.field];
+    const width = m.index === null ? 1 : (m.field === "joint_torques" ? NJ : NC);
     return arr[width * p + (m.index === null ? 0 : m.index)];
   }
 
@@ -895,7 +898,8 @@ _APP_JS: Final = r"""
     return [{ x: [head[0] - fx, head[0]],
       y: [head[1] - fy, head[1]], mode: "lines+markers", showlegend: false,
       line: { color: colour, width: 3, dash: capped ? "dot" : "solid" },
-      marker: { symbol: "arrow", size: [0, 15], angleref: "previous", color: colour },
+      opacity: 1, marker: { symbol: "arrow", size: [0, 15], angleref: "previous", standoff: 7,
+        color: colour, opacity: 1, line: { width: 0 } },
       hovertemplate: text + ": |f| = " + fmt(mag) + " N" + (capped ? " (arrow shortened)" : "") +
         "<extra></extra>", name: text }];
   }
@@ -910,6 +914,22 @@ _APP_JS: Final = r"""
     if (st.pose === null) return th + ": no pose on sheet " + st.sheet;
     return th + ", sheet " + st.sheet + ": label " + labelName(st.label);
   }
+  // finger labels: away from the other finger's, but never out of the drawing
+  function tipAnchor(g, j, meanTip) {
+    let a = NJ > 1 ? (g.tips[j][0] < meanTip ? "right" : "left") :
+      (g.dirs[j][0] > 0.35 ? "left" : (g.dirs[j][0] < -0.35 ? "right" : "center"));
+    const x0 = D.view.x[0], x1 = D.view.x[1], edge = 0.2 * (x1 - x0);
+    if (a === "right" && g.tips[j][0] - x0 < edge) a = "left";
+    if (a === "left" && x1 - g.tips[j][0] < edge) a = "right";
+    return a;
+  }
+  // forces and torques are those of the 3S mode at mu: not physical where mu > mu_max
+  function frictionWarning(st) {
+    const mu = st.source === "path" ? D.paths[st.path].mu : D.mu;
+    if (!(mu > 0 && st.pose !== null && st.mu_max < mu)) return "";
+    return "<br><span style='font-size:12px;color:#b00000'>mu = " + fmt(mu) + " > mu_max = " +
+      fmt(st.mu_max, 3) + " here: forces beyond the friction bound</span>";
+  }
   function drawHand(st) {
     const g = geometry(st), C = D.colours, traces = [], ann = [];
     const palm = G.palm;
@@ -919,11 +939,11 @@ _APP_JS: Final = r"""
     G.fingers.forEach(function (f, j) {
       traces.push({ x: [f.joint[0], g.tips[j][0]], y: [f.joint[1], g.tips[j][1]], mode: "lines",
         line: { color: C.hand, width: 6 }, name: f.name, showlegend: false,
-        hovertemplate: f.name + ": \u03b8" + (j + 1) + " = " + st.theta[j].toFixed(2) + "\u00b0<extra></extra>" });
+        hovertemplate: f.name + ": \u03b8" + (j + 1) + " = " + st.theta[j].toFixed(2) +
+          "\u00b0<extra></extra>" });
       ann.push({ x: g.tips[j][0], y: g.tips[j][1], text: f.name + "<br>\u03b8" + (j + 1) + " = " +
         st.theta[j].toFixed(1) + "\u00b0", showarrow: false, font: { size: 12 },
-        xanchor: NJ > 1 ? (g.tips[j][0] < meanTip ? "right" : "left") :
-          (g.dirs[j][0] > 0.35 ? "left" : (g.dirs[j][0] < -0.35 ? "right" : "center")),
+        xanchor: tipAnchor(g, j, meanTip),
         yanchor: g.dirs[j][1] > 0.35 ? "bottom" : (g.dirs[j][1] < -0.35 ? "top" : "middle") });
     });
     traces.push({ x: G.fingers.map(function (f) { return f.joint[0]; }),
@@ -933,17 +953,19 @@ _APP_JS: Final = r"""
     {  // the palm's name near its start, on its back (away from the object)
       const pu = [palm.end[0] - palm.start[0], palm.end[1] - palm.start[1]];
       const pl = Math.hypot(pu[0], pu[1]), back = [palm.side * pu[1] / pl, -palm.side * pu[0] / pl];
-      ann.push({ x: palm.start[0] + 0.15 * pu[0] + 0.05 * SIZE * back[0],
-        y: palm.start[1] + 0.15 * pu[1] + 0.05 * SIZE * back[1], text: "palm", showarrow: false,
+      ann.push({ x: palm.start[0] + 0.15 * pu[0] + 0.1 * SIZE * back[0],
+        y: palm.start[1] + 0.15 * pu[1] + 0.1 * SIZE * back[1], text: "palm", showarrow: false,
         font: { size: 12 } });
     }
     if (g.world !== null) {
-      const xs = g.world.map(function (p) { return p[0]; }), ys = g.world.map(function (p) { return p[1]; });
+      const xs = g.world.map(function (p) { return p[0]; });
+      const ys = g.world.map(function (p) { return p[1]; });
       traces.push({ x: xs.concat([xs[0]]), y: ys.concat([ys[0]]), mode: "lines", fill: "toself",
         fillcolor: C.object, line: { color: "black", width: 2 }, name: "object",
         hoverinfo: "skip", showlegend: false });
       traces.push({ x: [g.com[0]], y: [g.com[1]], mode: "markers",
-        marker: { size: 11, color: "white", symbol: "circle-cross", line: { color: "black", width: 2 } },
+        marker: { size: 11, color: "white", symbol: "circle-cross",
+          line: { color: "black", width: 2 } },
         name: "centre of mass", showlegend: false,
         hovertemplate: "centre of mass (" + fmt(g.com[0]) + ", " + fmt(g.com[1]) + "), \u03c6 = " +
           fmt(st.pose[2]) + "\u00b0<extra></extra>" });
@@ -951,8 +973,9 @@ _APP_JS: Final = r"""
         return "contact " + (k + 1) + ": " + ct.name + "<br>c_n = " + fmt(st.cn[k]) + " N, c_t = " +
           fmt(st.ct[k]) + " N";
       });
-      traces.push({ x: g.contacts.map(function (p) { return p[0]; }), y: g.contacts.map(function (p) { return p[1]; }),
-        mode: "markers", marker: { size: 8, color: "black" }, name: "contacts", showlegend: false,
+      traces.push({ x: g.contacts.map(function (p) { return p[0]; }),
+        y: g.contacts.map(function (p) { return p[1]; }), mode: "markers",
+        marker: { size: 8, color: "black" }, name: "contacts", showlegend: false,
         text: contactText, hovertemplate: "%{text}<extra></extra>" });
       // vertex numbers: outward from the centre of mass; beside the link at contacts
       const pos = g.world.map(function (p) {
@@ -991,9 +1014,10 @@ _APP_JS: Final = r"""
       name: "weight", showlegend: g.world !== null });
     const layout = {
       title: { text: stateTitle(st) + "<br><span style='font-size:12px'>arrows: 1 length unit = " +
-        fmt(D.force_scale.force_per_unit) + " N" + (st.source === "path" ? ", forces of the path (direction of motion)" : "") +
-        "</span>", font: { size: 14 } },
-      margin: { l: 50, r: 20, t: 70, b: 45 },
+        fmt(D.force_scale.force_per_unit) + " N" +
+        (st.source === "path" ? ", forces of the path (direction of motion)" : "") +
+        "</span>" + frictionWarning(st), font: { size: 14 } },
+      margin: { l: 50, r: 20, t: 80, b: 45 },
       xaxis: { range: D.view.x, constrain: "domain", zeroline: false, title: { text: "x" } },
       yaxis: { range: D.view.y, scaleanchor: "x", scaleratio: 1, constrain: "domain",
         zeroline: false, title: { text: "y" } },
@@ -1011,10 +1035,15 @@ _APP_JS: Final = r"""
 
   // ---- readout ------------------------------------------------------------------------
   const ROWS = [["source", ""], ["\u03b8 (deg)", ""], ["sheet", ""], ["label", ""],
-    ["pose x, y, \u03c6 (\u00b0)", ""], ["mu_max", ""], ["velocity margin (\u00b0)", ""]];
-  G.contacts.forEach(function (ct, k) { ROWS.push(["c_n," + (k + 1) + " " + ct.name + " (N)", ""]); });
+    ["object x", ""], ["object y", ""], ["object \u03c6 (\u00b0)", ""], ["mu_max", ""],
+    ["velocity margin (\u00b0)", ""]];
+  G.contacts.forEach(function (ct, k) {
+    ROWS.push(["c_n," + (k + 1) + " " + ct.name + " (N)", ""]);
+  });
   G.contacts.forEach(function (ct, k) { ROWS.push(["c_t," + (k + 1) + " (N)", ""]); });
-  G.fingers.forEach(function (f, j) { ROWS.push(["\u03c4_" + (j + 1) + " " + f.name + " (N m)", ""]); });
+  G.fingers.forEach(function (f, j) {
+    ROWS.push(["\u03c4_" + (j + 1) + " " + f.name + " (N m)", ""]);
+  });
   const tbody = document.querySelector("#readout tbody");
   ROWS.forEach(function (r) {
     const tr = document.createElement("tr");
@@ -1027,7 +1056,8 @@ _APP_JS: Final = r"""
       st.source === "path" ? D.paths[st.path].objective + " path, waypoint " + (st.waypoint + 1) :
         "cell (" + (st.i + 1) + ", " + (st.j + 1) + ")",
       st.theta[0].toFixed(2) + ", " + st.theta[1].toFixed(2), st.sheet, labelName(st.label),
-      st.pose === null ? "no pose" : st.pose.map(function (x) { return fmt(x); }).join(", "),
+      st.pose === null ? "no pose" : fmt(st.pose[0]), st.pose === null ? "\u2013" : fmt(st.pose[1]),
+      st.pose === null ? "\u2013" : fmt(st.pose[2]),
       fmt(st.mu_max), fmt(st.margin)];
     for (let k = 0; k < NC; k++) vals.push(st.pose === null ? "\u2013" : fmt(st.cn[k]));
     for (let k = 0; k < NC; k++) vals.push(st.pose === null ? "\u2013" : fmt(st.ct[k]));
@@ -1071,17 +1101,23 @@ _APP_JS: Final = r"""
     const out = [];
     D.paths.forEach(function (P, pi) {
       if (P.sheet !== currentSheet) return;
-      const xs = P.theta_deg.map(function (t) { return t[0]; }), ys = P.theta_deg.map(function (t) { return t[1]; });
+      const xs = P.theta_deg.map(function (t) { return t[0]; });
+      const ys = P.theta_deg.map(function (t) { return t[1]; });
       const colour = D.path_colours[pi % D.path_colours.length];
       out.push({ x: xs, y: ys, mode: "lines", hoverinfo: "skip", showlegend: false, meta: pi,
         line: { color: D.path_strokes[pi % D.path_strokes.length], width: 6.5 } });
       out.push({ x: xs, y: ys, mode: "lines", line: { color: colour, width: 3 }, name: P.label,
-        meta: pi, customdata: P.mu_max.map(function (m) { return fmt(nullInf(m)); }),
-        hovertemplate: P.objective + " path, waypoint %{pointNumber}<br>\u03b8 = (%{x:.2f}, %{y:.2f})\u00b0" +
-          "<br>mu_max along it = %{customdata}<extra></extra>" });
-      out.push({ x: [xs[0], xs[xs.length - 1]], y: [ys[0], ys[ys.length - 1]], mode: "markers+text",
-        marker: { size: [11, 15], symbol: ["circle", "star"], color: "white", line: { color: "black", width: 2 } },
-        text: ["I", "G"], textposition: ["bottom right", "top left"], textfont: { size: 14, color: "black" },
+        meta: pi, customdata: P.mu_max.map(function (m, k) {
+          return "waypoint " + (k + 1) + " of " + P.n_waypoints + "<br>mu_max along it = " +
+            fmt(nullInf(m));
+        }),
+        hovertemplate: P.objective + " path, %{customdata}<br>\u03b8 = (%{x:.2f}, %{y:.2f})\u00b0" +
+          "<extra></extra>" });
+      out.push({ x: [xs[0], xs[xs.length - 1]], y: [ys[0], ys[ys.length - 1]],
+        mode: "markers+text", marker: { size: [11, 15], symbol: ["circle", "star"],
+          color: "white", line: { color: "black", width: 2 } },
+        text: ["I", "G"], textposition: ["bottom right", "top left"],
+        textfont: { size: 14, color: "black" },
         hoverinfo: "skip", showlegend: false, meta: pi });
     });
     return out;
@@ -1090,16 +1126,19 @@ _APP_JS: Final = r"""
     if (drawn === null || drawn.sheet !== currentSheet) return [];
     const base = { type: "circle", xref: "x", yref: "y", xsizemode: "pixel", ysizemode: "pixel",
       xanchor: drawn.theta[0], yanchor: drawn.theta[1] };
-    return [Object.assign({}, base, { x0: -9, x1: 9, y0: -9, y1: 9, line: { color: "white", width: 5 } }),
-      Object.assign({}, base, { x0: -9, x1: 9, y0: -9, y1: 9, line: { color: "black", width: 2.5 } })];
+    const ring = { x0: -9, x1: 9, y0: -9, y1: 9 };
+    return [Object.assign({}, base, ring, { line: { color: "white", width: 5 } }),
+      Object.assign({}, base, ring, { line: { color: "black", width: 2.5 } })];
   }
+  const HOVER = "\u03b8 = (%{x:.2f}, %{y:.2f})\u00b0<br>%{text}<extra></extra>";
   function renderMap() {
     const S = SHEETS[currentSheet], m = MAPS[currentMap], zz = zFor(currentSheet, currentMap);
     const hm = { type: "heatmap", x: T1, y: T2, z: zz.z, text: zz.text, name: m.short,
-      hovertemplate: "\u03b8 = (%{x:.2f}, %{y:.2f})\u00b0<br>%{text}<extra></extra>", hoverongaps: true };
+      hovertemplate: HOVER, hoverongaps: true };
     if (currentMap === "label") {
       Object.assign(hm, { zmin: 0.5, zmax: 4.5, colorscale: D.label_colourscale,
-        colorbar: { tickvals: [1, 2, 3, 4], ticktext: [1, 2, 3, 4].map(labelName), title: { text: "label" } } });
+        colorbar: { tickvals: [1, 2, 3, 4], ticktext: [1, 2, 3, 4].map(labelName),
+          title: { text: "label" } } });
     } else {
       const r = S.ranges[currentMap];
       Object.assign(hm, { zmin: r.zmin, zmax: r.zmax, colorscale: D.colourscales[r.colourscale],
@@ -1109,15 +1148,18 @@ _APP_JS: Final = r"""
     if (zz.inf !== null) {
       traces.push({ type: "heatmap", x: T1, y: T2, z: zz.inf, text: zz.text, zmin: 0, zmax: 1,
         colorscale: [[0, "white"], [1, "white"]], showscale: false, name: "unbounded",
-        hovertemplate: "\u03b8 = (%{x:.2f}, %{y:.2f})\u00b0<br>%{text}<extra></extra>" });
+        hovertemplate: HOVER });
     }
     const layout = {
       title: { text: "sheet " + currentSheet + ": " + m.title, font: { size: 15 } },
       margin: { l: 60, r: 20, t: 50, b: 55 },
-      xaxis: { title: { text: "\u03b8\u2081 = " + G.fingers[0].name + " angle (deg)" }, range: [T1[0], T1[N1 - 1]] },
-      yaxis: { title: { text: "\u03b8\u2082 = " + G.fingers[1].name + " angle (deg)" }, range: [T2[0], T2[N2 - 1]] },
+      xaxis: { title: { text: "\u03b8\u2081 = " + G.fingers[0].name + " angle (deg)" },
+        range: [T1[0], T1[N1 - 1]] },
+      yaxis: { title: { text: "\u03b8\u2082 = " + G.fingers[1].name + " angle (deg)" },
+        range: [T2[0], T2[N2 - 1]] },
       plot_bgcolor: D.not_valid_colour, shapes: markerShapes(), hovermode: "closest",
-      legend: { orientation: "h", x: 0, y: -0.13, font: { size: 12 }, bgcolor: "rgba(225,225,225,0.9)" },
+      legend: { orientation: "h", x: 0, y: -0.13, font: { size: 12 },
+        bgcolor: "rgba(225,225,225,0.9)" },
       uirevision: "map"
     };
     Plotly.react(mapDiv, traces.concat(pathTraces()), layout, CONFIG);
@@ -1202,12 +1244,16 @@ _APP_JS: Final = r"""
       if (b.dataset.sheet === currentSheet) return;
       currentSheet = b.dataset.sheet;
       renderMap();
-      if (drawn !== null && drawn.source === "cell") show(cellState(currentSheet, drawn.i, drawn.j));
+      if (drawn !== null && drawn.source === "cell") {
+        show(cellState(currentSheet, drawn.i, drawn.j));
+      }
     });
   });
   function nearest(axis, x) {
     let best = 0;
-    for (let k = 1; k < axis.length; k++) if (Math.abs(axis[k] - x) < Math.abs(axis[best] - x)) best = k;
+    for (let k = 1; k < axis.length; k++) {
+      if (Math.abs(axis[k] - x) < Math.abs(axis[best] - x)) best = k;
+    }
     return best;
   }
 
@@ -1230,6 +1276,10 @@ _APP_JS: Final = r"""
     readout(cellState(currentSheet, nearest(T1, pt.x), nearest(T2, pt.y)), 2);
   });
 
+  if (D.paths.length) {  // the slider belongs to the first path until another is chosen
+    slider.max = String(D.paths[0].n_waypoints - 1);
+    pathPos.textContent = "waypoint \u2013 / " + D.paths[0].n_waypoints;
+  }
   if (D.initial.path !== undefined) {
     selectPath(D.initial.path);
   } else {

@@ -1,0 +1,251 @@
+"""``dexplan explore`` (an interactive offline HTML page) and ``dexplan animate`` (a GIF or
+MP4 of a plan being executed)."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+from typing import Any
+
+from dexplan.cli._common import (
+    add_scene_argument,
+    add_velocity_mu_arguments,
+    info,
+    progress_callback,
+    scene_from_args,
+)
+from dexplan.errors import ConfigurationError
+from dexplan.maps import MapSet
+from dexplan.planning import OBJECTIVES
+from dexplan.planning import Path as PlannedPath
+from dexplan.scene import Scene
+
+__all__ = [
+    "ANIMATE_DEFAULTS",
+    "DEFAULT_EXPLORE_OBJECTIVES",
+    "PAGE_GRID",
+    "register",
+    "run_animate",
+    "run_explore",
+]
+
+#: Objectives planned for each ``--plan`` when ``--objective`` is not given (the paper's two).
+DEFAULT_EXPLORE_OBJECTIVES = ("length", "mu")
+
+#: The defaults of dexplan.plotting.explorer.PAGE_GRID and of dexplan.plotting.animate
+#: (MAX_FRAMES, DEFAULT_FPS, DEFAULT_DPI), repeated here so that building the parser does
+#: not import matplotlib (a test checks that they agree).
+PAGE_GRID = 201
+ANIMATE_DEFAULTS = {"frames": 120, "fps": 12, "dpi": 100.0}
+
+
+def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentParser]) -> None:
+    """Add ``explore`` and ``animate``."""
+    frames, fps, dpi = (ANIMATE_DEFAULTS[k] for k in ("frames", "fps", "dpi"))
+    e = sub.add_parser(
+        "explore",
+        parents=common,
+        help="an interactive page of the maps, the hand and planned paths (one offline HTML file)",
+        description=(
+            "Write one self-contained HTML file (plotly.js and all data inside; it works "
+            "offline) with the label map and every quantity map of both sheets, a drawing of "
+            "the hand and the object at any clicked cell, and planned paths with a slider and "
+            "a play button. Needs plotly (pip install 'dexplan[explore]')."
+        ),
+    )
+    add_scene_argument(e)
+    e.add_argument(
+        "--plan",
+        nargs=4,
+        type=float,
+        action="append",
+        metavar=("T1", "T2", "G1", "G2"),
+        default=None,
+        help="plan from start (T1, T2) to goal (G1, G2), degrees; may be repeated",
+    )
+    e.add_argument(
+        "--objective",
+        nargs="+",
+        choices=OBJECTIVES,
+        default=None,
+        metavar="O",
+        help=f"objectives planned for each --plan ({', '.join(OBJECTIVES)}; "
+        f"default: {' '.join(DEFAULT_EXPLORE_OBJECTIVES)})",
+    )
+    e.add_argument("--grid", type=int, default=None, help="map points per axis (default: scene's)")
+    e.add_argument(
+        "--page-grid",
+        type=int,
+        default=PAGE_GRID,
+        metavar="M",
+        help=f"at most M points per axis on the page (default {PAGE_GRID}; every k-th map point)",
+    )
+    add_velocity_mu_arguments(e)
+    e.add_argument(
+        "--sheet",
+        choices=["+", "-"],
+        default=None,
+        help="sheet shown first (default: the first plan's, else the larger valid region's)",
+    )
+    e.add_argument(
+        "--map",
+        default="label",
+        metavar="KEY",
+        help="map shown first: label (default), mu_max, velocity_margin_deg, normal_force_I, "
+        "joint_torque_J",
+    )
+    e.add_argument("--out", default="explorer.html", metavar="FILE.html", help="output file")
+    e.set_defaults(run=run_explore)
+
+    a = sub.add_parser(
+        "animate",
+        parents=common,
+        help="an animation (GIF, or MP4 with ffmpeg) of a plan being executed",
+        description=(
+            "Plan from --start to --goal and write an animation of the hand executing the "
+            "plan: the hand and the object, contact force arrows scaled by magnitude, the "
+            "current mu_max, velocity margin, forces and torques, and the path in joint space. "
+            "The format follows the suffix of --out: .gif, or .mp4 where ffmpeg is installed."
+        ),
+    )
+    add_scene_argument(a)
+    for name, what in (("--start", "initial grasp"), ("--goal", "goal grasp")):
+        a.add_argument(
+            name,
+            nargs=2,
+            type=float,
+            metavar=("T1", "T2"),
+            required=True,
+            help=f"joint angles of the {what} in degrees",
+        )
+    a.add_argument(
+        "--objective", choices=OBJECTIVES, default="length", help="what to optimise (length)"
+    )
+    a.add_argument("--grid", type=int, default=None, help="map points per axis (default: scene's)")
+    a.add_argument(
+        "--mu",
+        type=float,
+        default=0.0,
+        help="friction coefficient for contact forces and joint torques (default 0)",
+    )
+    a.add_argument("--sheet", choices=["+", "-"], default=None, help="sheet (default: the start's)")
+    a.add_argument(
+        "--frames",
+        type=int,
+        default=frames,
+        help=f"at most this many frames, spread evenly along the path (default {frames})",
+    )
+    a.add_argument("--fps", type=int, default=fps, help=f"frames per second (default {fps})")
+    a.add_argument(
+        "--dpi", type=float, default=dpi, help=f"frame resolution, dots per inch (default {dpi:g})"
+    )
+    a.add_argument("--out", default="plan.gif", metavar="FILE.gif", help="output (.gif or .mp4)")
+    a.set_defaults(run=run_animate)
+
+
+def _maps(args: argparse.Namespace, scene: Scene, *, mu: float, velocity: Any = None) -> MapSet:
+    from dexplan.maps import compute_maps
+
+    cb, close = progress_callback(args, "maps")
+    try:
+        return compute_maps(scene, grid=args.grid, mu=mu, joint_velocity=velocity, progress=cb)
+    finally:
+        close()
+
+
+def _size(path: Path) -> str:
+    n = path.stat().st_size
+    return f"{n / 1e6:.1f} MB" if n >= 1e5 else f"{n / 1e3:.0f} kB"
+
+
+def _path_line(p: PlannedPath, prefix: str = "") -> str:
+    mm = p.min_mu_max
+    return (
+        f"  {prefix}{p.objective:<8} sheet {p.sheet}: {p.n_waypoints} waypoints, length "
+        f"{p.length_deg:.4g} deg, smallest mu_max {'unbounded' if math.isinf(mm) else f'{mm:.4g}'}"
+        f", smallest margin {p.min_velocity_margin_deg:.3g} deg"
+    )
+
+
+def run_explore(args: argparse.Namespace) -> int:
+    """Run ``dexplan explore``."""
+    from dexplan.plotting.explorer import write_explorer
+
+    if args.objective is not None and not args.plan:
+        raise ConfigurationError("--objective needs --plan START1 START2 GOAL1 GOAL2")
+    if args.page_grid < 2:
+        raise ConfigurationError(f"--page-grid must be at least 2, got {args.page_grid}")
+    scene = scene_from_args(args)
+    keys = ["label", "mu_max", "velocity_margin_deg"]
+    keys += [f"normal_force_{i + 1}" for i in range(scene.n_contacts)]
+    keys += [f"joint_torque_{j + 1}" for j in range(scene.n_joints)]
+    if args.map not in keys:  # before any work
+        raise ConfigurationError(f"--map must be one of {', '.join(keys)}, got {args.map!r}")
+    maps = _maps(args, scene, mu=args.mu, velocity=args.velocity)
+    paths: list[PlannedPath] = []
+    if args.plan:
+        from dexplan.planning import plan_paths
+
+        objectives = list(args.objective or DEFAULT_EXPLORE_OBJECTIVES)
+        for t1, t2, g1, g2 in args.plan:
+            planned = plan_paths(
+                scene,
+                maps,
+                start_deg=(t1, t2),
+                goal_deg=(g1, g2),
+                objectives=objectives,
+                mu=args.mu,
+            )
+            paths.extend(planned.values())
+    out = write_explorer(
+        args.out, scene, maps, paths, page_grid=args.page_grid, sheet=args.sheet, map_key=args.map
+    )
+    n1, n2 = maps.shape
+    m1 = min(n1, args.page_grid)
+    m2 = min(n2, args.page_grid)
+    info(
+        args,
+        f"explorer of scene {scene.name!r}: {n1} x {n2} map grid shown on a {m1} x {m2} page "
+        f"grid, mu = {maps.mu:g}, {len(paths)} path(s) -> {out} ({_size(out)})",
+    )
+    for p in paths:
+        info(args, _path_line(p))
+    return 0
+
+
+def run_animate(args: argparse.Namespace) -> int:
+    """Run ``dexplan animate``."""
+    from dexplan.planning import plan_path
+    from dexplan.plotting.animate import animation_format, save_animation
+
+    animation_format(args.out)  # a bad suffix or a missing ffmpeg fails before any work
+    if args.frames < 2:
+        raise ConfigurationError(f"--frames must be at least 2, got {args.frames}")
+    if args.fps <= 0:
+        raise ConfigurationError(f"--fps must be positive, got {args.fps}")
+    if not (math.isfinite(args.dpi) and args.dpi > 0):
+        raise ConfigurationError(f"--dpi must be positive, got {args.dpi:g}")
+    scene = scene_from_args(args)
+    maps = _maps(args, scene, mu=args.mu)
+    path = plan_path(
+        scene,
+        maps,
+        start_deg=args.start,
+        goal_deg=args.goal,
+        objective=args.objective,
+        sheet=args.sheet,
+        mu=args.mu,
+    )
+    result = save_animation(
+        scene, path, args.out, maps=maps, max_frames=args.frames, fps=args.fps, dpi=args.dpi
+    )
+    info(
+        args,
+        f"animation of the {path.objective} plan of scene {scene.name!r}: ({args.start[0]:g}, "
+        f"{args.start[1]:g}) -> ({args.goal[0]:g}, {args.goal[1]:g}) deg, {result.frames} "
+        f"frames at {result.fps} fps ({result.duration_s:.1f} s) -> {result.path} "
+        f"({_size(result.path)})",
+    )
+    info(args, _path_line(path))
+    return 0

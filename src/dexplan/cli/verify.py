@@ -1,0 +1,442 @@
+"""``dexplan verify``: check dexplan's predictions in the MuJoCo physics engine.
+
+Needs the optional extra ``dexplan[sim]`` (MuJoCo); everything else of the command
+line works without it. The exit code is 0 when every check agrees with dexplan, 1
+when one does not, and 2 on bad input (as for every subcommand).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Any, Final
+
+import numpy as np
+
+from dexplan.cli._common import (
+    add_scene_argument,
+    info,
+    json_text,
+    scene_from_args,
+    write_json,
+)
+from dexplan.errors import ConfigurationError
+from dexplan.scene import Scene
+
+__all__ = ["MAX_JSON_SAMPLES", "register", "run_verify", "verify_document"]
+
+#: Per-sample arrays of a motion in the JSON document are thinned to at most this many
+#: samples (a plan replay records tens of thousands); the summaries use all of them.
+MAX_JSON_SAMPLES: Final = 1000
+
+
+def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentParser]) -> None:
+    """Add ``dexplan verify``."""
+    from dexplan.planning import OBJECTIVES
+    from dexplan.verify import BRACKET_TOL, DEFAULT_SLIDE_DEG, DEFAULT_SPEED
+
+    p = sub.add_parser(
+        "verify",
+        parents=common,
+        help="check the predictions in the MuJoCo physics engine (needs dexplan[sim])",
+        description=(
+            "Build the scene in MuJoCo and check dexplan's predictions. With --theta: place "
+            "the object at dexplan's pose, settle it without friction and compare the normal "
+            "forces; with --mu: drive the joints slowly along the joint-velocity direction at "
+            "each friction coefficient and report per contact slide (sign) / stick / "
+            "separate with forces, against dexplan recomputed at the simulated state; with "
+            "--bracket: bisect on mu for where the simulated mode leaves 'all contacts "
+            "sliding', beside dexplan's mu_max; with --plan or --start/--goal: replay a "
+            "planned path at each --mu. Exit code 1 if a check disagrees."
+        ),
+    )
+    add_scene_argument(p)
+    p.add_argument(
+        "--theta",
+        nargs=2,
+        type=float,
+        metavar=("T1", "T2"),
+        default=None,
+        help="joint angles in degrees of the configuration to check",
+    )
+    p.add_argument(
+        "--sheet",
+        choices=["+", "-"],
+        default=None,
+        help="pose sheet (default: the one on which --theta is a valid grasp, '+' if both)",
+    )
+    p.add_argument(
+        "--mu",
+        nargs="+",
+        type=float,
+        default=[],
+        metavar="MU",
+        help="friction coefficients of the slides (with --theta) and plan replays",
+    )
+    p.add_argument(
+        "--velocity",
+        nargs=2,
+        type=float,
+        metavar=("V1", "V2"),
+        default=None,
+        help="joint-velocity direction of the slides and the bracket "
+        "(default: the scene's nominal_joint_velocity)",
+    )
+    p.add_argument(
+        "--degrees",
+        type=float,
+        default=DEFAULT_SLIDE_DEG,
+        metavar="D",
+        help=f"joint-space distance of each slide in degrees (default {DEFAULT_SLIDE_DEG:g})",
+    )
+    p.add_argument(
+        "--speed",
+        type=float,
+        default=math.degrees(DEFAULT_SPEED),
+        metavar="DEG_PER_S",
+        help="joint-space speed of slides and replays in deg/s "
+        f"(default {math.degrees(DEFAULT_SPEED):.4g}, i.e. {DEFAULT_SPEED:g} rad/s)",
+    )
+    p.add_argument(
+        "--from-rest",
+        action="store_true",
+        help="switch friction on at rest (default: ramp it up while the contacts slide)",
+    )
+    p.add_argument(
+        "--bracket",
+        action="store_true",
+        help="bisect on mu for the simulated switch out of 'all sliding' (needs --theta)",
+    )
+    p.add_argument(
+        "--tol",
+        type=float,
+        default=BRACKET_TOL,
+        help=f"width of the final mu bracket (default {BRACKET_TOL:g})",
+    )
+    p.add_argument(
+        "--plan", default=None, metavar="FILE.json", help="replay this plan.json of 'dexplan plan'"
+    )
+    for name, what in (("--start", "initial grasp"), ("--goal", "goal grasp")):
+        p.add_argument(
+            name,
+            nargs=2,
+            type=float,
+            metavar=("T1", "T2"),
+            default=None,
+            help=f"plan from --start to --goal and replay it: joint angles of the {what} (deg)",
+        )
+    p.add_argument(
+        "--objective", choices=OBJECTIVES, default="mu", help="objective of the plan (mu)"
+    )
+    p.add_argument("--grid", type=int, default=None, help="grid of the plan (default: scene's)")
+    p.add_argument("--json", action="store_true", help="print the JSON document")
+    p.add_argument(
+        "--out", default=None, metavar="DIR", help="write verify.json and the figures into DIR"
+    )
+    p.set_defaults(run=run_verify)
+
+
+# ----------------------------------------------------------------------------
+# helpers
+# ----------------------------------------------------------------------------
+
+
+def _pick_sheet(scene: Scene, theta_deg: tuple[float, float], sheet: str | None) -> str:
+    if sheet is not None:
+        return sheet
+    from dexplan.mechanics import VALID, grasp_labels
+
+    th = np.radians(np.asarray(theta_deg, dtype=np.float64))
+    valid = [s for s in ("+", "-") if int(grasp_labels(scene, th, sheet=s)) == VALID]
+    if not valid:
+        raise ConfigurationError(
+            f"--theta {theta_deg[0]:g} {theta_deg[1]:g} is not a valid grasp on either sheet"
+        )
+    return valid[0]
+
+
+def _load_plan(path: str, scene: Scene) -> tuple[np.ndarray, str]:
+    """Waypoints (radians) and sheet of a plan.json written by ``dexplan plan``."""
+    try:
+        doc = json.loads(Path(path).read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ConfigurationError(f"--plan {path}: file not found") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ConfigurationError(f"--plan {path}: not a readable JSON file ({exc})") from None
+    try:
+        pts = np.array([w["theta_deg"] for w in doc["waypoints"]], dtype=np.float64)
+        sheet = str(doc["sheet"])
+    except (KeyError, TypeError, ValueError):
+        raise ConfigurationError(
+            f"--plan {path}: not a plan.json of 'dexplan plan' (needs 'sheet' and "
+            "'waypoints' with 'theta_deg')"
+        ) from None
+    name = doc.get("scene")
+    if name is not None and name != scene.name:
+        raise ConfigurationError(
+            f"--plan {path} is a plan for scene {name!r}, but the scene is {scene.name!r}"
+        )
+    return np.radians(pts), sheet
+
+
+def _every(n: int) -> int:
+    return max(1, math.ceil(n / MAX_JSON_SAMPLES))
+
+
+def verify_document(
+    scene: Scene,
+    *,
+    settle: Any = None,
+    slides: list[Any] | None = None,
+    bracket: Any = None,
+    replays: list[Any] | None = None,
+) -> dict[str, Any]:
+    """The ``dexplan verify --json`` document (also written as ``verify.json``)."""
+    slides = slides or []
+    replays = replays or []
+    checks = [m.keeps_mode for m in [*slides, *replays]]
+    if settle is not None:
+        checks.append(settle.agrees())
+    if bracket is not None:
+        checks.append(bracket.agrees)
+    return {
+        "scene": scene.name,
+        "fingers": [f.name for f in scene.fingers],
+        "contacts": [{"vertex": c.vertex + 1, "link": c.link} for c in scene.contacts],
+        "agrees": all(checks),
+        "settle": None if settle is None else settle.to_dict(),
+        "slides": [m.to_dict(every=_every(m.n_samples)) for m in slides],
+        "bracket": None if bracket is None else bracket.to_dict(),
+        "replays": [m.to_dict(every=_every(m.n_samples)) for m in replays],
+    }
+
+
+def _f(x: float, nd: int = 4) -> str:
+    return "-" if not math.isfinite(x) else f"{x:.{nd}f}"
+
+
+def _settle_table(st: Any, labels: list[str]) -> list[str]:
+    lines = [
+        f"frictionless settle at theta = ({np.degrees(st.theta[0]):g}, "
+        f"{np.degrees(st.theta[1]):g}) deg, sheet {st.sheet}: largest relative normal-force "
+        f"error {st.max_relative_error:.2e} ({'agrees' if st.agrees() else 'DISAGREES'})",
+        f"  {'contact':<22} {'MuJoCo c_n':>12} {'dexplan c_n':>12} {'rel. error':>11}",
+    ]
+    for i, lab in enumerate(labels):
+        lines.append(
+            f"  {lab:<22} {st.normal_forces[i]:>12.5f} {st.predicted_normal_forces[i]:>12.5f} "
+            f"{st.relative_error[i]:>11.2e}"
+        )
+    return lines
+
+
+def _motion_table(m: Any, title: str) -> list[str]:
+    err, rel = m.force_errors()
+    ratio = m.sliding_friction_ratio()
+    verdict = "agrees" if m.keeps_mode else "DISAGREES"
+    lines = [f"{title}: {verdict} with dexplan over {int(m.judged.sum())} judged samples"]
+    sel = m.judged
+    if sel.any():
+        share = float(m.predicted_sliding[sel].mean())
+        lo, hi = np.nanmin(m.predicted_mu_max[sel]), np.nanmax(m.predicted_mu_max[sel])
+        what = (
+            "all contacts sliding"
+            if share == 1.0
+            else "no all-sliding mode"
+            if share == 0.0
+            else f"all contacts sliding on {100 * share:.0f}% of the samples"
+        )
+        lines.append(
+            f"  dexplan predicts {what} (mu = {m.mu:g}, mu_max = {_f(float(lo))} .. "
+            f"{_f(float(hi))})"
+        )
+    fm = m.first_mismatch
+    if fm is not None:
+        t1, t2 = np.degrees(m.theta[fm])
+        lines.append(
+            f"  first disagreement at theta = ({t1:.4f}, {t2:.4f}) deg, "
+            f"{math.degrees(float(m.travel[fm])):.4f} deg along: simulated "
+            + ", ".join(_mode_name(v) for v in m.modes[fm])
+            + f"; dexplan mu_max there {_f(float(m.predicted_mu_max[fm]))}"
+        )
+    lines.append(f"  {'contact':<22} {'simulated':>10} {'3S sign':>10} {'friction/(mu c_n)':>18}")
+    for i, lab in enumerate(m.contact_labels):
+        lines.append(
+            f"  {lab:<22} {m.mode_summary[i]:>10} {m.predicted_summary[i]:>10} "
+            f"{_f(float(ratio[i])):>18}"
+        )
+    if math.isfinite(err):
+        lines.append(
+            f"  largest normal-force error where both slide: {err:.2e} "
+            f"({rel:.2e} of the largest force); largest separating push "
+            f"{float(np.nanmax(m.separating_push)):.2e}"
+        )
+    return lines
+
+
+def _mode_name(code: Any) -> str:
+    from dexplan.verify import MODE_NAMES
+
+    return MODE_NAMES[int(code)]
+
+
+def _bracket_table(b: Any) -> list[str]:
+    t1, t2 = np.degrees(b.theta)
+    lines = [
+        f"mu bracket at theta = ({t1:g}, {t2:g}) deg, sheet {b.sheet}, "
+        f"{math.degrees(b.speed):.3g} deg/s: "
+        + ("agrees" if b.agrees else "DISAGREES")
+        + " with dexplan",
+        f"  MuJoCo leaves 'all sliding' between mu = {_f(b.low, 5)} and {_f(b.high, 5)}",
+        f"  dexplan mu_max = {_f(b.mu_max, 5)} here, {_f(float(b.mu_max_range[0]), 5)} .. "
+        f"{_f(float(b.mu_max_range[1]), 5)} at the simulated joint angles",
+    ]
+    if b.kind == "pole":
+        lines.append(
+            "  mu_max is a pole of the forces here (the grasp self-locks: forces grow without "
+            "bound as mu -> mu_max); the simulation leaves the mode once its forces are "
+            "large, so its bracket is a lower bound"
+        )
+    elif b.vanishing_contact is not None:
+        lines.append(
+            f"  at mu_max the normal force of contact {b.vanishing_contact + 1} vanishes; "
+            f"estimated engine bias {b.bias:+.1e}"
+        )
+    if not b.consistent:
+        lines.append("  the simulated mode does not switch cleanly (see the sliding fractions)")
+    lines.append(
+        "  tested mu: "
+        + ", ".join(
+            f"{m:.5f} ({100 * f:.0f}%)"
+            for m, f in zip(b.tested_mu, b.sliding_fraction, strict=True)
+        )
+    )
+    return lines
+
+
+# ----------------------------------------------------------------------------
+# run
+# ----------------------------------------------------------------------------
+
+
+def run_verify(args: argparse.Namespace) -> int:
+    """Run ``dexplan verify``."""
+    from dexplan import verify
+
+    scene = scene_from_args(args)
+    if args.theta is None and args.plan is None and args.start is None:
+        raise ConfigurationError("give --theta T1 T2, --plan FILE.json or --start/--goal")
+    if (args.start is None) != (args.goal is None):
+        raise ConfigurationError("--start and --goal go together")
+    if args.plan is not None and args.start is not None:
+        raise ConfigurationError("give either --plan or --start/--goal, not both")
+    if args.bracket and args.theta is None:
+        raise ConfigurationError("--bracket needs --theta")
+    replaying = args.plan is not None or args.start is not None
+    if replaying and not args.mu:
+        raise ConfigurationError("replaying a plan needs --mu")
+    for mu in args.mu:
+        if not (math.isfinite(mu) and mu >= 0):
+            raise ConfigurationError(f"--mu must be finite and >= 0, got {mu!r}")
+    if not (math.isfinite(args.speed) and args.speed > 0):
+        raise ConfigurationError(f"--speed must be a positive number of deg/s, got {args.speed!r}")
+    if not (math.isfinite(args.degrees) and args.degrees > 0):
+        raise ConfigurationError(f"--degrees must be positive, got {args.degrees!r}")
+    verify.require_mujoco()  # the clear "pip install 'dexplan[sim]'" message, before any work
+    speed = math.radians(args.speed)
+    lead = 0.0 if args.from_rest else math.radians(verify.RAMP_DEG)
+    quiet = args.quiet or args.json
+
+    def note(text: str) -> None:
+        if not quiet:
+            print(text, file=sys.stderr, flush=True)
+
+    settle = bracket = None
+    slides: list[Any] = []
+    replays: list[Any] = []
+    if args.theta is not None:
+        theta_deg = (args.theta[0], args.theta[1])
+        sheet = _pick_sheet(scene, theta_deg, args.sheet)
+        theta = np.radians(np.asarray(theta_deg, dtype=np.float64))
+        settle = verify.settle(scene, theta, sheet=sheet)
+        for mu in args.mu:
+            note(f"sliding at mu = {mu:g} for {args.degrees:g} deg at {args.speed:.3g} deg/s ...")
+            slides.append(
+                verify.slide(
+                    scene,
+                    theta,
+                    sheet=sheet,
+                    mu=mu,
+                    joint_velocity=args.velocity,
+                    distance=math.radians(args.degrees),
+                    speed=speed,
+                    lead=lead,
+                )
+            )
+        if args.bracket:
+            note("bracketing mu_max ...")
+            bracket = verify.bracket_mu_max(
+                scene, theta, sheet=sheet, joint_velocity=args.velocity, tol=args.tol
+            )
+    if replaying:
+        if args.plan is not None:
+            waypoints, plan_sheet = _load_plan(args.plan, scene)
+            path: Any = waypoints
+        else:
+            from dexplan.planning import plan_path
+
+            note("planning ...")
+            path = plan_path(
+                scene,
+                start_deg=args.start,
+                goal_deg=args.goal,
+                objective=args.objective,
+                sheet=args.sheet,
+                grid=args.grid,
+            )
+            plan_sheet = path.sheet
+        for mu in args.mu:
+            note(f"replaying the plan at mu = {mu:g}, {args.speed:.3g} deg/s ...")
+            replays.append(
+                verify.replay_path(scene, path, mu=mu, sheet=plan_sheet, speed=speed, lead=lead)
+            )
+    doc = verify_document(scene, settle=settle, slides=slides, bracket=bracket, replays=replays)
+    if args.out is not None:
+        _write_outputs(Path(args.out), doc, slides, bracket, replays)
+    if args.json:
+        print(json_text(doc), end="")
+    else:
+        labels = [f"vertex {c.vertex + 1} on {c.link}" for c in scene.contacts]
+        lines = [f"scene {scene.name!r}: MuJoCo check of dexplan's predictions"]
+        if settle is not None:
+            lines += ["", *_settle_table(settle, labels)]
+        for m in slides:
+            lines += ["", *_motion_table(m, f"slide at mu = {m.mu:g}")]
+        if bracket is not None:
+            lines += ["", *_bracket_table(bracket)]
+        for m in replays:
+            lines += ["", *_motion_table(m, f"plan replay at mu = {m.mu:g}")]
+        lines += ["", "all checks agree" if doc["agrees"] else "some checks DISAGREE"]
+        print("\n".join(lines))
+        if args.out is not None:
+            info(args, f"wrote {args.out}/verify.json and figures")
+    return 0 if doc["agrees"] else 1
+
+
+def _write_outputs(
+    out: Path, doc: dict[str, Any], slides: list[Any], bracket: Any, replays: list[Any]
+) -> None:
+    from dexplan import plotting
+    from dexplan.plotting import verify as vplot
+
+    out.mkdir(parents=True, exist_ok=True)
+    write_json(out / "verify.json", doc)
+    for m in slides:
+        plotting.save_figure(vplot.plot_motion(m), out / f"slide_mu{m.mu:g}.png")
+    for m in replays:
+        plotting.save_figure(vplot.plot_motion(m), out / f"replay_mu{m.mu:g}.png")
+    if bracket is not None:
+        plotting.save_figure(vplot.plot_bracket(bracket), out / "bracket.png")
