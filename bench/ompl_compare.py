@@ -17,7 +17,8 @@ Every final path, OMPL's and dexplan's, is then measured the same way: densified
 so that a ratio >= 1 means dexplan is at least as good; time ratios are OMPL's solve
 time over dexplan's planning time (maps excluded, as the maps are computed once and
 shared by every plan; their time is reported too). The runs of one planner and budget
-("seeds") differ by OMPL's random numbers, seeded once per process.
+("seeds") differ by OMPL's random seed; each runs in its own process, stopped if it
+overruns its budget by far (OMPL's multi-threaded PRM* can deadlock on Python callbacks).
 
 Usage::
 
@@ -210,6 +211,43 @@ def run_ompl(
     return res
 
 
+def _child(queue: Any, kwargs: dict[str, Any]) -> None:
+    from ompl import util as ou
+
+    ou.RNG.setSeed(kwargs.pop("rng_seed"))
+    queue.put(run_ompl(default_scene(), **kwargs))
+
+
+def run_isolated(timeout: float, **kwargs: Any) -> dict[str, Any]:
+    """:func:`run_ompl` in a child process, stopped after ``timeout`` seconds: OMPL's
+    multi-threaded planners (PRM*) can deadlock on the Python callbacks (the GIL against
+    the planner's own locks), and a fresh process lets every run have its own seed."""
+    import multiprocessing as mp
+    import queue as queue_mod
+
+    ctx = mp.get_context("spawn")
+    q = ctx.Queue()
+    proc = ctx.Process(target=_child, args=(q, dict(kwargs)))
+    proc.start()
+    try:
+        res: dict[str, Any] = q.get(timeout=timeout)
+    except queue_mod.Empty:
+        res = {
+            "planner": kwargs["planner_name"],
+            "objective": kwargs["objective"],
+            "budget_s": kwargs["budget"],
+            "run": kwargs["run"],
+            "time_s": timeout,
+            "status": f"stopped after {timeout:g} s (no answer: deadlock or overrun)",
+            "exact": False,
+        }
+    proc.join(5.0)
+    if proc.is_alive():
+        proc.terminate()  # our own child, by its handle
+        proc.join()
+    return res
+
+
 def _median(rows: list[dict[str, Any]], key: str) -> float:
     vals = [r[key] for r in rows if key in r]
     return float(statistics.median(vals)) if vals else math.nan
@@ -220,7 +258,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--grid", type=int, default=401, help="dexplan's grid (default 401)")
     ap.add_argument("--budgets", type=float, nargs="+", default=[0.5, 2.0, 8.0])
     ap.add_argument("--seeds", type=int, default=3, help="runs per planner and budget")
-    ap.add_argument("--rng-seed", type=int, default=1, help="OMPL's random seed (once)")
+    ap.add_argument("--rng-seed", type=int, default=1, help="run r uses OMPL seed this + r")
+    ap.add_argument(
+        "--timeout-factor", type=float, default=4.0, help="stop a run after factor*budget+30 s"
+    )
     ap.add_argument(
         "--planners",
         nargs="+",
@@ -238,11 +279,6 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default=str(RESULTS))
     args = ap.parse_args(argv)
 
-    from ompl import util as ou
-
-    # OMPL's random numbers can be seeded once per process: repeated runs ("seeds") then
-    # differ, and the whole sequence is reproducible.
-    ou.RNG.setSeed(args.rng_seed)
     scene = default_scene()
     dex = run_dexplan(scene, args.grid, 3, args.measure_step_deg)
     runs: list[dict[str, Any]] = []
@@ -250,23 +286,29 @@ def main(argv: list[str] | None = None) -> int:
     for objective, planner in jobs:
         for budget in args.budgets:
             for run in range(1, args.seeds + 1):
-                r = run_ompl(
-                    scene,
+                r = run_isolated(
+                    args.timeout_factor * budget + 30.0,
                     planner_name=planner,
                     objective=objective,
                     budget=budget,
                     run=run,
                     resolution_deg=args.resolution_deg,
                     step=args.measure_step_deg,
+                    rng_seed=args.rng_seed + run,
                 )
                 runs.append(r)
+                write_text_atomic(
+                    Path(args.out).with_suffix(".partial.json"),
+                    json.dumps(runs, indent=2, default=float) + "\n",
+                )
                 print(
                     f"  {planner:<16} {objective:<6} budget {budget:>5g} s run {run}: "
                     f"{'solved' if r['exact'] else 'no exact solution'}"
                     + (
                         f", length {r['length_deg']:.3f}, min mu_max {r['min_mu_max']:.4f}"
+                        f" ({r['time_s']:.2f} s)"
                         if r["exact"]
-                        else ""
+                        else f" ({r['status']})"
                     ),
                     file=sys.stderr,
                 )

@@ -52,6 +52,17 @@ def test_missing_mujoco_names_the_extra(monkeypatch):
         verify.settle(default_scene(), DEFAULT_THETA, sheet="+")
 
 
+def test_mujoco_is_imported_lazily():
+    import subprocess
+
+    code = (
+        "import sys, dexplan.verify, dexplan.plotting.verify, dexplan.cli.verify; "
+        "print('mujoco' in sys.modules)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
+
+
 def test_segments_merge_collinear_moves_and_drop_repeats():
     pts = np.array([[0.0, 0.0], [1.0, 1.0], [1.0, 1.0], [2.0, 2.0], [2.0, 3.0], [2.0, 5.0]])
     segs = verify._segments(pts)
@@ -353,18 +364,25 @@ def test_replay_short_plan(mujoco, tmp_path, capsys):
     from dexplan.planning import plan_path
 
     scene = default_scene()
-    path = plan_path(scene, start_deg=(105, 75), goal_deg=(112, 84), objective="mu", grid=101)
-    m = verify.replay_path(scene, path, mu=0.3)
+    # the shortest path (a straight 11 degree move); "mu" would detour by 30 degrees
+    path = plan_path(scene, start_deg=(105, 75), goal_deg=(112, 84), objective="length", grid=101)
+    mu = 0.034  # 0.8 x the path's smallest mu_max
+    assert path.min_mu_max > mu / 0.8 - 1e-3
+    m = verify.replay_path(scene, path, mu=mu)
     assert m.keeps_mode, m.first_mismatch
+    assert m.mode_summary == ("slide-", "slide+", "slide-")
     assert m.judged.sum() > 0.8 * m.n_samples
     np.testing.assert_allclose(m.theta[-1], np.radians(path.theta_deg[-1]), atol=1e-9)
     # the same through the command line, from the plan's JSON file
     plan_file = tmp_path / "plan.json"
-    plan_file.write_text(json.dumps(path.to_dict()), encoding="utf-8")
+    doc = path.to_dict()
+    doc["waypoints"] = doc["waypoints"][:4]  # a shorter replay: 3.5 degrees
+    plan_file.write_text(json.dumps(doc), encoding="utf-8")
     rc = _cli(
-        ["verify", "--plan", str(plan_file), "--mu", "0.3", "-q", "--out", str(tmp_path / "v")]
+        ["verify", "--plan", str(plan_file), "--mu", str(mu), "-q", "--out", str(tmp_path / "v")]
     )
     assert rc == 0
-    assert "plan replay at mu = 0.3: agrees" in capsys.readouterr().out
-    assert (tmp_path / "v" / "verify.json").exists()
-    assert (tmp_path / "v" / "replay_mu0.3.png").exists()
+    assert f"plan replay at mu = {mu:g}: agrees" in capsys.readouterr().out
+    doc = json.loads((tmp_path / "v" / "verify.json").read_text(encoding="utf-8"))
+    assert doc["agrees"] is True and doc["replays"][0]["keeps_mode"] is True
+    assert (tmp_path / "v" / f"replay_mu{mu:g}.png").exists()

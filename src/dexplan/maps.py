@@ -509,7 +509,7 @@ def region_summary(maps: MapSet) -> dict[str, Any]:
                     "hole_cells": int(sum(int(hole_sizes[h]) for h in hs)),
                 }
             )
-        components.sort(key=lambda c: -c["cells"])
+        components.sort(key=lambda c: -int(c["cells"]))
         res["sheets"][sheet] = {
             "labels": labels,
             "n_components": ncomp,

@@ -17,14 +17,15 @@ soft contacts and Coulomb friction), places the object at dexplan's pose and
   mode along the whole path, and where they first do not.
 
 The model (see :func:`model_xml`): MuJoCo is 3-D, so dexplan's plane (x, y) is
-MuJoCo's (x, z) and every hinge turns about -y (a positive angle is
-counter-clockwise in dexplan's plane, as theta and phi are). The palm and the
-fingers are thin boxes whose contact faces lie on the link lines through the
-joints, on the free side n of MECHANICS section 2; the object is a planar body on
-x/z slides and a hinge, its polygon a prism; each contact is an explicit contact
-pair between a small convex prism around the contacting vertex ("vertex region")
-and its link, so nothing else collides. The fingers are driven by stiff velocity
-servos that track the commanded joint path exactly at every sample.
+MuJoCo's (x, z), gravity points along the scene's direction in that plane, and every
+hinge turns about -y (a positive angle is counter-clockwise in dexplan's plane, as
+theta and phi are). The palm and the fingers are thin boxes whose contact faces lie
+on the link lines through the joints, on the free side n of MECHANICS section 2; the
+object is a planar body on x/z slides and a hinge, its polygon a prism (drawn, not
+colliding); each contact is an explicit contact pair between its link and a tiny
+sphere whose lowest point is the contacting vertex, so nothing else collides. The
+fingers follow the commanded joint path through stiff velocity servos on heavy
+armature.
 
 The settings that make MuJoCo reproduce the quasi-static model are not its
 defaults (:class:`SimSettings`): a 1e-4 s time step, the Newton solver at
@@ -32,10 +33,24 @@ tolerance 1e-12, the implicitfast integrator, elliptic friction cones with condi
 3, stiff contacts ``solref = (0.002, 1)``, ``solimp = (0.1, 0.1, 0.001, 0.5, 2)``,
 weak friction damping ``solreffriction = (-0, -0.6)`` with ``impratio = 1e5``,
 heavy finger armature, a frictionless settle before friction is switched on, and
-slow joint motion (about 0.002 rad/s near mu_max). A sliding contact then still
-gets a separating push of about ``mu * 0.6 * sliding speed`` (the friction damping
-acting through the elliptic cone): :attr:`Motion.separating_push` reports it so
-that one can check it stays far below the smallest normal force.
+slow joint motion (about 0.002 rad/s). Friction is best switched on while the
+contacts already slide (a *sliding start*: the first :data:`RAMP_DEG` degrees of
+motion ramp it up from 0), and samples are judged only after the transients of
+switching friction on or of a change of direction.
+
+Limits of the engine, measured and reported rather than hidden:
+
+- A sliding contact gets a separating push of about ``mu * 0.6 * sliding speed``
+  (the friction damping acting through the elliptic cone); it lowers the simulated
+  mode switch a little (:attr:`MuBracket.bias`) and :attr:`Motion.separating_push`
+  lets one check that it stays far below the smallest normal force.
+- MuJoCo's friction is viscous rather than Coulomb at very low sliding speeds: a
+  contact that dexplan predicts sliding very slowly (a small velocity margin) is
+  seen sticking, and too slow a drive lets a grasp jam. Samples with a velocity margin
+  below :attr:`ModeTolerances.margin_deg` are not judged.
+- Where dexplan's mu_max is a pole of the forces (the grasp self-locks, forces grow
+  without bound as mu approaches it), the simulation leaves the mode earlier, once
+  its forces are large: :attr:`MuBracket.kind` says which case applies.
 
 MuJoCo is an optional dependency (``pip install 'dexplan[sim]'``); it is imported
 only inside the functions that need it.
@@ -113,9 +128,10 @@ MODE_NAMES: Final = {1: "slide+", -1: "slide-", 0: "stick", 2: "separate"}
 #: pose the statics agree to ~1e-7); 1e-2 flags a wrong model, not that.
 SETTLE_TOL: Final = 1e-2
 
-#: Default joint speed (rad/s): the issue's measurement found about 0.002 rad/s the
-#: fastest drive that keeps the quasi-static mode near mu_max (faster drives add
-#: inertial and friction-damping forces that shift the mode switch).
+#: Default joint speed of slides and plan replays (rad/s): about the fastest drive that
+#: keeps the quasi-static mode near mu_max (faster drives add inertial and
+#: friction-damping forces that shift the mode switch), and fast enough that the
+#: engine's friction saturates at the cone (it is viscous at very low sliding speeds).
 DEFAULT_SPEED: Final = 0.002
 
 #: Default joint-space distance of a slide, degrees ("a few degrees").
@@ -129,8 +145,10 @@ BRACKET_TOL: Final = 1e-4
 
 #: Default joint speed of the bracket's evaluations (rad/s): slower than
 #: :data:`DEFAULT_SPEED`, so that the joint angles (hence mu_max) hardly move while the
-#: mode forms (mu_max of the default scene changes by 7e-3 per degree), and the
-#: separating push (proportional to the speed) stays negligible.
+#: mode forms (mu_max of the default scene changes by 7e-3 per degree) and the
+#: separating push (proportional to the speed) stays small. The simulated switch on
+#: the default scene moves down by ~1.5e-4 per 1e-3 rad/s of speed (measured at
+#: 5e-4, 1e-3 and 2e-3 rad/s); much slower drives (2.5e-4) meet the viscous regime.
 BRACKET_SPEED: Final = 5e-4
 
 #: Joint-space distance (degrees) of the friction ramp of a sliding start: friction
@@ -210,7 +228,7 @@ class SimSettings:
         (the mode is still forming).
     corner_time : float
         The same after the joint direction changes at a waypoint (contacts whose sliding
-        direction reverses pass through sticking; measured ~1 s on the default scene).
+        direction reverses pass through sticking; measured up to ~1.3 s on the default scene).
     """
 
     timestep: float = 1e-4
@@ -228,7 +246,7 @@ class SimSettings:
     settle_time: float = 0.2
     sample_steps: int = 100
     transient_time: float = 0.5
-    corner_time: float = 1.2
+    corner_time: float = 2.0
 
     @property
     def friction_damping(self) -> float:
@@ -939,8 +957,9 @@ class Motion:
 
     @property
     def keeps_mode(self) -> bool:
-        """Every judged sample matches dexplan's prediction."""
-        return bool(np.all(self.matches[self.judged]))
+        """Some samples could be judged and every judged sample matches dexplan's
+        prediction."""
+        return bool(self.judged.any() and np.all(self.matches[self.judged]))
 
     @property
     def first_mismatch(self) -> int | None:

@@ -36,7 +36,7 @@ MAX_JSON_SAMPLES: Final = 1000
 def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentParser]) -> None:
     """Add ``dexplan verify``."""
     from dexplan.planning import OBJECTIVES
-    from dexplan.verify import BRACKET_TOL, DEFAULT_SLIDE_DEG, DEFAULT_SPEED
+    from dexplan.verify import BRACKET_SPEED, BRACKET_TOL, DEFAULT_SLIDE_DEG, DEFAULT_SPEED
 
     p = sub.add_parser(
         "verify",
@@ -108,7 +108,8 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
     p.add_argument(
         "--bracket",
         action="store_true",
-        help="bisect on mu for the simulated switch out of 'all sliding' (needs --theta)",
+        help="bisect on mu for the simulated switch out of 'all sliding' (needs --theta; "
+        f"runs at its own slower joint speed, {BRACKET_SPEED:g} rad/s)",
     )
     p.add_argument(
         "--tol",
@@ -239,6 +240,12 @@ def _motion_table(m: Any, title: str) -> list[str]:
     verdict = "agrees" if m.keeps_mode else "DISAGREES"
     lines = [f"{title}: {verdict} with dexplan over {int(m.judged.sum())} judged samples"]
     sel = m.judged
+    if not sel.any():
+        lines.append(
+            "  no sample could be judged: the motion is too short for the transients, or "
+            "dexplan's velocity margin stays below "
+            f"{_verify_margin():g} deg (a contact nearly rolls)"
+        )
     if sel.any():
         share = float(m.predicted_sliding[sel].mean())
         lo, hi = np.nanmin(m.predicted_mu_max[sel]), np.nanmax(m.predicted_mu_max[sel])
@@ -275,6 +282,13 @@ def _motion_table(m: Any, title: str) -> list[str]:
             f"{float(np.nanmax(m.separating_push)):.2e}"
         )
     return lines
+
+
+def _verify_margin() -> float:
+    """The velocity margin (degrees) below which samples are not judged."""
+    from dexplan.verify import DEFAULT_MODE_TOLERANCES
+
+    return float(DEFAULT_MODE_TOLERANCES.margin_deg)
 
 
 def _mode_name(code: Any) -> str:

@@ -141,7 +141,7 @@ def plot_bracket(bracket: MuBracket) -> Figure:
     ax.set_ylim(-0.05, 1.05)
     ax.tick_params(labelsize=FONT_TEXT)
     ax.grid(True, color="0.85", lw=0.6)
-    ax.legend(fontsize=FONT_LEGEND, loc="best", framealpha=0.9)
+    ax.legend(fontsize=FONT_LEGEND, loc="center right", framealpha=0.9)
     t1, t2 = np.degrees(bracket.theta)
     ax.set_title(
         f"{bracket.scene_name}, sheet {bracket.sheet}, theta = ({t1:.4g}, {t2:.4g}) deg",
