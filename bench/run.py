@@ -370,7 +370,20 @@ def bench_end_to_end(runs: int) -> dict[str, Any]:
             for _ in range(runs):
                 out = Path(tmp) / f"map{g}"
                 r = run_measured(
-                    [*exe, "map", "--grid", str(g), "--no-figures", "--quiet", "--out", str(out)]
+                    # the compiled kernel at every size, so that loading it (a fixed
+                    # per-process cost) is part of the --grid 8 start-up that is taken off
+                    [
+                        *exe,
+                        "map",
+                        "--grid",
+                        str(g),
+                        "--no-figures",
+                        "--quiet",
+                        "--backend",
+                        "compiled",
+                        "--out",
+                        str(out),
+                    ]
                 )
                 assert r["rc"] == 0, r["stderr"]
                 ts.append(r["wall_s"])

@@ -476,7 +476,7 @@ def region_summary(maps: MapSet) -> dict[str, Any]:
             if h == 0 or h in border:
                 continue
             hole_owner[h] = int(comp.flat[f - n2])
-        components = []
+        components: list[dict[str, Any]] = []
         # per-component statistics without a pass over the grid per component
         cells = np.bincount(comp.ravel(), minlength=ncomp + 1)
         ii, jj = np.indices(comp.shape)

@@ -1026,7 +1026,10 @@ class _Problem:
         self.start = self._wrap_into_window(start, "start")
         self.goal = self._wrap_into_window(goal, "goal")
         self.sheet = self._choose_sheet(sheet)
-        self._build_graph()
+        valid_cells = np.argwhere(self.maps.sheets[self.sheet].valid).astype(np.int64)
+        self.start_cell = valid_cells[self._nearest_cell(self.start, valid_cells)]
+        self.goal_cell = valid_cells[self._nearest_cell(self.goal, valid_cells)]
+        self._graph_built = False  # built when an objective first needs it
 
     # -- start, goal, sheet -------------------------------------------------
 
@@ -1384,8 +1387,31 @@ class _Problem:
             i = lo
         return np.concatenate(pieces, axis=0)
 
+    def _straight(self, objective: str) -> Path | None:
+        """The straight segment from the start cell to the goal cell when it is valid and
+        meets every constraint: then it is the exact shortest path (no grid needed)."""
+        if objective != "length" or not self.smooth:
+            return None
+        a = np.array([self.t1[self.start_cell[0]], self.t2[self.start_cell[1]]])
+        b = np.array([self.t1[self.goal_cell[0]], self.t2[self.goal_cell[1]]])
+        if np.array_equal(a, b):
+            return None
+        if not self._pieces_ok("length", a[None], b[None], math.inf, np.zeros(1))[0]:
+            return None
+        th = self._piece(a, b)
+        samples, bad_pt, bad_seg = self._verify(th)
+        if bad_pt.any() or bad_seg.any():  # cannot happen: the piece was just checked
+            return None
+        return self._make_path(objective, th, samples, 0)
+
     def solve(self, objective: str) -> Path:
         check_objective(objective)
+        straight = self._straight(objective)
+        if straight is not None:
+            return straight
+        if not self._graph_built:
+            self._build_graph()
+            self._graph_built = True
         s, g = self.s_node, self.g_node
         if not _reachable(self.graph, self.allowed, s, g):
             raise self._constraint_error()

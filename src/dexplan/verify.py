@@ -124,7 +124,7 @@ MODE_NAMES: Final = {1: "slide+", -1: "slide-", 0: "stick", 2: "separate"}
 
 #: Largest relative normal-force error of a frictionless settle that counts as agreement.
 #: The engine's soft contacts penetrate by ~1e-5 of the scene's size, which moves the
-#: pose and changes the forces by ~3e-4 relative on the default scene (at the simulated
+#: pose and changes the forces by ~6e-4 relative on the default scene (at the simulated
 #: pose the statics agree to ~1e-7); 1e-2 flags a wrong model, not that.
 SETTLE_TOL: Final = 1e-2
 
@@ -1191,6 +1191,17 @@ def _run(
     )
 
 
+def _direction(scene: Scene, joint_velocity: ArrayLike | None) -> Array:
+    """One unit joint-velocity direction, shape (n_joints,) (default: the nominal one)."""
+    w = unit_joint_velocity(scene, joint_velocity)
+    if w.shape != (scene.n_joints,):
+        raise ConfigurationError(
+            f"joint velocity must be one direction of shape ({scene.n_joints},), "
+            f"got shape {w.shape}"
+        )
+    return w
+
+
 def _check_speed(speed: float) -> float:
     v = float(speed)
     if not math.isfinite(v) or v <= 0:
@@ -1253,7 +1264,7 @@ def slide(
     m = float(mu)
     if not math.isfinite(m) or m < 0:
         raise ConfigurationError(f"friction coefficient mu must be finite and >= 0, got {mu!r}")
-    w = unit_joint_velocity(scene, joint_velocity)
+    w = _direction(scene, joint_velocity)
     dist = _check_positive(distance, "slide distance")
     v = _check_speed(speed)
     if not math.isfinite(lead) or lead < 0:
@@ -1480,7 +1491,7 @@ def bracket_mu_max(
     require_mujoco()
     sh = check_sheet(sheet)
     th = _as_config(scene, theta)
-    w = unit_joint_velocity(scene, joint_velocity)
+    w = _direction(scene, joint_velocity)
     v = _check_speed(speed)
     width = _check_positive(tol, "bracket tolerance tol")
     jt = _check_positive(judge_time, "judge_time")

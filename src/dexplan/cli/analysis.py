@@ -59,6 +59,13 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
     )
     m.add_argument("--no-figures", action="store_true", help="write maps.npz and summary only")
     m.add_argument("--compress", action="store_true", help="compress maps.npz")
+    m.add_argument(
+        "--backend",
+        choices=["auto", "numpy", "compiled"],
+        default="auto",
+        help="map engine: the compiled kernel (numba), the NumPy reference path, or auto "
+        "(compiled for large grids when numba is installed)",
+    )
     m.set_defaults(run=run_map)
 
     d = sub.add_parser(
@@ -251,15 +258,20 @@ def write_map_outputs(
     """Write maps.npz, summary.json and (optionally) the figures; return the summary."""
     from dexplan.maps import region_summary
 
+    from concurrent.futures import ThreadPoolExecutor
+
     out.mkdir(parents=True, exist_ok=True)
-    maps.save(out / "maps.npz", compress=compress)
-    summary = {
-        "scene": maps.scene_name,
-        "mu": maps.mu,
-        "joint_velocity": maps.joint_velocity.tolist(),
-        **region_summary(maps),
-        "ranges_over_valid_region": quantity_ranges(maps),
-    }
+    # Writing maps.npz is I/O and CRC work that releases the GIL: overlap it with the summary.
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        saving = pool.submit(maps.save, out / "maps.npz", compress=compress)
+        summary = {
+            "scene": maps.scene_name,
+            "mu": maps.mu,
+            "joint_velocity": maps.joint_velocity.tolist(),
+            **region_summary(maps),
+            "ranges_over_valid_region": quantity_ranges(maps),
+        }
+        saving.result()
     write_json(out / "summary.json", summary)
     written = ["maps.npz", "summary.json"]
     if figures:
@@ -305,7 +317,12 @@ def run_map(args: argparse.Namespace) -> int:
     cb, close = progress_callback(args, "map")
     try:
         maps = compute_maps(
-            scene, grid=args.grid, mu=args.mu, joint_velocity=args.velocity, progress=cb
+            scene,
+            grid=args.grid,
+            mu=args.mu,
+            joint_velocity=args.velocity,
+            progress=cb,
+            backend=args.backend,
         )
     finally:
         close()
