@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 TSTAMP := $(VENV)/.installed-test
 
-.PHONY: demo test test-browser lint typecheck unit bench docs-figures clean
+.PHONY: demo test test-slow test-browser lint typecheck unit bench docs-figures clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -31,7 +31,11 @@ typecheck: $(TSTAMP)
 	$(BIN)/mypy
 
 unit: $(TSTAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -m "not slow"
+
+# The longer MuJoCo brackets (CI runs them after make test).
+test-slow: $(TSTAMP)
+	$(BIN)/python -m pytest -q -m slow
 
 test: lint typecheck unit
 

@@ -23,7 +23,7 @@ overruns its budget by far (OMPL's multi-threaded PRM* can deadlock on Python ca
 Usage::
 
     pip install ompl            # 2.0.1, nanobind bindings
-    python bench/ompl_compare.py [--grid 401] [--budgets 0.5 2 8] [--seeds 3]
+    python bench/ompl_compare.py [--grid 401] [--budgets 0.25 1 4 16] [--seeds 3]
 
 Writes ``bench/results/ompl.json`` and prints a table. nanobind prints reference-leak
 warnings when the interpreter exits; they are expected.
@@ -207,7 +207,12 @@ def run_ompl(
             [[path.getState(i)[0], path.getState(i)[1]] for i in range(path.getStateCount())]
         )
         res["planner_cost"] = float(path.cost(obj).value())
-        res.update(measure(scene, th, step))
+        ends_ok = np.allclose(th[0], START, atol=1e-9) and np.allclose(th[-1], GOAL, atol=1e-6)
+        if not ends_ok or th.shape[0] < 2:
+            res["exact"] = False
+            res["status"] = f"bogus path from {th[0].tolist()} to {th[-1].tolist()}"
+        else:
+            res.update(measure(scene, th, step))
     return res
 
 
@@ -256,7 +261,7 @@ def _median(rows: list[dict[str, Any]], key: str) -> float:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--grid", type=int, default=401, help="dexplan's grid (default 401)")
-    ap.add_argument("--budgets", type=float, nargs="+", default=[0.5, 2.0, 8.0])
+    ap.add_argument("--budgets", type=float, nargs="+", default=[0.25, 1.0, 4.0, 16.0])
     ap.add_argument("--seeds", type=int, default=3, help="runs per planner and budget")
     ap.add_argument("--rng-seed", type=int, default=1, help="run r uses OMPL seed this + r")
     ap.add_argument(
@@ -271,8 +276,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--mu-planners",
         nargs="+",
-        default=["RRTstar", "PRMstar"],
-        help="OMPL planners for the maximin mu_max objective (need no cost-to-go heuristic)",
+        default=["RRTstar", "BITstar", "SORRTstar"],
+        help="OMPL planners for the maximin mu_max objective (PRMstar and FMT hang on the "
+        "Python cost callbacks, AORRTC returns a zero-length path)",
     )
     ap.add_argument("--resolution-deg", type=float, default=0.25, help="OMPL motion checks")
     ap.add_argument("--measure-step-deg", type=float, default=0.025, help="dense measure")
@@ -325,13 +331,14 @@ def main(argv: list[str] | None = None) -> int:
                 and r["budget_s"] == budget
             ]
             solved = [r for r in rows if r["exact"]]
+            answered = [r for r in rows if "validity_calls" in r]  # not stopped
             entry: dict[str, Any] = {
                 "planner": planner,
                 "objective": objective,
                 "budget_s": budget,
                 "solved": f"{len(solved)}/{len(rows)}",
-                "time_s": _median(rows, "time_s"),
-                "time_ratio": _median(rows, "time_s") / d["time_s"],
+                "time_s": _median(answered, "time_s"),
+                "time_ratio": _median(answered, "time_s") / d["time_s"],
             }
             if solved:
                 if objective == "length":

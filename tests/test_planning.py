@@ -597,6 +597,16 @@ def test_straightening_never_worsens_the_objective_or_a_constraint(
     assert limited.length_deg < limited_grid.length_deg
 
 
+def test_shortest_path_bends_where_the_straight_segment_is_invalid(
+    scene: Scene, small_maps: MapSet
+) -> None:
+    start, goal = (100.0, 72.5), (112.5, 85.0)  # the band bends between them
+    p = plan_path(scene, small_maps, start_deg=start, goal_deg=goal)
+    grid = plan_path(scene, small_maps, start_deg=start, goal_deg=goal, smooth=False)
+    assert np.hypot(12.5, 12.5) < p.length_deg <= grid.length_deg
+    assert np.all(grasp_labels(scene, np.radians(p.theta_deg), sheet="+") == VALID)
+
+
 def test_samples_per_step_sets_the_density(scene: Scene, small_maps: MapSet) -> None:
     for n in (10, 25):
         p = plan_path(scene, small_maps, start_deg=START, goal_deg=GOAL, samples_per_step=n)

@@ -429,8 +429,9 @@ def analyse_geometry(
         with np.errstate(invalid="ignore", divide="ignore"):
             beta = ((b3 * mu + b2) * mu + b1) * mu + b0
             cn = np.stack([((a2 * mu + a1) * mu + a0) / beta for a0, a1, a2 in alphas], -1)
-    ct = -mu * sign_xi * cn
-    torques = _torques(scene, g, cn, ct)
+    with np.errstate(invalid="ignore"):  # forces are inf exactly on a pole of beta(mu)
+        ct = -mu * sign_xi * cn
+        torques = _torques(scene, g, cn, ct)
     return GraspAnalysis(
         sheet=g.sheet,
         theta=g.theta,

@@ -34,6 +34,7 @@ SUBCOMMANDS = (
     "dexplan.cli.analysis",
     "dexplan.cli.plan",
     "dexplan.cli.explore",
+    "dexplan.cli.verify",
     "dexplan.cli.demo",
 )
 
