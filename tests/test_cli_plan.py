@@ -167,3 +167,33 @@ def test_run_plan_demo(tmp_path: Path, scene: Scene) -> None:
     assert s["mu"]["min_mu_max"] >= s["length"]["min_mu_max"]
     assert s["length"]["length_deg"] <= s["mu"]["length_deg"]
     assert any("length" in line for line in res["lines"])
+
+
+def test_path_figures_name_the_paths_and_tabulate_their_measures(scene: Scene) -> None:
+    from dexplan.errors import ConfigurationError
+    from dexplan.planning import plan_paths
+    from dexplan.plotting import plan as pplot
+
+    maps = compute_maps(scene, grid=61)
+    paths = plan_paths(
+        scene, maps, start_deg=(105, 75), goal_deg=(130, 110), objectives=("length", "mu")
+    )
+    fig = pplot.plot_paths_on_quantity(maps, list(paths.values()), "mu_max")
+    texts = [t.get_text() for leg in fig.legends for t in leg.get_texts()]
+    assert f"mu: smallest mu_max {paths['mu'].min_mu_max:.4g}" in texts
+    assert any(t.startswith("length: length") and "smallest mu_max" in t for t in texts)
+    assert "not valid (labels 1-3)" in texts  # the map's own legend is kept
+    assert not fig.axes[0].get_legend()  # nothing covers the map
+    cmp = pplot.plot_path_comparison(maps, paths)
+    table = cmp.axes[1].tables[0]
+    cells = table.get_celld()
+    assert cells[(0, 0)].get_text().get_text() == "length"
+    assert cells[(1, 0)].get_text().get_text() == f"{paths['length'].length_deg:.4g}"
+    assert cells[(2, 1)].get_text().get_text() == f"{paths['mu'].min_mu_max:.4g}"
+    assert cells[(2, 1)].get_text().get_fontweight() == "bold"
+    strip = pplot.plot_hand_strip(scene, paths["mu"], frames=3)
+    assert sum(ax.get_visible() for ax in strip.axes) == 3
+    other = plan_path(scene, maps, start_deg=(105, 75), goal_deg=(130, 110))
+    object.__setattr__(other, "sheet", "-")
+    with pytest.raises(ConfigurationError, match="one sheet"):
+        pplot.plot_path_comparison(maps, [paths["mu"], other])

@@ -78,8 +78,9 @@ OBJECTIVE_NAMES: Final = {
 }
 
 
-def path_label(path: Path) -> str:
-    """A legend entry for a path: its objective and the measure it optimises."""
+def path_label(path: Path, *, short: bool = False) -> str:
+    """A legend entry for a path: its objective (named in full unless ``short``) and the
+    measure it optimises."""
     name = OBJECTIVE_NAMES.get(path.objective, path.objective)
     value = {
         "length": f"length {path.length_deg:.4g} deg",
@@ -89,7 +90,7 @@ def path_label(path: Path) -> str:
         "force": f"largest c_n {path.max_normal_force:.4g}",
         "torque": f"largest |tau| {path.max_abs_joint_torque:.4g}",
     }.get(path.objective, "")
-    return f"{path.objective} ({name}): {value}"
+    return f"{path.objective}: {value}" if short else f"{path.objective} ({name}): {value}"
 
 
 def _check_paths(paths: Sequence[Path]) -> list[Path]:
@@ -249,12 +250,31 @@ def _zoom(ax: Axes, maps: MapSet, paths: Sequence[Path]) -> None:
 def _subtitle(paths: Sequence[Path], *, on_map: bool = False) -> str:
     p = paths[0]
     if p.direction_mode == "move":
-        mode = "path measures for each move's own joint-velocity direction"
+        mode = "path measures for each move's own direction"
         if on_map:
-            mode += "\n(the map's colours: for its fixed direction)"
+            mode += "\n(the colours: the map's fixed direction)"
     else:
-        mode = "path measures for the fixed nominal joint velocity"
-    return f"paths on sheet {p.sheet}, mu = {p.mu:g}: {mode}"
+        mode = "path measures for the fixed nominal direction"
+    return f"paths on sheet {p.sheet}, mu = {p.mu:g}; {mode}"
+
+
+def _legend_with_figure(fig: Figure, handles: Sequence[Line2D]) -> None:
+    """Put the path entries first in the figure's legend below the panels (replacing the
+    legend the map figure already has), so that no legend covers the map."""
+    hs: list[object] = list(handles)
+    labels = [str(h.get_label()) for h in handles]
+    for leg in list(fig.legends):
+        hs.extend(leg.legend_handles)
+        labels.extend(t.get_text() for t in leg.get_texts())
+        leg.remove()
+    fig.legend(
+        handles=hs,
+        labels=labels,
+        loc="outside lower center",
+        ncols=2,
+        fontsize=FONT_LEGEND,
+        frameon=False,
+    )
 
 
 def plot_paths_on_labels(maps: MapSet, paths: Sequence[Path]) -> Figure:
@@ -262,7 +282,9 @@ def plot_paths_on_labels(maps: MapSet, paths: Sequence[Path]) -> Figure:
     ps = _check_paths(paths)
     fig = plot_labels(maps)
     ax = fig.axes[0 if ps[0].sheet == "+" else 1]
-    draw_paths(ax, ps, maps=maps)
+    _legend_with_figure(
+        fig, draw_paths(ax, ps, legend=False, labels=[path_label(p, short=True) for p in ps])
+    )
     suptitle = fig.get_suptitle()
     fig.suptitle(f"{suptitle}\n{_subtitle(ps)}", fontsize=FONT_TITLE)
     return fig
@@ -275,7 +297,9 @@ def plot_paths_on_region(maps: MapSet, paths: Sequence[Path], *, zoom: bool = Tr
     ax = fig.axes[0]
     if zoom:
         _zoom(ax, maps, ps)
-    draw_paths(ax, ps, maps=maps)
+    _legend_with_figure(
+        fig, draw_paths(ax, ps, legend=False, labels=[path_label(p, short=True) for p in ps])
+    )
     ax.set_title(f"{ax.get_title()}\n{_subtitle(ps)}", fontsize=FONT_TITLE)
     return fig
 
@@ -304,8 +328,11 @@ def plot_paths_on_quantity(
         index = palm[0] if palm else 0
     if index is None and quantity == "joint_torque":
         index = len(maps.finger_names) - 1
-    labels = [f"{path_label(p)};\n    {_measure_on_map(p, quantity, index)}" for p in ps]
-    draw_paths(ax, ps, maps=maps, labels=labels)
+    labels = []
+    for p in ps:
+        own, here = path_label(p, short=True), _measure_on_map(p, quantity, index)
+        labels.append(own if here.split(": ", 1)[-1] in own else f"{own}; {here}")
+    _legend_with_figure(fig, draw_paths(ax, ps, legend=False, labels=labels))
     directional = quantity in ("mu_max", "velocity_margin_deg") or maps.mu > 0 or ps[0].mu > 0
     ax.set_title(f"{ax.get_title()}\n{_subtitle(ps, on_map=directional)}", fontsize=FONT_TITLE)
     return fig
@@ -314,17 +341,17 @@ def plot_paths_on_quantity(
 def _measure_on_map(path: Path, quantity: str, index: int | None) -> str:
     """The path's own extreme of the quantity a map shows (for its legend entry)."""
     if quantity == "mu_max":
-        return f"along it: smallest mu_max {path.min_mu_max:.4g}"
+        return f"on it: smallest mu_max {path.min_mu_max:.4g}"
     if quantity == "velocity_margin_deg":
-        return f"along it: smallest margin {path.min_velocity_margin_deg:.3g} deg"
+        return f"on it: smallest margin {path.min_velocity_margin_deg:.4g} deg"
     if quantity == "normal_force":
         i = 0 if index is None else index
         v = path.normal_forces[:, i]
-        return f"along it: c_n,{i + 1} from {v.min():.4g} to {v.max():.4g}"
+        return f"on it: c_n,{i + 1} {v.min():.4g} to {v.max():.4g}"
     if quantity == "joint_torque":
         j = index if index is not None else path.joint_torques.shape[1] - 1
         v = path.joint_torques[:, j]
-        return f"along it: tau_{j + 1} from {v.min():.4g} to {v.max():.4g}"
+        return f"on it: tau_{j + 1} {v.min():.4g} to {v.max():.4g}"
     return ""
 
 
