@@ -12,11 +12,11 @@ $(BIN)/python:
 	$(BIN)/python -m pip install --quiet --upgrade pip
 
 $(STAMP): $(BIN)/python pyproject.toml
-	$(BIN)/python -m pip install --quiet -e .
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e .
 	touch $@
 
 $(TSTAMP): $(BIN)/python pyproject.toml
-	$(BIN)/python -m pip install --quiet -e '.[test]'
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[test]'
 	touch $@ $(STAMP)
 
 demo: $(STAMP)
@@ -42,7 +42,7 @@ test: lint typecheck unit
 # Real-browser tests of the explorer page (Debian's chromium, installed if absent).
 test-browser: $(TSTAMP)
 	bash tools/install-chromium.sh
-	$(BIN)/python -m pip install --quiet -e '.[test,explore,browser]'
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[test,explore,browser]'
 	DEXPLAN_BROWSER=1 $(BIN)/python -m pytest -q -p no:cacheprovider tests/browser
 
 bench: $(STAMP)

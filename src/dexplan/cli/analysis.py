@@ -256,9 +256,9 @@ def write_map_outputs(
     scene: Scene | None = None,
 ) -> dict[str, Any]:
     """Write maps.npz, summary.json and (optionally) the figures; return the summary."""
-    from dexplan.maps import region_summary
-
     from concurrent.futures import ThreadPoolExecutor
+
+    from dexplan.maps import region_summary
 
     out.mkdir(parents=True, exist_ok=True)
     # Writing maps.npz is I/O and CRC work that releases the GIL: overlap it with the summary.
