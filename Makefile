@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 TSTAMP := $(VENV)/.installed-test
 
-.PHONY: demo test test-slow test-browser lint typecheck unit bench docs-figures clean
+.PHONY: demo test test-slow test-browser lint typecheck unit bench docs-figures docs-explorer clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -51,8 +51,15 @@ bench: $(STAMP)
 # The README figures under docs/ are the only generated files kept in git.
 docs-figures: $(STAMP)
 	$(BIN)/python -m dexplan.cli demo --out docs/demo --quiet
-	cp docs/demo/labels.png docs/demo/valid_region.png docs/demo/mu_max.png docs/demo/draw_valid.png docs/
+	cp docs/demo/labels.png docs/demo/valid_region.png docs/demo/mu_max.png docs/demo/draw_valid.png \
+	   docs/demo/paths_mu_max.png docs/demo/comparison.png docs/
 	rm -rf docs/demo
+
+# The explorer screenshot in the README (needs Chromium: see test-browser).
+docs-explorer: $(TSTAMP)
+	bash tools/install-chromium.sh
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[test,explore,browser]'
+	$(BIN)/python tools/explorer_screenshot.py docs/explorer.png
 
 clean:
 	rm -rf $(VENV) dexplan-demo .pytest_cache .mypy_cache .ruff_cache .hypothesis

@@ -232,3 +232,16 @@ def test_only_the_cli_prints() -> None:
             if is_print or (isinstance(node, ast.Attribute) and node.attr in ("stdout", "stderr")):
                 offenders.append(f"{path.relative_to(root)}:{node.lineno}")
     assert offenders == []
+
+
+def test_written_files_have_ordinary_permissions(tmp_path: Path) -> None:
+    import os
+
+    from dexplan._io import write_text_atomic
+
+    p = tmp_path / "x.txt"
+    write_text_atomic(p, "hello")
+    umask = os.umask(0)
+    os.umask(umask)
+    assert p.stat().st_mode & 0o777 == 0o666 & ~umask
+    assert p.read_text() == "hello"
