@@ -17,6 +17,7 @@ from dexplan.scene import Scene, default_scene, load_scene
 
 __all__ = [
     "add_scene_argument",
+    "add_start_goal_arguments",
     "add_theta_argument",
     "add_velocity_mu_arguments",
     "info",
@@ -48,6 +49,22 @@ def add_theta_argument(p: argparse.ArgumentParser, *, name: str = "--theta") -> 
         required=True,
         help="joint angles in degrees (T1: first finger listed in the scene)",
     )
+
+
+def add_start_goal_arguments(
+    p: argparse.ArgumentParser, *, required: bool = True, help_prefix: str = ""
+) -> None:
+    """``--start T1 T2`` and ``--goal T1 T2`` in degrees."""
+    for name, what in (("--start", "initial grasp"), ("--goal", "goal grasp")):
+        p.add_argument(
+            name,
+            nargs=2,
+            type=float,
+            metavar=("T1", "T2"),
+            required=required,
+            default=None,
+            help=f"{help_prefix}joint angles of the {what} in degrees",
+        )
 
 
 def add_velocity_mu_arguments(p: argparse.ArgumentParser) -> None:

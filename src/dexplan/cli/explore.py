@@ -10,6 +10,7 @@ from typing import Any
 
 from dexplan.cli._common import (
     add_scene_argument,
+    add_start_goal_arguments,
     add_velocity_mu_arguments,
     info,
     progress_callback,
@@ -110,15 +111,7 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
         ),
     )
     add_scene_argument(a)
-    for name, what in (("--start", "initial grasp"), ("--goal", "goal grasp")):
-        a.add_argument(
-            name,
-            nargs=2,
-            type=float,
-            metavar=("T1", "T2"),
-            required=True,
-            help=f"joint angles of the {what} in degrees",
-        )
+    add_start_goal_arguments(a)
     a.add_argument(
         "--objective", choices=OBJECTIVES, default="length", help="what to optimise (length)"
     )

@@ -18,6 +18,7 @@ import numpy as np
 from dexplan._io import write_text_atomic
 from dexplan.cli._common import (
     add_scene_argument,
+    add_start_goal_arguments,
     info,
     json_text,
     progress_callback,
@@ -68,15 +69,7 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
         ),
     )
     add_scene_argument(p)
-    for name, what in (("--start", "initial grasp"), ("--goal", "goal grasp")):
-        p.add_argument(
-            name,
-            nargs=2,
-            type=float,
-            metavar=("T1", "T2"),
-            required=True,
-            help=f"joint angles of the {what} in degrees",
-        )
+    add_start_goal_arguments(p)
     p.add_argument(
         "--objective", choices=OBJECTIVES, default="length", help="what to optimise (length)"
     )

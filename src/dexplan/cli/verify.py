@@ -18,6 +18,7 @@ import numpy as np
 
 from dexplan.cli._common import (
     add_scene_argument,
+    add_start_goal_arguments,
     info,
     json_text,
     scene_from_args,
@@ -120,15 +121,9 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
     p.add_argument(
         "--plan", default=None, metavar="FILE.json", help="replay this plan.json of 'dexplan plan'"
     )
-    for name, what in (("--start", "initial grasp"), ("--goal", "goal grasp")):
-        p.add_argument(
-            name,
-            nargs=2,
-            type=float,
-            metavar=("T1", "T2"),
-            default=None,
-            help=f"plan from --start to --goal and replay it: joint angles of the {what} (deg)",
-        )
+    add_start_goal_arguments(
+        p, required=False, help_prefix="plan from --start to --goal and replay it: "
+    )
     p.add_argument(
         "--objective", choices=OBJECTIVES, default="mu", help="objective of the plan (mu)"
     )
