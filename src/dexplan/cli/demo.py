@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import importlib.util
 from pathlib import Path
 from typing import Any
 
@@ -74,6 +75,18 @@ def run(args: argparse.Namespace) -> int:
         plan_summary = plan_cli.run_plan_demo(scene, out, maps=maps, quiet=args.quiet)
         files.extend(plan_summary.get("files", []))
         plan_lines = list(plan_summary.get("lines", []))
+        demo_paths = list(plan_summary.get("paths", {}).values())
+    else:
+        demo_paths = []
+    if importlib.util.find_spec("plotly") is not None:  # the optional 'explore' extra
+        from dexplan.plotting.explorer import write_explorer
+
+        write_explorer(out / "explorer.html", scene, maps, demo_paths)
+        files.append("explorer.html")
+    else:
+        plan_lines.append(
+            "  (explorer.html skipped: pip install 'dexplan[explore]' for the interactive page)"
+        )
 
     n1, n2 = maps.shape
     print(f"dexplan demo: scene {scene.name!r}, {n1} x {n2} grid, both sheets -> {out}/")

@@ -403,4 +403,5 @@ def run_plan_demo(
         "files": files,
         "lines": lines,
         "summary": {o: p.summary() for o, p in paths.items()},
+        "paths": paths,
     }
