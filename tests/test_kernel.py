@@ -295,3 +295,206 @@ def test_numba_is_imported_only_when_the_kernel_runs() -> None:
         "assert 'numba' in sys.modules\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
+
+
+# ----------------------------------------------------------------------------
+# arbitrary points: points_chunk, labels_chunk, directions_chunk
+# ----------------------------------------------------------------------------
+
+#: Fields of dexplan._kernel.analyse_points compared with mechanics.analyse.
+POINT_FIELDS = FLOAT_FIELDS
+#: Step of the nudges that tell a point within rounding of a label boundary (radians).
+NUDGE = 1e-9
+DEFAULT_TOL = Tolerances()
+
+
+def _packed(scene: Scene, mu: float, tol: Tolerances = DEFAULT_TOL) -> Any:
+    from dexplan import _kernel
+    from dexplan.mechanics import unit_joint_velocity
+
+    return _kernel.pack_scene(scene, mu=mu, w=unit_joint_velocity(scene, None), tol=tol)
+
+
+def _random_points(
+    scene: Scene, n: int, seed: int, *, torus: bool = False
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Joint angles (radians) in the scene's analysis window (or anywhere on the torus)
+    and random unit joint-velocity directions, (n, 2) each."""
+    rng = np.random.default_rng(seed)
+    if torus:
+        lo, hi = np.full(2, -math.pi), np.full(2, math.pi)
+    else:
+        lo = np.radians([scene.analysis.theta1[0], scene.analysis.theta2[0]])
+        hi = np.radians([scene.analysis.theta1[1], scene.analysis.theta2[1]])
+    theta = rng.uniform(lo, hi, (n, 2))
+    ang = rng.uniform(-math.pi, math.pi, n)
+    return theta, np.stack([np.cos(ang), np.sin(ang)], axis=-1)
+
+
+def _near_label_boundary(
+    scene: Scene, theta: NDArray[np.float64], sheet: str, label: int, tol: Tolerances
+) -> bool:
+    """Some nudge of ``theta`` by NUDGE gives ``label`` on the reference path."""
+    from dexplan.mechanics import grasp_labels
+
+    ang = np.linspace(0.0, 2.0 * math.pi, 16, endpoint=False)
+    nudged = theta + NUDGE * np.stack([np.cos(ang), np.sin(ang)], axis=-1)
+    return bool((grasp_labels(scene, nudged, sheet=sheet, tol=tol) == label).any())
+
+
+def assert_points_match(
+    scene: Scene,
+    theta: NDArray[np.float64],
+    w: NDArray[np.float64],
+    *,
+    mu: float,
+    tol: Tolerances = DEFAULT_TOL,
+) -> int:
+    """analyse_points equals mechanics.analyse field by field on both sheets (labels
+    identical except within rounding of a boundary; floats as in assert_maps_match).
+    Returns the number of valid points seen."""
+    from dexplan import _kernel
+    from dexplan.mechanics import analyse, grasp_labels
+
+    packed = _packed(scene, mu, tol)
+    n_valid = 0
+    for s, sheet in enumerate(SHEETS):
+        got = _kernel.analyse_points(packed, theta, w, sheet=s)
+        ref = analyse(scene, theta, sheet=sheet, mu=mu, joint_velocity=w, tol=tol)
+        # the label-only kernel runs the same stages: bit for bit the same labels
+        np.testing.assert_array_equal(_kernel.label_points(packed, theta, sheet=s), got["label"])
+        np.testing.assert_array_equal(grasp_labels(scene, theta, sheet=sheet, tol=tol), ref.label)
+        solvable = ~np.isnan(got["det_wn"])
+        bad = (got["label"] != ref.label) | (solvable != ref.solvable)
+        assert bad.sum() <= max(1, MISMATCH_FRACTION * theta.shape[0]), (
+            f"sheet {sheet}: {int(bad.sum())} label mismatches in {theta.shape[0]} points"
+        )
+        for k in np.flatnonzero(bad):
+            assert _near_label_boundary(scene, theta[k], sheet, int(got["label"][k]), tol), (
+                f"sheet {sheet}: label mismatch at theta = {theta[k].tolist()} rad"
+            )
+        keep = ~bad
+        n_valid += int((ref.label[keep] == 4).sum())
+        _assert_mu_max_match(got["mu_max"][keep], ref.mu_max[keep], f"sheet {sheet} mu_max")
+        for name in POINT_FIELDS:
+            if name == "mu_max":
+                continue
+            a, b = got[name][keep], getattr(ref, name)[keep]
+            assert a.shape == b.shape, name
+            where = f"sheet {sheet} {name}"
+            np.testing.assert_array_equal(np.isnan(a), np.isnan(b), err_msg=where)
+            np.testing.assert_array_equal(np.isposinf(a), np.isposinf(b), err_msg=where)
+            np.testing.assert_array_equal(np.isneginf(a), np.isneginf(b), err_msg=where)
+            fin = np.isfinite(b)
+            if not fin.any():
+                continue
+            scale = max(1.0, float(np.percentile(np.abs(b[fin]), 99)))
+            np.testing.assert_allclose(a[fin], b[fin], rtol=RTOL, atol=1e-12 * scale, err_msg=where)
+    return n_valid
+
+
+@pytest.mark.parametrize("mu", [0.0, 0.3])
+def test_point_kernel_matches_analyse(any_scene: Scene, mu: float) -> None:
+    theta, w = _random_points(any_scene, 4000, seed=1)
+    assert assert_points_match(any_scene, theta, w, mu=mu) > 0  # valid grasps among them
+    theta, w = _random_points(any_scene, 2000, seed=2, torus=True)
+    assert_points_match(any_scene, theta, w, mu=mu)
+
+
+def test_point_kernel_matches_analyse_with_other_tolerances(scene: Scene) -> None:
+    theta, w = _random_points(scene, 3000, seed=3)
+    assert_points_match(scene, theta, w, mu=0.2, tol=Tolerances(1e-3, 1e-2, 1e-3))
+
+
+def test_point_kernel_one_direction_and_rolling(scene: Scene) -> None:
+    """One direction (2,) for every point; and directions along which a contact rolls
+    (xi_i = 0 exactly: w orthogonal to row i of K), where mu_max and the margin are 0."""
+    from dexplan import _kernel
+    from dexplan.mechanics import analyse, sliding_velocity_matrix
+
+    theta, _ = _random_points(scene, 500, seed=4)
+    assert_points_match(scene, theta, np.array([0.6, -0.8]), mu=0.1)
+    valid = robust_interior(scene)
+    k_mat = sliding_velocity_matrix(scene, valid, sheet="+")
+    w = np.stack([-k_mat[:, 0, 1], k_mat[:, 0, 0]], axis=-1)  # K_0 . w = 0 (up to rounding)
+    w /= np.hypot(w[:, 0], w[:, 1])[:, None]
+    got = _kernel.analyse_points(_packed(scene, 0.1), valid, w, sheet=0)
+    ref = analyse(scene, valid, sheet="+", mu=0.1, joint_velocity=w)
+    assert np.all(ref.mu_max == 0) and np.all(ref.velocity_margin_deg == 0)
+    np.testing.assert_array_equal(got["mu_max"], ref.mu_max)
+    np.testing.assert_array_equal(got["velocity_margin_deg"], ref.velocity_margin_deg)
+    np.testing.assert_allclose(got["normal_forces"], ref.normal_forces, rtol=RTOL)
+
+
+def robust_interior(scene: Scene) -> NDArray[np.float64]:
+    """Valid configurations on sheet "+" well inside the valid region (radians)."""
+    from conftest import robust_valid_points
+
+    pts = robust_valid_points(scene, grid=101, per_sheet=40)["+"]
+    assert pts.shape[0] > 10
+    return pts
+
+
+@HYPO
+@given(
+    scene=st.one_of(scenes(), near_default_scenes()),
+    mu=st.sampled_from([0.0, 0.15, 0.6]),
+    seed=st.integers(0, 2**16),
+)
+def test_point_kernel_matches_analyse_on_random_scenes(scene: Scene, mu: float, seed: int) -> None:
+    theta, w = _random_points(scene, 300, seed=seed, torus=scene.name == "hypothesis")
+    assert_points_match(scene, theta, w, mu=mu)
+
+
+def test_point_kernel_runs_the_map_kernels_arithmetic(scene: Scene) -> None:
+    """At the grid points of a map, analyse_points gives map_chunk's numbers bit for bit
+    (phi in radians instead of degrees): both run the same per-point stages."""
+    from dexplan import _kernel
+
+    ms = compute_maps(scene, grid=(23, 29), mu=0.25, joint_velocity=(1.0, -0.3), backend="compiled")
+    t1, t2 = np.meshgrid(np.radians(ms.theta1_deg), np.radians(ms.theta2_deg), indexing="ij")
+    theta = np.stack([t1.ravel(), t2.ravel()], axis=-1)
+    packed = _packed(scene, 0.25)
+    for s, sheet in enumerate(SHEETS):
+        got = _kernel.analyse_points(packed, theta, ms.joint_velocity, sheet=s)
+        sm = ms.sheets[sheet]
+        for name in _kernel.FIELDS:
+            a = got[name].reshape(getattr(sm, name).shape)
+            b = getattr(sm, name)
+            if name == "pose":
+                a = a.copy()
+                a[..., 2] = a[..., 2] * (180.0 / math.pi)  # map_chunk's phi * _RAD2DEG
+            np.testing.assert_array_equal(a, b, err_msg=f"{sheet} {name}")
+
+
+@pytest.mark.parametrize(("mu", "direction"), [(0.0, "move"), (0.2, "move"), (0.2, "nominal")])
+def test_direction_kernel_matches_the_numpy_node_values(
+    scene: Scene, mu: float, direction: str
+) -> None:
+    """The planner's per-direction node values: compiled kernel against the NumPy path."""
+    import dexplan.planning as planning
+    from dexplan import _kernel
+    from dexplan.mechanics import DEFAULT_TOLERANCES, unit_joint_velocity
+
+    ms = compute_maps(scene, grid=61, backend="numpy")
+    cells = np.argwhere(ms.sheets["+"].valid)
+    theta = np.radians(np.stack([ms.theta1_deg[cells[:, 0]], ms.theta2_deg[cells[:, 1]]], -1))
+    if direction == "move":
+        moves = np.array(planning.MOVES[16], dtype=np.float64)
+        dirs = moves / np.hypot(moves[:, 0], moves[:, 1])[:, None]
+    else:
+        dirs = unit_joint_velocity(scene, None)[None, :]
+    values = {}
+    for name, kernel in (("numpy", None), ("compiled", _kernel)):
+        engine = planning._Engine(scene, kernel, mu=mu, tol=DEFAULT_TOLERANCES)
+        values[name] = engine.node_values(theta, dirs, sheet="+", workers=2)
+    got, ref = values["compiled"], values["numpy"]
+    assert ref.mu_max.shape == (theta.shape[0], dirs.shape[0])
+    _assert_mu_max_match(got.mu_max, ref.mu_max, "mu_max")
+    for name in ("margin", "force", "torque"):
+        a, b = getattr(got, name), getattr(ref, name)
+        np.testing.assert_array_equal(np.isnan(a), np.isnan(b), err_msg=name)
+        np.testing.assert_allclose(a, b, rtol=RTOL, atol=1e-12, err_msg=name)
+    # the values really depend on the direction (16 directions: several sign patterns)
+    if direction == "move":
+        assert (np.ptp(ref.mu_max, axis=1) > 1e-3).mean() > 0.5

@@ -3,9 +3,11 @@ dense verification and replanning, constraints and errors."""
 
 from __future__ import annotations
 
+import importlib.util
 import itertools
 import json
-from dataclasses import replace
+import math
+from dataclasses import fields, replace
 from typing import Any
 
 import numpy as np
@@ -13,7 +15,7 @@ import pytest
 from numpy.typing import NDArray
 
 import dexplan.planning as planning
-from dexplan.errors import NoPathError, PlanningError, VerificationError
+from dexplan.errors import ConfigurationError, NoPathError, PlanningError, VerificationError
 from dexplan.maps import MapSet, compute_maps
 from dexplan.mechanics import VALID, analyse, grasp_labels
 from dexplan.planning import (
@@ -630,3 +632,233 @@ def test_route_graph_rejects_bad_input() -> None:
     with pytest.raises(NoPathError):
         best_route(g, "length", 0, 2)
     assert list(itertools.chain(best_route(g, "length", 1, 1).nodes)) == [1]
+
+
+# ----------------------------------------------------------------------------
+# engines, batching, caches
+# ----------------------------------------------------------------------------
+
+
+def _problem(scene: Scene, maps: MapSet, **kw: Any) -> planning._Problem:
+    """The planning problem of START -> GOAL with plan_path's defaults."""
+    args: dict[str, Any] = {
+        "start_deg": START,
+        "goal_deg": GOAL,
+        "sheet": None,
+        "grid": None,
+        "mu": 0.0,
+        "constraints": {},
+        "samples_per_step": planning.DEFAULT_SAMPLES_PER_STEP,
+        "direction": "move",
+        "tol": planning.DEFAULT_TOLERANCES,
+        "max_replans": planning.MAX_REPLANS,
+        "smooth": True,
+        "connectivity": planning.DEFAULT_CONNECTIVITY,
+        "workers": None,
+        "backend": "auto",
+    }
+    args.update(kw)
+    return planning._Problem(scene, maps, **args)
+
+
+def _same_paths(a: planning.Path, b: planning.Path) -> None:
+    for f in fields(a):
+        x, y = getattr(a, f.name), getattr(b, f.name)
+        if isinstance(x, np.ndarray):
+            np.testing.assert_array_equal(x, y, err_msg=f.name)
+        else:
+            assert x == y or (x != x and y != y), f.name
+
+
+@pytest.mark.parametrize("kw", [{"mu": 0.1}, {"mu": 0.2, "min_mu": 0.05, "max_force": 13.0}])
+def test_compiled_engine_plans_as_the_numpy_engine(
+    scene: Scene, maps101: MapSet, kw: dict[str, Any]
+) -> None:
+    """The same grid optima, with values equal to rounding (the kernel's numbers differ
+    from NumPy's by an ulp here and there, e.g. in acos). The greedy straightening may
+    settle a tie (a piece exactly as good as what it replaces) the other way and then
+    go on differently: its results agree to within what one such choice changes."""
+    pytest.importorskip("numba")
+    common = {"start_deg": START, "goal_deg": GOAL, "objectives": OBJECTIVES, **kw}
+    for smooth in (False, True):
+        ref = plan_paths(scene, maps101, backend="numpy", smooth=smooth, **common)
+        got = plan_paths(scene, maps101, backend="compiled", smooth=smooth, **common)
+        for o in OBJECTIVES:
+            if smooth:
+                assert got[o].objective_value == pytest.approx(ref[o].objective_value, rel=0.02)
+                assert np.all(grasp_labels(scene, np.radians(got[o].theta_deg), sheet="+") == VALID)
+                continue
+            np.testing.assert_array_equal(got[o].cells, ref[o].cells, err_msg=o)
+            assert got[o].objective_value == pytest.approx(ref[o].objective_value, rel=1e-9), o
+            assert got[o].verified_samples == ref[o].verified_samples
+            np.testing.assert_allclose(got[o].normal_forces, ref[o].normal_forces, rtol=1e-9)
+            np.testing.assert_allclose(got[o].mu_max, ref[o].mu_max, rtol=1e-9)
+            np.testing.assert_allclose(
+                got[o].velocity_margin_deg, ref[o].velocity_margin_deg, rtol=1e-9
+            )
+
+
+def test_backend_auto_and_the_fallback_without_numba(
+    scene: Scene, small_maps: MapSet, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import dexplan.maps as maps_mod
+
+    kw: dict[str, Any] = {"start_deg": START, "goal_deg": GOAL, "objective": "margin", "mu": 0.1}
+    numpy_plan = plan_path(scene, small_maps, backend="numpy", **kw)
+    _same_paths(plan_path(scene, small_maps, **kw), numpy_plan)  # small maps: NumPy
+    if importlib.util.find_spec("numba") is not None:
+        monkeypatch.setattr(maps_mod, "AUTO_COMPILED_MIN_POINTS", 100)
+        _same_paths(
+            plan_path(scene, small_maps, **kw),
+            plan_path(scene, small_maps, backend="compiled", **kw),
+        )
+    monkeypatch.setattr(maps_mod, "AUTO_COMPILED_MIN_POINTS", 1)
+    monkeypatch.setattr(maps_mod, "_kernel_module", lambda: None)
+    _same_paths(plan_path(scene, small_maps, **kw), numpy_plan)  # no numba: NumPy
+    with pytest.raises(ConfigurationError, match="numba"):
+        plan_path(scene, small_maps, backend="compiled", **kw)
+    with pytest.raises(ConfigurationError, match="backend"):
+        plan_path(scene, small_maps, backend="fast", **kw)
+
+
+def sequential_shortcut(pr: planning._Problem, objective: str, th: Any, bound: float) -> Any:
+    """The straightening pass as defined: every piece of the gallop and the bisection tested
+    on its own, when the search reaches it. Returns (path, number of those tests)."""
+    k = th.shape[0]
+    cost = np.zeros(k)
+    if objective == "mean-mu":
+        cost[1:] = np.cumsum(pr._segment_costs(th))
+    calls = 0
+
+    def ok(i: int, j: int) -> bool:
+        nonlocal calls
+        calls += 1
+        one = pr._pieces_ok(
+            objective, th[i : i + 1], th[j : j + 1], bound, cost[j : j + 1] - cost[i]
+        )
+        return bool(one[0])
+
+    if ok(0, k - 1):
+        return pr._piece(th[0], th[-1]), calls
+    look = min(planning.SHORTCUT_LOOKAHEAD, k - 1)
+    reach = np.ones(k, dtype=np.int64)
+    if look >= 2:
+        ii = np.concatenate([np.arange(k - m) for m in range(2, look + 1)])
+        jj = np.concatenate([np.arange(m, k) for m in range(2, look + 1)])
+        length = np.hypot(*(th[jj] - th[ii]).T)
+        n = max(
+            1, math.ceil(float(length.max()) / pr.step.min() * (1 - planning.SHORTCUT_ROUNDING))
+        )
+        good = pr._pieces_ok(
+            objective, th[ii], th[jj], bound, cost[jj] - cost[ii], substeps=np.full(ii.size, n)
+        )
+        np.maximum.at(reach, ii[good], (jj - ii)[good])
+    pieces = [th[:1]]
+    i = 0
+    while i < k - 1:
+        lo = i + int(reach[i])
+        if reach[i] == look and lo < k - 1:
+            hi = k - 1
+            while lo < hi:
+                cand = min(i + 2 * (lo - i), hi)
+                if ok(i, cand):
+                    lo = cand
+                    continue
+                hi = cand - 1
+                while lo < hi:
+                    mid = (lo + hi + 1) // 2
+                    if ok(i, mid):
+                        lo = mid
+                    else:
+                        hi = mid - 1
+        pieces.append(th[i + 1 : i + 2] if lo == i + 1 else pr._piece(th[i], th[lo])[1:])
+        i = lo
+    return np.concatenate(pieces, axis=0), calls
+
+
+@pytest.mark.parametrize(("depth", "steps"), [(0, 0), (3, 400), (8, 10**6)])
+def test_batched_straightening_takes_the_steps_of_one_piece_at_a_time(
+    scene: Scene, maps101: MapSet, monkeypatch: pytest.MonkeyPatch, depth: int, steps: int
+) -> None:
+    """However many pieces the pass tests ahead in one call, it shortens the path exactly
+    as testing each piece alone, when the search reaches it, does."""
+    monkeypatch.setattr(planning, "SHORTCUT_PREFETCH_DEPTH", depth)
+    monkeypatch.setattr(planning, "SHORTCUT_PREFETCH_STEPS", steps)
+    pr = _problem(scene, maps101, mu=0.1, constraints={"min_mu": 0.02})
+    searched = 0
+    for objective in OBJECTIVES:
+        pr.solve("mu")  # builds the graph
+        route = planning._best_route(pr.adj, objective, pr.s_node, pr.g_node, allowed=pr.allowed)
+        th = pr._theta_deg(route.nodes)
+        for _ in range(planning.SHORTCUT_PASSES):
+            ref, calls = sequential_shortcut(pr, objective, th, route.value)
+            np.testing.assert_array_equal(pr._shortcut(objective, th, route.value), ref)
+            searched += calls
+            th = ref
+    assert searched > 30  # the searches really galloped and bisected
+
+
+def test_a_batch_of_pieces_answers_as_each_piece_alone(scene: Scene, maps101: MapSet) -> None:
+    pr = _problem(scene, maps101, mu=0.1, constraints={"max_force": 13.0})
+    rng = np.random.default_rng(5)
+    a = rng.uniform([100.0, 70.0], [135.0, 115.0], (60, 2))
+    b = a + rng.uniform(-6.0, 6.0, (60, 2))
+    old_cost = rng.uniform(0.0, 60.0, 60)
+    for objective, bound in (("mean-mu", 0.0), ("mu", 0.1), ("margin", 1.0), ("force", 12.0)):
+        batch = pr._pieces_ok(objective, a, b, bound, old_cost)
+        alone = [
+            pr._pieces_ok(objective, a[p : p + 1], b[p : p + 1], bound, old_cost[p : p + 1])[0]
+            for p in range(60)
+        ]
+        np.testing.assert_array_equal(batch, alone, err_msg=objective)
+        assert 0 < batch.sum() < 60, objective  # both answers occur
+
+
+def test_sheet_cache_is_shared_renewed_after_changes_and_dropped(scene: Scene) -> None:
+    import gc
+
+    ms = compute_maps(scene, grid=41, workers=1)
+    label = ms.sheets["+"].label
+    first = planning._sheet_cache(label)
+    assert planning._sheet_cache(label) is first  # shared by the plans on these maps
+    np.testing.assert_array_equal(first.valid, label == VALID)
+    i, j = first.cells[0]
+    label[i, j] = 1  # changed in place: a new cache that sees the change
+    again = planning._sheet_cache(label)
+    assert again is not first and not again.valid[i, j]
+    n = len(planning._SHEET_CACHES)
+    del ms, label, first, again
+    gc.collect()
+    assert len(planning._SHEET_CACHES) < n
+
+
+def test_route_graph_sorted_input_keeps_the_callers_arrays(scene: Scene) -> None:
+    src, dst = np.array([0, 0, 1, 2]), np.array([1, 2, 2, 0])
+    length = np.array([1.0, 2.0, np.nan, 3.0])
+    g = route_graph(3, src, dst, length=length, mu_max=[0.1, np.nan, 0.3, 0.4])
+    h = route_graph(3, src[::-1], dst[::-1], length=length[::-1], mu_max=[0.4, 0.3, np.nan, 0.1])
+    for name in ("src", "dst", "length", "mu_max", "max_normal_force"):
+        np.testing.assert_array_equal(getattr(g, name), getattr(h, name), err_msg=name)
+        assert not getattr(g, name).flags.writeable
+    assert g.length[2] == np.inf and g.mu_max[1] == -np.inf  # NaN: the worst value
+    assert src.flags.writeable and length.flags.writeable and np.isnan(length[2])
+
+
+def test_reachability_on_every_edge_equals_the_masked_subgraph() -> None:
+    from scipy.sparse.csgraph import breadth_first_order
+
+    rng = np.random.default_rng(11)
+    for _ in range(40):
+        n = int(rng.integers(3, 30))
+        pairs = np.array([(a, b) for a in range(n) for b in range(n) if a != b])
+        pairs = pairs[rng.random(len(pairs)) < 0.15]
+        if pairs.size == 0:
+            continue
+        g = route_graph(n, pairs[:, 0], pairs[:, 1], length=np.ones(len(pairs)))
+        adj = planning._Adjacency(g)
+        mask = rng.random(g.n_edges) < 0.6
+        sub = breadth_first_order(
+            adj.csr(mask, g.length), 0, directed=True, return_predecessors=False
+        )
+        for goal in range(1, n):
+            assert adj.reaches(mask, 0, goal) == (goal in set(sub.tolist()))

@@ -51,6 +51,13 @@ of its values for the arriving and the leaving move (forces and torques: the vec
 the move with the larger maximum), so the summary of a path is exactly the extreme of
 its waypoint values and equals the planner's objective.
 
+The engine: ``backend="numpy"`` is the reference (:mod:`dexplan.mechanics`);
+``"compiled"`` runs the same formulas in the numba kernels of :mod:`dexplan._kernel`
+(every node, piece and dense sample, results equal to rounding, so plans equal up to
+floating-point ties); ``"auto"`` chooses as :func:`~dexplan.maps.compute_maps` does.
+What depends on the maps' labels only (valid cells, components, the one-cell dilation
+of the valid region) is kept per label array and shared by every plan on the maps.
+
 Examples
 --------
 >>> import numpy as np
@@ -69,9 +76,11 @@ from __future__ import annotations
 
 import math
 import os
+import threading
+import weakref
 from collections.abc import Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 from typing import Any, Final, Literal
 
 import numpy as np
@@ -79,7 +88,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from dexplan.errors import ConfigurationError, NoPathError, PlanningError, VerificationError
 from dexplan.kinematics import SHEETS, check_sheet, sheet_geometry
-from dexplan.maps import DEFAULT_CHUNK, MapSet, compute_maps
+from dexplan.maps import DEFAULT_CHUNK, MapSet, _resolve_backend, compute_maps
 from dexplan.mechanics import (
     DEFAULT_TOLERANCES,
     LABEL_NAMES,
@@ -88,6 +97,7 @@ from dexplan.mechanics import (
     VALID,
     Tolerances,
     analyse,
+    analyse_geometry,
     check_mu,
     grasp_labels,
     sliding_velocity_matrix,
@@ -179,6 +189,14 @@ SHORTCUT_ROUNDING: Final = 1e-9
 #: The shortcut pass tests, in one batch, every piece that skips up to this many
 #: waypoints; only a waypoint that reaches that far is then extended one test at a time.
 SHORTCUT_LOOKAHEAD: Final = 4
+
+#: When the shortcut pass first needs a piece from a waypoint, it tests in the same batch
+#: the pieces its search may need next: the rest of the gallop and this many levels of
+#: the bisection that would follow (2^levels - 1 pieces)...
+SHORTCUT_PREFETCH_DEPTH: Final = 3
+#: ... as long as their total length stays within this many grid steps (the first is
+#: always tested): speculative tests cost work, a call costs ~0.5 ms (more with NumPy).
+SHORTCUT_PREFETCH_STEPS: Final = 400
 
 #: Rounds of the shortcut pass (the second one straightens what the first left bent,
 #: e.g. where the first greedy choice stopped short; more rarely gain anything).
@@ -277,36 +295,63 @@ def route_graph(
     if np.any(s == d):
         raise ConfigurationError("self loops are not allowed in a route graph")
 
-    def col(v: ArrayLike | None, bad: float) -> Array:
+    def col(v: ArrayLike | None) -> Array:
         a = np.zeros(s.size) if v is None else np.asarray(v, dtype=np.float64).ravel()
         if a.shape != s.shape:
             raise ConfigurationError(f"edge values must have one entry per edge ({s.size})")
-        return np.where(np.isnan(a), bad, a)
+        return a
 
-    length_a = col(length, np.inf)
+    length_a = col(length)
     if np.any(length_a < 0):
         raise ConfigurationError("edge lengths must not be negative")
-    order = np.lexsort((d, s))
-    key = s[order] * n + d[order]
+    key = s * n + d
+    order: IntArray | None = None
+    if s.size > 1 and not bool(np.all(key[1:] > key[:-1])):  # not sorted yet
+        order = np.lexsort((d, s))
+        key = key[order]
     if np.any(np.diff(key) == 0):
         raise ConfigurationError("parallel edges are not allowed in a route graph")
+    values = {
+        "length": length_a,
+        "mu_max": col(mu_max),
+        "velocity_margin_deg": col(velocity_margin_deg),
+        "max_normal_force": col(max_normal_force),
+        "max_abs_joint_torque": col(max_abs_joint_torque),
+        "mean_inverse_mu": col(mean_inverse_mu),
+    }
+    if order is None:  # sorted already: copy once, so that the graph owns its arrays
+        return _sorted_graph(n, s.copy(), d.copy(), {k: v.copy() for k, v in values.items()})
+    return _sorted_graph(n, s[order], d[order], {k: v[order] for k, v in values.items()})
+
+
+#: Value of a NaN edge attribute in a route graph: the worst possible.
+_NAN_EDGE_VALUE: Final[Mapping[str, float]] = {
+    "length": np.inf,
+    "mu_max": -np.inf,
+    "velocity_margin_deg": -np.inf,
+    "max_normal_force": np.inf,
+    "max_abs_joint_torque": np.inf,
+    "mean_inverse_mu": np.inf,
+}
+
+
+def _sorted_graph(n: int, src: IntArray, dst: IntArray, values: Mapping[str, Array]) -> RouteGraph:
+    """A :class:`RouteGraph` of edges already sorted by (src, dst) and checked, taking
+    ownership of the (fresh, contiguous) arrays: NaN values become the worst ones."""
 
     def frozen(a: NDArray[Any]) -> NDArray[Any]:
-        out = np.ascontiguousarray(a[order])
+        out = np.ascontiguousarray(a)
         out.setflags(write=False)
         return out
 
-    return RouteGraph(
-        n_nodes=n,
-        src=frozen(s),
-        dst=frozen(d),
-        length=frozen(length_a),
-        mu_max=frozen(col(mu_max, -np.inf)),
-        velocity_margin_deg=frozen(col(velocity_margin_deg, -np.inf)),
-        max_normal_force=frozen(col(max_normal_force, np.inf)),
-        max_abs_joint_torque=frozen(col(max_abs_joint_torque, np.inf)),
-        mean_inverse_mu=frozen(col(mean_inverse_mu, np.inf)),
-    )
+    cols = {}
+    for name, bad in _NAN_EDGE_VALUE.items():
+        a = values[name]
+        nan = np.isnan(a)
+        if nan.any():
+            a = np.where(nan, bad, a)
+        cols[name] = frozen(a)
+    return RouteGraph(n_nodes=n, src=frozen(src), dst=frozen(dst), **cols)
 
 
 @dataclass(frozen=True)
@@ -323,24 +368,56 @@ class Route:
     value: float
 
 
-def _csr(graph: RouteGraph, mask: NDArray[np.bool_], weights: Array) -> Any:
-    """CSR matrix of the masked edges (rows stay contiguous: edges are sorted by src)."""
-    from scipy.sparse import csr_array
+class _Adjacency:
+    """CSR matrices of subsets of a route graph's edges for scipy.sparse.csgraph.
 
-    counts = np.bincount(graph.src[mask], minlength=graph.n_nodes)
-    indptr = np.concatenate([[0], np.cumsum(counts)])
-    return csr_array((weights[mask], graph.dst[mask], indptr), shape=(graph.n_nodes,) * 2)
+    The edges are sorted by (src, dst), so a subset's rows stay contiguous: its row
+    pointers are where each row's first edge falls among the subset's edges (no counting
+    or sorting), and its column indices are taken from one int32 copy of ``dst`` (the
+    index type csgraph works with). Reachability needs no subset at all (:meth:`reaches`).
+    """
+
+    def __init__(self, graph: RouteGraph) -> None:
+        self.graph = graph
+        n = graph.n_nodes
+        self.row_start = np.searchsorted(graph.src, np.arange(n + 1))
+        small = max(n, graph.n_edges) < np.iinfo(np.int32).max
+        self.index_type = np.int32 if small else np.int64
+        self.dst = graph.dst.astype(self.index_type)
+        self._reach_parts: tuple[Array, NDArray[Any]] | None = None
+
+    def csr(self, mask: NDArray[np.bool_], weights: Array) -> Any:
+        """The masked edges with their ``weights``."""
+        from scipy.sparse import csr_array
+
+        idx = np.flatnonzero(mask)
+        indptr = np.searchsorted(idx, self.row_start).astype(self.index_type)
+        n = self.graph.n_nodes
+        return csr_array((weights.take(idx), self.dst.take(idx), indptr), shape=(n, n))
+
+    def reaches(self, mask: NDArray[np.bool_], start: int, goal: int) -> bool:
+        """Whether ``goal`` is reachable from ``start`` on the masked edges.
+
+        One breadth-first search on every edge, the masked-out ones redirected to an extra
+        node without edges of its own: the same reachability between the graph's nodes,
+        without building the subset's CSR.
+        """
+        from scipy.sparse import csr_array
+        from scipy.sparse.csgraph import breadth_first_order
+
+        if self._reach_parts is None:
+            ptr = np.append(self.row_start, self.row_start[-1]).astype(self.index_type)
+            self._reach_parts = (np.ones(self.graph.n_edges), ptr)
+        ones, indptr = self._reach_parts
+        n = self.graph.n_nodes
+        indices = np.where(mask, self.dst, self.index_type(n))
+        matrix = csr_array((ones, indices, indptr), shape=(n + 1, n + 1))
+        order = breadth_first_order(matrix, start, directed=True, return_predecessors=False)
+        return bool(np.any(order == goal))
 
 
-def _reachable(graph: RouteGraph, mask: NDArray[np.bool_], start: int, goal: int) -> bool:
-    from scipy.sparse.csgraph import breadth_first_order
-
-    if start == goal:
-        return True
-    order = breadth_first_order(
-        _csr(graph, mask, graph.length), start, directed=True, return_predecessors=False
-    )
-    return bool(np.any(order == goal))
+def _reachable(adj: _Adjacency, mask: NDArray[np.bool_], start: int, goal: int) -> bool:
+    return start == goal or adj.reaches(mask, start, goal)
 
 
 def _bottleneck_key(graph: RouteGraph, attribute: str, sign: int) -> Array:
@@ -348,13 +425,14 @@ def _bottleneck_key(graph: RouteGraph, attribute: str, sign: int) -> Array:
 
 
 def _best_bottleneck(
-    graph: RouteGraph, key: Array, mask: NDArray[np.bool_], start: int, goal: int
+    adj: _Adjacency, key: Array, mask: NDArray[np.bool_], start: int, goal: int
 ) -> float:
     """Largest t such that goal is reachable from start on the masked edges with key >= t.
 
     Exact: bisection over the sorted distinct key values of the masked edges, each step
     a breadth-first reachability test. The caller guarantees reachability at -inf.
     """
+    graph = adj.graph
     values = key[mask]
     # No path can beat the best edge leaving the start or entering the goal.
     out_best = values[graph.src[mask] == start].max(initial=-np.inf)
@@ -363,7 +441,7 @@ def _best_bottleneck(
     lo, hi = 0, cand.size - 1  # invariant: reachable at cand[lo]
     while lo < hi:
         mid = (lo + hi + 1) // 2
-        if _reachable(graph, mask & (key >= cand[mid]), start, goal):
+        if _reachable(adj, mask & (key >= cand[mid]), start, goal):
             lo = mid
         else:
             hi = mid - 1
@@ -371,12 +449,12 @@ def _best_bottleneck(
 
 
 def _shortest(
-    graph: RouteGraph, mask: NDArray[np.bool_], weights: Array, start: int, goal: int
+    adj: _Adjacency, mask: NDArray[np.bool_], weights: Array, start: int, goal: int
 ) -> IntArray:
     from scipy.sparse.csgraph import dijkstra
 
     dist, pred = dijkstra(
-        _csr(graph, mask, weights), directed=True, indices=start, return_predecessors=True
+        adj.csr(mask, weights), directed=True, indices=start, return_predecessors=True
     )
     if not np.isfinite(dist[goal]):
         raise NoPathError(f"node {goal} is not reachable from node {start}")
@@ -448,6 +526,19 @@ def best_route(
         If goal cannot be reached on the allowed edges (for ``mean-mu``: without an
         edge touching mu_max = 0, where 1/mu_max is infinite).
     """
+    return _best_route(_Adjacency(graph), objective, start, goal, allowed=allowed)
+
+
+def _best_route(
+    adj: _Adjacency,
+    objective: str,
+    start: int,
+    goal: int,
+    *,
+    allowed: NDArray[np.bool_] | None = None,
+) -> Route:
+    """:func:`best_route` on the graph of ``adj``."""
+    graph = adj.graph
     check_objective(objective)
     n = graph.n_nodes
     for name, v in (("start", start), ("goal", goal)):
@@ -464,21 +555,21 @@ def best_route(
     if objective == "mean-mu":
         weights = graph.length * graph.mean_inverse_mu
         mask = mask & np.isfinite(weights)
-        if not _reachable(graph, mask, s, g):
+        if not _reachable(adj, mask, s, g):
             raise NoPathError(
                 f"node {g} is not reachable from node {s} without passing through a "
                 "configuration with mu_max = 0 (where 1/mu_max is infinite)"
             )
     else:
-        if not _reachable(graph, mask, s, g):
+        if not _reachable(adj, mask, s, g):
             raise NoPathError(f"node {g} is not reachable from node {s}")
         weights = graph.length
         if objective in BOTTLENECK_OBJECTIVES:
             attribute, sign = BOTTLENECK_OBJECTIVES[objective]
             key = _bottleneck_key(graph, attribute, sign)
-            best = _best_bottleneck(graph, key, mask, s, g)
+            best = _best_bottleneck(adj, key, mask, s, g)
             mask = mask & (key >= best)
-    nodes = _shortest(graph, mask, weights, s, g)
+    nodes = _shortest(adj, mask, weights, s, g)
     edges = graph.edge_ids(nodes)
     return Route(nodes, edges, route_value(graph, objective, edges))
 
@@ -714,7 +805,7 @@ def why_invalid(scene: Scene, theta_deg: ArrayLike, *, sheet: str, tol: Toleranc
 
 @dataclass(frozen=True)
 class _NodeValues:
-    """Per direction (m, n): mu_max, margin (deg), max normal force, max |tau|."""
+    """Per point and direction (n, m): mu_max, margin (deg), max normal force, max |tau|."""
 
     mu_max: Array
     margin: Array
@@ -722,76 +813,205 @@ class _NodeValues:
     torque: Array
 
 
-def _node_values(
-    scene: Scene,
-    theta: Array,
-    directions: Array,
-    *,
-    sheet: str,
-    mu: float,
-    tol: Tolerances,
-    workers: int | None,
-) -> _NodeValues:
-    """Mechanics at joint angles ``theta`` (n, 2) rad for each unit direction (m, 2).
+@dataclass(frozen=True)
+class _Mechanics:
+    """What the planner uses of :class:`~dexplan.mechanics.GraspAnalysis` (same shapes)."""
 
-    mu_max and the forces and torques at ``mu`` depend on the direction only through
-    the sign pattern of the sliding velocities xi = K w (MECHANICS sections 7, 8), so the
-    engine is run once per distinct pattern at each point (at most 6 of any number of
-    directions: 3 lines through the origin cut the plane of directions into 6 cones)
-    with a representative direction; the velocity margin, which depends on the
-    direction itself, is computed from K for every direction with the engine's formula
-    (section 9). A point where some direction makes a contact roll is evaluated for that
-    direction directly.
+    label: NDArray[np.int8]
+    pose: Array
+    normal_forces: Array
+    tangential_forces: Array
+    mu_max: Array
+    velocity_margin_deg: Array
+    joint_torques: Array
+
+
+def _nworkers(workers: int | None) -> int:
+    return min(os.cpu_count() or 1, 8) if workers is None else max(int(workers), 1)
+
+
+class _Engine:
+    """The closed-form engine of a plan: the NumPy reference (:mod:`dexplan.mechanics`) or,
+    with ``kernel`` (:mod:`dexplan._kernel`), the compiled kernel - the same formulas with
+    results equal to rounding (:func:`dexplan.maps.compute_maps` chooses the same way).
+
+    Every method takes joint angles in radians of shape (..., 2).
     """
-    n, m = theta.shape[0], directions.shape[0]
-    out = {k: np.empty((m, n)) for k in ("mu_max", "margin", "force", "torque")}
-    nworkers = min(os.cpu_count() or 1, 8) if workers is None else max(int(workers), 1)
-    chunk = max(min(DEFAULT_CHUNK, -(-n // nworkers)), 1)
-    starts = list(range(0, n, chunk))
-    bits = 1 << np.arange(scene.n_contacts)
 
-    def work(a: int) -> None:
-        b = min(a + chunk, n)
-        th = theta[a:b]
-        k_mat = sliding_velocity_matrix(scene, th, sheet=sheet)  # (c, 3, 2)
-        k_norm = np.sqrt((k_mat * k_mat).sum(-1))  # (c, 3)
-        xi = np.einsum("cij,dj->dci", k_mat, directions)  # (m, c, 3)
-        with np.errstate(invalid="ignore"):
-            rolling = np.abs(xi) <= tol.rolling * k_norm
-            ratio = np.where(k_norm > 0, np.abs(xi) / np.where(k_norm > 0, k_norm, 1.0), 0.0)
-            margin = np.degrees(np.arcsin(np.clip(ratio, 0.0, 1.0))).min(-1)
-        margin = np.where(rolling.any(-1), 0.0, margin)
-        out["margin"][:, a:b] = np.where(np.isfinite(k_norm).all(-1), margin, np.nan)
-        # pattern code per (direction, point); -1 where a contact rolls (or no pose)
-        code = np.where(rolling.any(-1) | ~np.isfinite(xi).all(-1), -1, (xi > 0) @ bits)
-        done = np.zeros((m, b - a), dtype=bool)
-        for d in range(m):  # a loop over the directions: evaluate new patterns only
-            todo = ~done[d]
-            if not todo.any():
-                continue
-            idx = np.flatnonzero(todo)
-            r = analyse(scene, th[idx], sheet=sheet, mu=mu, joint_velocity=directions[d], tol=tol)
-            vals = (
-                r.mu_max,
-                r.normal_forces.max(-1),
-                np.abs(r.joint_torques).max(-1),
+    def __init__(self, scene: Scene, kernel: Any, *, mu: float, tol: Tolerances) -> None:
+        self.scene = scene
+        self.kernel = kernel
+        self.mu = mu
+        self.tol = tol
+        self.packed = (
+            None
+            if kernel is None
+            else kernel.pack_scene(scene, mu=mu, w=unit_joint_velocity(scene, None), tol=tol)
+        )
+
+    def labels(self, theta: Array, sheet: str) -> NDArray[np.int8]:
+        """Labels 1-4 (:func:`~dexplan.mechanics.grasp_labels`), shape (...)."""
+        if self.kernel is None:
+            return np.asarray(grasp_labels(self.scene, theta, sheet=sheet, tol=self.tol))
+        return np.asarray(
+            self.kernel.label_points(self.packed, theta, sheet=SHEETS.index(check_sheet(sheet)))
+        )
+
+    def analyse(self, theta: Array, w: Array | None, sheet: str) -> _Mechanics:
+        """:func:`~dexplan.mechanics.analyse` at ``mu`` for the joint-velocity direction(s)
+        ``w`` ((2,) or (..., 2), any length; None: the scene's nominal one)."""
+        if self.kernel is None:
+            r = analyse(self.scene, theta, sheet=sheet, mu=self.mu, joint_velocity=w, tol=self.tol)
+            return _Mechanics(
+                label=r.label,
+                pose=r.pose,
+                normal_forces=r.normal_forces,
+                tangential_forces=r.tangential_forces,
+                mu_max=r.mu_max,
+                velocity_margin_deg=r.velocity_margin_deg,
+                joint_torques=r.joint_torques,
             )
-            # every later direction with the same pattern at these points shares them
-            same = (code[:, idx] == code[d, idx]) & (code[d, idx] >= 0)
-            same[d] = True
-            same &= ~done[:, idx]
-            for key, v in zip(("mu_max", "force", "torque"), vals, strict=True):
-                o = out[key][:, a:b]
-                o[:, idx] = np.where(same, v, o[:, idx])
-            done[:, idx] |= same
+        t = np.asarray(theta, dtype=np.float64)
+        u = unit_joint_velocity(self.scene, w)
+        shape = np.broadcast_shapes(t.shape, u.shape)
+        d = self.kernel.analyse_points(
+            self.packed,
+            np.broadcast_to(t, shape).reshape(-1, 2),
+            np.broadcast_to(u, shape).reshape(-1, 2),
+            sheet=SHEETS.index(check_sheet(sheet)),
+        )
+        batch = shape[:-1]
 
-    if nworkers == 1 or len(starts) == 1:
-        for a in starts:
-            work(a)
-    else:
-        with ThreadPoolExecutor(max_workers=nworkers) as pool:
-            list(pool.map(work, starts))
-    return _NodeValues(out["mu_max"], out["margin"], out["force"], out["torque"])
+        def f(name: str) -> NDArray[Any]:
+            a = d[name]
+            return np.asarray(a.reshape(batch + a.shape[1:]))
+
+        return _Mechanics(
+            label=f("label"),
+            pose=f("pose"),
+            normal_forces=f("normal_forces"),
+            tangential_forces=f("tangential_forces"),
+            mu_max=f("mu_max"),
+            velocity_margin_deg=f("velocity_margin_deg"),
+            joint_torques=f("joint_torques"),
+        )
+
+    def analyse_twice(self, theta: Array, w_in: Array, w_out: Array, sheet: str) -> _Mechanics:
+        """:meth:`analyse` at ``stack([theta, theta])`` for ``stack([w_in, w_out])`` (all
+        (k, 2)), the pose computed once: the same numbers, as every step is elementwise."""
+        w = np.stack([w_in, w_out])
+        if self.kernel is not None:
+            return self.analyse(np.stack([theta, theta]), w, sheet)
+        g = sheet_geometry(self.scene, theta, sheet=sheet)
+        # every array of the geometry has the batch shape in front, except the links'
+        # lengths (one per contact)
+        both: dict[str, Any] = {
+            f.name: np.broadcast_to(v, (2, *np.shape(v)))
+            for f in fields(g)
+            if isinstance(v := getattr(g, f.name), np.ndarray) and f.name != "length"
+        }
+        g2 = replace(g, **both)
+        u = unit_joint_velocity(self.scene, w)
+        r = analyse_geometry(self.scene, g2, mu=self.mu, w=u, tol=self.tol)
+        return _Mechanics(
+            label=r.label,
+            pose=r.pose,
+            normal_forces=r.normal_forces,
+            tangential_forces=r.tangential_forces,
+            mu_max=r.mu_max,
+            velocity_margin_deg=r.velocity_margin_deg,
+            joint_torques=r.joint_torques,
+        )
+
+    def node_values(
+        self, theta: Array, directions: Array, *, sheet: str, workers: int | None
+    ) -> _NodeValues:
+        """Mechanics at joint angles ``theta`` (n, 2) for each unit direction (m, 2), (n, m).
+
+        mu_max and the forces and torques at ``mu`` depend on the direction only through
+        the sign pattern of the sliding velocities xi = K w (MECHANICS sections 7, 8), so
+        the engine is run once per distinct pattern at each point (at most 6 of any
+        number of directions: 3 lines through the origin cut the plane of directions into
+        6 cones) with a representative direction; the velocity margin, which depends on
+        the direction itself, is computed from K for every direction with the engine's
+        formula (section 9). A point where some direction makes a contact roll is
+        evaluated for that direction directly. Both engines follow exactly these rules.
+        """
+        n, m = theta.shape[0], directions.shape[0]
+        nworkers = _nworkers(workers)
+        chunk = max(min(DEFAULT_CHUNK, -(-n // nworkers)), 1)
+        starts = list(range(0, n, chunk))
+        if self.kernel is None:
+            work, out = self._node_values_numpy(theta, directions, sheet=sheet, chunk=chunk)
+        else:
+            kernel = self.kernel
+            unit = unit_joint_velocity(self.scene, directions)
+            arrays = tuple(np.empty((n, m)) for _ in range(4))
+            sh = SHEETS.index(check_sheet(sheet))
+            out = dict(zip(("mu_max", "margin", "force", "torque"), arrays, strict=True))
+
+            def work(a: int) -> None:
+                kernel.direction_values(
+                    self.packed, theta, directions, unit, sheet=sh, out=arrays, start=a,
+                    stop=min(a + chunk, n),
+                )  # fmt: skip
+
+        if nworkers == 1 or len(starts) <= 1:
+            for a in starts:
+                work(a)
+        else:
+            with ThreadPoolExecutor(max_workers=nworkers) as pool:
+                list(pool.map(work, starts))
+        return _NodeValues(out["mu_max"], out["margin"], out["force"], out["torque"])
+
+    def _node_values_numpy(
+        self, theta: Array, directions: Array, *, sheet: str, chunk: int
+    ) -> tuple[Any, dict[str, Array]]:
+        """The work function of :meth:`node_values` on the NumPy path and its outputs."""
+        scene, mu, tol = self.scene, self.mu, self.tol
+        n, m = theta.shape[0], directions.shape[0]
+        out = {k: np.empty((n, m)) for k in ("mu_max", "margin", "force", "torque")}
+        bits = 1 << np.arange(scene.n_contacts)
+
+        def work(a: int) -> None:
+            b = min(a + chunk, n)
+            th = theta[a:b]
+            k_mat = sliding_velocity_matrix(scene, th, sheet=sheet)  # (c, 3, 2)
+            k_norm = np.sqrt((k_mat * k_mat).sum(-1))  # (c, 3)
+            xi = np.einsum("cij,dj->dci", k_mat, directions)  # (m, c, 3)
+            with np.errstate(invalid="ignore"):
+                rolling = np.abs(xi) <= tol.rolling * k_norm
+                ratio = np.where(k_norm > 0, np.abs(xi) / np.where(k_norm > 0, k_norm, 1.0), 0.0)
+                margin = np.degrees(np.arcsin(np.clip(ratio, 0.0, 1.0))).min(-1)
+            margin = np.where(rolling.any(-1), 0.0, margin)
+            out["margin"][a:b].T[...] = np.where(np.isfinite(k_norm).all(-1), margin, np.nan)
+            # pattern code per (direction, point); -1 where a contact rolls (or no pose)
+            code = np.where(rolling.any(-1) | ~np.isfinite(xi).all(-1), -1, (xi > 0) @ bits)
+            # the direction whose values each (direction, point) takes: the first one with
+            # its pattern at that point (itself where a contact rolls)
+            source = np.broadcast_to(np.arange(m)[:, None], code.shape).copy()
+            for c in range(1 << scene.n_contacts):  # a loop over the 8 sign patterns
+                has = code == c
+                source[has] = np.broadcast_to(has.argmax(axis=0), code.shape)[has]
+            # every (direction, point) that is its own source: one engine run per pattern
+            d_eval, p_eval = np.nonzero(source == np.arange(m)[:, None])
+            slot = np.full(code.shape, -1, dtype=np.int64)
+            slot[d_eval, p_eval] = np.arange(d_eval.size)
+            vals = np.empty((3, d_eval.size))
+            for e in range(0, d_eval.size, DEFAULT_CHUNK):  # bounded memory
+                sel = slice(e, e + DEFAULT_CHUNK)
+                r = analyse(
+                    scene, th[p_eval[sel]], sheet=sheet, mu=mu,
+                    joint_velocity=directions[d_eval[sel]], tol=tol,
+                )  # fmt: skip
+                vals[0, sel] = r.mu_max
+                vals[1, sel] = r.normal_forces.max(-1)
+                vals[2, sel] = np.abs(r.joint_torques).max(-1)
+            take = slot[source, np.arange(b - a)]  # (m, b - a)
+            for key, v in zip(("mu_max", "force", "torque"), vals, strict=True):
+                out[key][a:b].T[...] = v[take]
+
+        return work, out
 
 
 @dataclass(frozen=True)
@@ -861,7 +1081,13 @@ def path_measures(
         raise ConfigurationError(
             f"theta_deg must have shape (k, {scene.n_joints}) with k >= 1, got {th_deg.shape}"
         )
-    check_direction(direction)
+    engine = _Engine(scene, None, mu=check_mu(mu), tol=tol)
+    return _measures(engine, th_deg, sheet=sheet, direction=check_direction(direction))
+
+
+def _measures(engine: _Engine, th_deg: Array, *, sheet: str, direction: str) -> PathMeasures:
+    """:func:`path_measures` with the given engine (``th_deg`` checked, (k, 2))."""
+    scene = engine.scene
     k = th_deg.shape[0]
     theta = np.radians(th_deg)
     nominal = unit_joint_velocity(scene, None)
@@ -873,14 +1099,7 @@ def path_measures(
         w_out = np.concatenate([w, w[-1:]], axis=0)
     else:
         w_in = w_out = np.broadcast_to(nominal, (k, 2))
-    both = analyse(
-        scene,
-        np.stack([theta, theta]),
-        sheet=sheet,
-        mu=mu,
-        joint_velocity=np.stack([w_in, w_out]),
-        tol=tol,
-    )
+    both = engine.analyse_twice(theta, np.asarray(w_in), np.asarray(w_out), sheet)
     idx = np.arange(k)
     mu_max = np.minimum(both.mu_max[0], both.mu_max[1])
     margin = np.minimum(both.velocity_margin_deg[0], both.velocity_margin_deg[1])
@@ -948,12 +1167,84 @@ def _fmt_deg(theta: ArrayLike) -> str:
     return f"({t[0]:.6g}, {t[1]:.6g})"
 
 
-def _shifted(mask: NDArray[np.bool_], oi: int, oj: int, di: int, dj: int) -> NDArray[np.bool_]:
-    """``mask[i + oi, j + oj]`` over the cells (i, j) from which the move (di, dj) stays on
-    the grid (the same cells for every offset (oi, oj) between 0 and the move)."""
-    n1, n2 = mask.shape
-    i0, j0 = max(-di, 0) + oi, max(-dj, 0) + oj
-    return mask[i0 : i0 + n1 - abs(di), j0 : j0 + n2 - abs(dj)]
+#: Border of the padded grid of :class:`_SheetCache` (the longest move: a knight's 2).
+_PAD: Final = 2
+
+
+class _SheetCache:
+    """What the planner derives from one sheet's labels alone, shared by every plan on the
+    same maps: the valid mask, the valid cells (row-major), their node numbers, the
+    8-connected components of the valid region and the valid mask dilated by one cell."""
+
+    def __init__(self, label: NDArray[np.int8]) -> None:
+        self.label = np.array(label, copy=True)  # to notice a label array changed in place
+        self.label.setflags(write=False)
+        self.valid: NDArray[np.bool_] = np.asarray(self.label == VALID)
+        self.cells: IntArray = np.argwhere(self.valid).astype(np.int64)
+        self._padded: tuple[NDArray[np.int32], NDArray[np.bool_]] | None = None
+        self._components: tuple[IntArray, int] | None = None
+        self._near_valid: NDArray[np.bool_] | None = None
+
+    @property
+    def padded(self) -> tuple[NDArray[np.int32], NDArray[np.bool_]]:
+        """The grid with a border of :data:`_PAD` cells, flattened: the node number of
+        each valid cell (-1 elsewhere) and the valid mask. A move of at most _PAD cells
+        from a cell is then one offset, ``di * (n2 + 2 _PAD) + dj``, without bounds tests."""
+        if self._padded is None:
+            p = _PAD
+            # int32: half the memory (a grid has fewer than 2^31 cells)
+            ids = np.full(tuple(k + 2 * p for k in self.valid.shape), -1, dtype=np.int32)
+            ids[self.cells[:, 0] + p, self.cells[:, 1] + p] = np.arange(self.cells.shape[0])
+            self._padded = (ids.ravel(), ids.ravel() >= 0)
+        return self._padded
+
+    @property
+    def components(self) -> tuple[IntArray, int]:
+        """Component number (1, 2, ...) of each valid cell in :attr:`cells` order and the
+        number of components: 8-connected, as region_summary counts them and as the
+        planner's 8 neighbour moves connect cells."""
+        if self._components is None:
+            from scipy import ndimage
+
+            comp, n = ndimage.label(self.valid, structure=np.ones((3, 3), dtype=bool))
+            self._components = (comp[self.cells[:, 0], self.cells[:, 1]].astype(np.int64), n)
+        return self._components
+
+    @property
+    def near_valid_padded(self) -> NDArray[np.bool_]:
+        """Valid cells and their 8 neighbours, on the grid with a border of one cell (which
+        is not), flattened."""
+        if self._near_valid is None:
+            from scipy import ndimage
+
+            near = ndimage.binary_dilation(self.valid, structure=np.ones((3, 3), dtype=bool))
+            self._near_valid = np.pad(near, 1).ravel()
+        return self._near_valid
+
+
+#: :class:`_SheetCache` per label array (keyed by id, dropped with the array).
+_SHEET_CACHES: dict[int, tuple[weakref.ref[NDArray[np.int8]], _SheetCache]] = {}
+_SHEET_CACHES_LOCK = threading.Lock()
+
+
+def _sheet_cache(label: NDArray[np.int8]) -> _SheetCache:
+    """The :class:`_SheetCache` of a sheet's label array (built on first use; rebuilt if the
+    array was changed in place since)."""
+    key = id(label)
+    with _SHEET_CACHES_LOCK:
+        hit = _SHEET_CACHES.get(key)
+    if hit is not None and hit[0]() is label and np.array_equal(hit[1].label, label):
+        return hit[1]
+    entry = _SheetCache(label)
+
+    def drop(ref: weakref.ref[NDArray[np.int8]], key: int = key) -> None:
+        with _SHEET_CACHES_LOCK:
+            if _SHEET_CACHES.get(key, (None,))[0] is ref:
+                del _SHEET_CACHES[key]
+
+    with _SHEET_CACHES_LOCK:
+        _SHEET_CACHES[key] = (weakref.ref(label, drop), entry)
+    return entry
 
 
 class _Problem:
@@ -977,6 +1268,7 @@ class _Problem:
         smooth: bool,
         connectivity: int,
         workers: int | None,
+        backend: str,
     ) -> None:
         self.scene = scene
         self.tol = tol
@@ -994,7 +1286,6 @@ class _Problem:
                 f"connectivity must be one of {', '.join(map(str, MOVES))}, got {connectivity!r}"
             )
         self.connectivity = int(connectivity)
-        self._near_valid: NDArray[np.bool_] | None = None
         self.constraints = {
             k: v
             for k, v in ((k, _check_limit(v, k)) for k, v in constraints.items())
@@ -1004,7 +1295,9 @@ class _Problem:
         goal = _as_point(goal_deg, "goal_deg")
 
         if maps is None:
-            maps = compute_maps(scene, grid=grid, mu=self.mu, tol=tol, workers=workers)
+            maps = compute_maps(
+                scene, grid=grid, mu=self.mu, tol=tol, workers=workers, backend=backend
+            )
         else:
             if maps.scene_name != scene.name:
                 raise ConfigurationError(
@@ -1013,6 +1306,8 @@ class _Problem:
             if grid is not None and maps.shape != (int(grid), int(grid)):
                 raise ConfigurationError(f"grid={grid} does not match the maps' grid {maps.shape}")
         self.maps = maps
+        n1, n2 = maps.shape
+        self.engine = _Engine(scene, _resolve_backend(backend, scene, n1 * n2), mu=self.mu, tol=tol)
         self.t1 = np.asarray(maps.theta1_deg, dtype=np.float64)
         self.t2 = np.asarray(maps.theta2_deg, dtype=np.float64)
         steps = []
@@ -1026,7 +1321,8 @@ class _Problem:
         self.start = self._wrap_into_window(start, "start")
         self.goal = self._wrap_into_window(goal, "goal")
         self.sheet = self._choose_sheet(sheet)
-        valid_cells = np.argwhere(self.maps.sheets[self.sheet].valid).astype(np.int64)
+        self.cache = _sheet_cache(self.maps.sheets[self.sheet].label)
+        valid_cells = self.cache.cells
         self.start_cell = valid_cells[self._nearest_cell(self.start, valid_cells)]
         self.goal_cell = valid_cells[self._nearest_cell(self.goal, valid_cells)]
         self._graph_built = False  # built when an objective first needs it
@@ -1045,11 +1341,10 @@ class _Problem:
             )
         return out
 
-    def _valid_on(self, theta: Array) -> list[str]:
-        th = np.radians(theta)
-        return [
-            s for s in SHEETS if int(grasp_labels(self.scene, th, sheet=s, tol=self.tol)) == VALID
-        ]
+    def _valid_ends(self, sheets: Sequence[str]) -> dict[str, NDArray[np.bool_]]:
+        """Per sheet: whether start and goal are valid grasps on it, shape (2,)."""
+        ends = np.radians(np.stack([self.start, self.goal]))
+        return {s: self.engine.labels(ends, s) == VALID for s in sheets}
 
     def _nearest_valid(self, theta: Array, sheets: Sequence[str]) -> str:
         best: tuple[float, str, Array] | None = None
@@ -1075,8 +1370,13 @@ class _Problem:
         )
 
     def _choose_sheet(self, sheet: str | None) -> str:
-        s_ok = self._valid_on(self.start)
-        g_ok = self._valid_on(self.goal)
+        first = SHEETS[0] if sheet is None else check_sheet(sheet)
+        valid = self._valid_ends([first])
+        if valid[first].all():  # the usual case: the sheet looked at first is the answer
+            return first
+        valid.update(self._valid_ends([s for s in SHEETS if s != first]))
+        s_ok = [s for s in SHEETS if valid[s][0]]
+        g_ok = [s for s in SHEETS if valid[s][1]]
         if sheet is not None:
             sh = check_sheet(sheet)
             for name, th, ok in (("start", self.start, s_ok), ("goal", self.goal, g_ok)):
@@ -1109,38 +1409,12 @@ class _Problem:
         return int(np.argmin(d2))
 
     def _build_graph(self) -> None:
-        from scipy.sparse import csr_array
-        from scipy.sparse.csgraph import connected_components
-
-        valid = np.asarray(self.maps.sheets[self.sheet].valid, dtype=bool)
-        n1, n2 = valid.shape
-        ids = np.full(valid.shape, -1, dtype=np.int64)
-        cells = np.argwhere(valid).astype(np.int64)
-        ids[cells[:, 0], cells[:, 1]] = np.arange(cells.shape[0])
-        moves_i = MOVES[self.connectivity]
-        src_l, dst_l, dir_l = [], [], []
-        for d, (di, dj) in enumerate(moves_i):  # a loop over the 8 or 16 moves
-            ok = _shifted(valid, 0, 0, di, dj) & _shifted(valid, di, dj, di, dj)
-            if max(abs(di), abs(dj)) == 2:
-                # a knight move passes half-way between two cells: both must be valid
-                if abs(di) == 2:
-                    h1, h2 = (di // 2, 0), (di // 2, dj)
-                else:
-                    h1, h2 = (0, dj // 2), (di, dj // 2)
-                ok &= _shifted(valid, *h1, di, dj) & _shifted(valid, *h2, di, dj)
-            ii, jj = np.nonzero(ok)
-            ii, jj = ii + max(-di, 0), jj + max(-dj, 0)
-            src_l.append(ids[ii, jj])
-            dst_l.append(ids[ii + di, jj + dj])
-            dir_l.append(np.full(ii.size, d, dtype=np.int64))
-        src, dst, dirs = np.concatenate(src_l), np.concatenate(dst_l), np.concatenate(dir_l)
+        cache = self.cache
+        n1, n2 = cache.valid.shape
+        cells = cache.cells
         s_node = self._nearest_cell(self.start, cells)
         g_node = self._nearest_cell(self.goal, cells)
-        n_all = cells.shape[0]
-        # components of the valid region as region_summary counts them: 8-connected
-        king = dirs < len(MOVES_8)
-        adj = csr_array((np.ones(int(king.sum())), (src[king], dst[king])), shape=(n_all, n_all))
-        ncomp, comp = connected_components(adj, directed=False)
+        comp, ncomp = cache.components
         if comp[s_node] != comp[g_node]:
             size_s = int((comp == comp[s_node]).sum())
             size_g = int((comp == comp[g_node]).sum())
@@ -1154,43 +1428,87 @@ class _Problem:
         keep = comp == comp[s_node]
         new_id = np.cumsum(keep) - 1
         self.cells = cells[keep]
-        emask = keep[src] & keep[dst]
-        src, dst, dirs = new_id[src[emask]], new_id[dst[emask]], dirs[emask]
         self.s_node, self.g_node = int(new_id[s_node]), int(new_id[g_node])
         n = self.cells.shape[0]
+        src, dst, dirs = self._edges(keep, new_id)
 
+        moves_i = MOVES[self.connectivity]
         moves = np.array(moves_i, dtype=np.float64) * self.step  # (m, 2) degrees
         move_len = np.hypot(moves[:, 0], moves[:, 1])
-        self.nominal = unit_joint_velocity(self.scene, None)
         if self.direction == "move":
             dir_vectors = moves / move_len[:, None]
             col = dirs
         else:
-            dir_vectors = self.nominal[None, :]
+            dir_vectors = unit_joint_velocity(self.scene, None)[None, :]
             col = np.zeros_like(dirs)
         theta = np.radians(np.stack([self.t1[self.cells[:, 0]], self.t2[self.cells[:, 1]]], -1))
-        v = _node_values(
-            self.scene, theta, dir_vectors, sheet=self.sheet, mu=self.mu, tol=self.tol,
-            workers=None,
-        )  # fmt: skip
-        mu_a, mu_b = v.mu_max[col, src], v.mu_max[col, dst]
+        v = self.engine.node_values(theta, dir_vectors, sheet=self.sheet, workers=None)
+        m = dir_vectors.shape[0]
+        at_src, at_dst = src * m + col, dst * m + col  # flat indices into the (n, m) values
+        other = np.empty(src.size)  # the far end's values, one attribute after the other
+
+        def edge_values(values: Array, worse: Any) -> Array:
+            """Per edge, the worse of its two end values (``worse``: np.minimum/maximum)."""
+            out = values.ravel().take(at_src)
+            return np.asarray(worse(out, values.ravel().take(at_dst, out=other), out=out))
+
+        mu_a, mu_b = v.mu_max.ravel().take(at_src), v.mu_max.ravel().take(at_dst)
         with np.errstate(divide="ignore"):
-            mean_inv = 0.5 * (1.0 / mu_a + 1.0 / mu_b)
-        self.graph = route_graph(
+            mean_inv = np.divide(1.0, mu_a)
+            mean_inv += np.divide(1.0, mu_b, out=other)
+        mean_inv *= 0.5  # 0.5 * (1 / mu_a + 1 / mu_b)
+        self.graph = _sorted_graph(
             n,
             src,
             dst,
-            length=move_len[dirs],
-            mu_max=np.minimum(mu_a, mu_b),
-            velocity_margin_deg=np.minimum(v.margin[col, src], v.margin[col, dst]),
-            max_normal_force=np.maximum(v.force[col, src], v.force[col, dst]),
-            max_abs_joint_torque=np.maximum(v.torque[col, src], v.torque[col, dst]),
-            mean_inverse_mu=mean_inv,
+            {
+                "length": move_len[dirs],
+                "mu_max": np.minimum(mu_a, mu_b, out=mu_a),
+                "velocity_margin_deg": edge_values(v.margin, np.minimum),
+                "max_normal_force": edge_values(v.force, np.maximum),
+                "max_abs_joint_torque": edge_values(v.torque, np.maximum),
+                "mean_inverse_mu": mean_inv,
+            },
         )
+        self.adj = _Adjacency(self.graph)
         allowed = np.ones(self.graph.n_edges, dtype=bool)
         for name, limit in self.constraints.items():
             allowed &= self._satisfies(name, limit)
         self.allowed = allowed
+
+    def _edges(self, keep: NDArray[np.bool_], new_id: IntArray) -> tuple[IntArray, ...]:
+        """The moves between the kept valid cells (:attr:`cells`, node numbers ``new_id``),
+        sorted by (src, dst): (src, dst, index of the move in MOVES[connectivity])."""
+        ids, valid = self.cache.padded
+        width = self.cache.valid.shape[1] + 2 * _PAD
+        base = (self.cells[:, 0] + _PAD) * width + (self.cells[:, 1] + _PAD)
+        moves_i = MOVES[self.connectivity]
+        # moves in lexicographic (di, dj) order: then, as node numbers follow the row-major
+        # order of the cells, every cell's targets come out in increasing node order
+        order = sorted(range(len(moves_i)), key=lambda d: moves_i[d])
+        targets = np.empty((base.size, len(order)), dtype=np.int64)
+        for c, d in enumerate(order):  # a loop over the 8 or 16 moves
+            di, dj = moves_i[d]
+            t = ids.take(base + (di * width + dj))  # -1: not a valid cell
+            ok = t >= 0
+            t = np.where(ok, t, 0)
+            ok &= keep.take(t)  # the same component
+            if max(abs(di), abs(dj)) == 2:
+                # a knight move passes half-way between two cells: both must be valid
+                if abs(di) == 2:
+                    h1, h2 = (di // 2, 0), (di // 2, dj)
+                else:
+                    h1, h2 = (0, dj // 2), (di, dj // 2)
+                for hi, hj in (h1, h2):
+                    ok &= valid.take(base + (hi * width + hj))
+            targets[:, c] = np.where(ok, new_id.take(t), -1)
+        has = targets >= 0
+        src, c_idx = np.nonzero(has)
+        return (
+            np.asarray(src, dtype=np.int64),
+            targets[has],
+            np.asarray(order, dtype=np.int64).take(c_idx),
+        )
 
     def _satisfies(self, name: str, limit: float) -> NDArray[np.bool_]:
         attribute, sign, _, _ = CONSTRAINTS[name]
@@ -1204,11 +1522,11 @@ class _Problem:
         everything = np.ones(self.graph.n_edges, dtype=bool)
         parts = []
         for name, limit in self.constraints.items():
-            if _reachable(self.graph, self._satisfies(name, limit), s, g):
+            if _reachable(self.adj, self._satisfies(name, limit), s, g):
                 continue
             attribute, sign, option, what = CONSTRAINTS[name]
             key = _bottleneck_key(self.graph, attribute, sign)
-            best = sign * _best_bottleneck(self.graph, key, everything, s, g)
+            best = sign * _best_bottleneck(self.adj, key, everything, s, g)
             rel = ">=" if sign > 0 else "<="
             parts.append(
                 f"constraint {name} ({option}) {rel} {limit:g} makes the goal unreachable: "
@@ -1234,7 +1552,7 @@ class _Problem:
         Returns (samples, bad waypoint mask (k,), bad segment-interior mask (k - 1,))."""
         k, s = th.shape[0], self.samples
         if k == 1:
-            ok = grasp_labels(self.scene, np.radians(th), sheet=self.sheet, tol=self.tol) == VALID
+            ok = self.engine.labels(np.radians(th), self.sheet) == VALID
             return 1, ~ok, np.zeros(0, dtype=bool)
         delta = np.diff(th, axis=0)
         cells = np.abs(delta) / self.step
@@ -1245,7 +1563,7 @@ class _Problem:
         first = np.concatenate([[0], np.cumsum(per)[:-1]])
         t = (np.arange(seg.size) - first[seg]) / per[seg]
         pts = np.concatenate([th[seg] + t[:, None] * delta[seg], th[-1:]], axis=0)
-        ok = grasp_labels(self.scene, np.radians(pts), sheet=self.sheet, tol=self.tol) == VALID
+        ok = self.engine.labels(np.radians(pts), self.sheet) == VALID
         bad_pt = np.concatenate([~ok[first], ~ok[-1:]])
         interior = np.ones(seg.size, dtype=bool)
         interior[first] = False
@@ -1262,59 +1580,81 @@ class _Problem:
     def _on_valid_cells(self, pts: Array) -> NDArray[np.bool_]:
         """Cheap pre-check, shape pts.shape[:-1]: the point's nearest grid cell is valid or
         next to a valid one (so that points just inside the region's edge pass)."""
-        if self._near_valid is None:
-            from scipy import ndimage
-
-            self._near_valid = ndimage.binary_dilation(
-                self.maps.sheets[self.sheet].valid, structure=np.ones((3, 3), dtype=bool)
-            )
-        valid = self._near_valid
+        near = self.cache.near_valid_padded  # a border of False cells all round
+        n1, n2 = self.cache.valid.shape
         t0 = np.array([self.t1[0], self.t2[0]])
         idx = np.rint((pts - t0) / self.step).astype(np.int64)
-        inside = np.all((idx >= 0) & (idx < np.array(valid.shape)), axis=-1)
-        idx = np.where(inside[..., None], idx, 0)
-        return np.asarray(inside & valid[idx[..., 0], idx[..., 1]])
+        # off the grid: onto the border
+        i = np.clip(idx[..., 0], -1, n1)
+        j = np.clip(idx[..., 1], -1, n2)
+        return np.asarray(near.take((i + 1) * (n2 + 2) + (j + 1)))
 
     def _segment_costs(self, th: Array) -> Array:
         """Per segment of a polyline: its integral of 1/mu_max (trapezoid, own direction)."""
         a, b = th[:-1], th[1:]
         w = np.radians(b - a) if self.direction == "move" else None
-        ends = analyse(
-            self.scene,
-            np.radians(np.stack([a, b])),
-            sheet=self.sheet,
-            mu=self.mu,
-            joint_velocity=None if w is None else np.stack([w, w]),
-            tol=self.tol,
+        ends = self.engine.analyse(
+            np.radians(np.stack([a, b])), None if w is None else np.stack([w, w]), self.sheet
         )
         with np.errstate(divide="ignore"):
             inv = 1.0 / ends.mu_max
         return np.asarray(np.hypot(*(b - a).T) * 0.5 * (inv[0] + inv[1]))
 
+    def _substeps(self, length: Array) -> IntArray:
+        """Sub-steps of straight pieces of these lengths (degrees): ceil(length / grid step),
+        at least 1 (the waypoints of :meth:`_piece`)."""
+        h = float(self.step.min())
+        return np.maximum(1, np.ceil(length / h * (1.0 - SHORTCUT_ROUNDING))).astype(np.int64)
+
     def _pieces_ok(
-        self, objective: str, a: Array, b: Array, bound: float, old_cost: Array
+        self,
+        objective: str,
+        a: Array,
+        b: Array,
+        bound: float,
+        old_cost: Array,
+        *,
+        substeps: IntArray | None = None,
+        labels: bool = True,
     ) -> NDArray[np.bool_]:
         """For m straight pieces a[p] -> b[p] (degrees, (m, 2)), whether each may replace
         the path between its ends: valid everywhere (dense check), every constraint met at
         its waypoints (for its own direction) and the objective not worse than ``bound``
         (bottleneck) or ``old_cost[p]`` (the replaced part's integral of 1/mu_max).
-        One batched evaluation, cheapest tests first."""
-        h = float(self.step.min())
-        length = np.hypot(*(b - a).T)
-        n = max(1, math.ceil(float(length.max()) / h * (1.0 - SHORTCUT_ROUNDING)))
-        t = np.arange(n + 1) / n
-        pts = a[:, None, :] + t[None, :, None] * (b - a)[:, None, :]  # (m, n + 1, 2)
-        td = np.arange(n * self.samples + 1) / (n * self.samples)
-        dense = a[:, None, :] + td[None, :, None] * (b - a)[:, None, :]
-        ok: NDArray[np.bool_] = np.asarray(self._on_valid_cells(dense).all(axis=1))
+
+        Piece p is cut into ``substeps[p]`` equal sub-steps (default: its own,
+        :meth:`_substeps`): its waypoints, where the mechanics are evaluated, and
+        ``samples`` dense points per sub-step. Every piece's answer depends on its own
+        ends and sub-steps only, so one call on many pieces answers exactly as one call
+        per piece would. One batched evaluation, cheapest tests first; ``labels=False``
+        leaves out the dense label check (the caller checks densely itself).
+        """
+        m = a.shape[0]
+        d = b - a
+        length = np.hypot(*d.T)
+        n = self._substeps(length) if substeps is None else np.asarray(substeps, np.int64)
+
+        def points(per: IntArray) -> tuple[IntArray, Array]:
+            """Piece of each point and the points a + (q / per) (b - a), q = 0 .. per."""
+            piece = np.repeat(np.arange(m), per + 1)
+            first = np.concatenate([[0], np.cumsum(per + 1)[:-1]])
+            t = (np.arange(piece.size) - first[piece]) / per[piece]
+            return piece, a[piece] + t[:, None] * d[piece]
+
+        def all_of(good: NDArray[np.bool_], piece: IntArray) -> NDArray[np.bool_]:
+            """Per piece: every one of its points is good."""
+            return np.asarray(np.bincount(piece[~good], minlength=m) == 0)
+
+        dense_piece, dense = points(n * self.samples)
+        ok = all_of(self._on_valid_cells(dense), dense_piece)
         if not ok.any():
             return ok
         if objective != "length" or self.constraints:
-            w = np.radians(b - a)[:, None, :] if self.direction == "move" else None
-            r = analyse(
-                self.scene, np.radians(pts), sheet=self.sheet, mu=self.mu, joint_velocity=w,
-                tol=self.tol,
-            )  # fmt: skip
+            piece, pts = points(n)
+            sel = ok[piece]
+            piece, pts = piece[sel], pts[sel]
+            w = np.radians(d)[piece] if self.direction == "move" else None
+            r = self.engine.analyse(np.radians(pts), w, self.sheet)
             values = {
                 "mu_max": r.mu_max,
                 "velocity_margin_deg": r.velocity_margin_deg,
@@ -1323,48 +1663,123 @@ class _Problem:
             }
             for name, limit in self.constraints.items():
                 attribute, sign, _, _ = CONSTRAINTS[name]
-                ok = ok & np.all(sign * values[attribute] >= sign * limit, axis=1)
+                ok = ok & all_of(sign * values[attribute] >= sign * limit, piece)
             if objective in BOTTLENECK_OBJECTIVES:
                 attribute, sign = BOTTLENECK_OBJECTIVES[objective]
-                ok = ok & np.all(sign * values[attribute] >= sign * bound, axis=1)
+                ok = ok & all_of(sign * values[attribute] >= sign * bound, piece)
             elif objective == "mean-mu":
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    inv = 1.0 / r.mu_max
-                    new = length / n * 0.5 * (inv[:, :-1] + inv[:, 1:]).sum(axis=1)
-                ok = ok & (new <= old_cost)
+                ok = ok & (self._integral_inverse_mu(r.mu_max, piece, n, length, m) <= old_cost)
             if not ok.any():
                 return ok
-        lab = grasp_labels(self.scene, np.radians(dense[ok]), sheet=self.sheet, tol=self.tol)
-        out = ok.copy()
-        out[ok] = np.all(lab == VALID, axis=1)
+        if not labels:
+            return ok
+        sel = ok[dense_piece]
+        lab = self.engine.labels(np.radians(dense[sel]), self.sheet)
+        return ok & all_of(lab == VALID, dense_piece[sel])
+
+    @staticmethod
+    def _integral_inverse_mu(
+        mu_max: Array, piece: IntArray, n: IntArray, length: Array, m: int
+    ) -> Array:
+        """Per piece (m; inf where not evaluated): the trapezoid integral of 1/mu_max over
+        its n + 1 waypoints (``mu_max`` of the evaluated pieces' waypoints, in order),
+        summed as NumPy sums the rows of an array (pieces of one length in one block)."""
+        out = np.full(m, np.inf)
+        if piece.size == 0:
+            return out
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inv = 1.0 / mu_max
+            starts = np.flatnonzero(np.concatenate([[True], piece[1:] != piece[:-1]]))
+            pieces = piece[starts]
+            for per in np.unique(n[pieces]):  # a loop over the distinct sub-step counts
+                sel = n[pieces] == per
+                idx = starts[sel][:, None] + np.arange(per + 1)
+                v = inv[idx]
+                out[pieces[sel]] = (
+                    length[pieces[sel]] / per * 0.5 * (v[:, :-1] + v[:, 1:]).sum(axis=1)
+                )
         return out
 
     def _shortcut(self, objective: str, th: Array, bound: float) -> Array:
         """Shorten a verified polyline with straight pieces that keep it valid, keep every
         constraint and do not worsen the objective (greedy: the goal if it is reachable
         from the start in a straight line, else from each kept waypoint the farthest
-        waypoint found by galloping and bisection; the caller verifies the result again)."""
+        waypoint found by galloping and bisection; the caller verifies the result again).
+
+        The pieces the search may test next (the rest of the gallop, a few levels of the
+        bisection) are tested together in one batched call when one is first needed:
+        every answer is that of the piece alone, so the search takes the same steps.
+        """
         k = th.shape[0]
         cost = np.zeros(k)
         if objective == "mean-mu":
             cost[1:] = np.cumsum(self._segment_costs(th))
+        h = float(self.step.min())
+        known: dict[int, bool] = {}  # answers for pieces from the current waypoint i
 
-        def ok(i: int, j: int) -> bool:
-            one = self._pieces_ok(
-                objective, th[i : i + 1], th[j : j + 1], bound, cost[j : j + 1] - cost[i]
+        def steps(i: int, j: int) -> float:
+            return float(np.hypot(*(th[j] - th[i]))) / h
+
+        def test(i: int, js: Sequence[int]) -> None:
+            new = [j for j in dict.fromkeys(js) if j not in known]
+            jj = np.asarray(new, dtype=np.int64)
+            good = self._pieces_ok(
+                objective, th[np.full(jj.size, i)], th[jj], bound, cost[jj] - cost[i]
             )
-            return bool(one[0])
+            known.update(zip(new, good.tolist(), strict=True))
 
-        if ok(0, k - 1):  # the straight segment from start to goal
+        def within_budget(i: int, js: list[int]) -> list[int]:
+            """The first of ``js`` and as many more as SHORTCUT_PREFETCH_STEPS allows."""
+            out: list[int] = []
+            total = 0.0
+            for j in js:
+                total += steps(i, j)
+                if out and total > SHORTCUT_PREFETCH_STEPS:
+                    break
+                out.append(j)
+            return out
+
+        def bisection(lo: int, hi: int, depth: int) -> list[int]:
+            """The candidates bisection of (lo, hi] tests in its next ``depth`` steps."""
+            if depth == 0 or lo >= hi:
+                return []
+            mid = (lo + hi + 1) // 2
+            return [mid, *bisection(mid, hi, depth - 1), *bisection(lo, mid - 1, depth - 1)]
+
+        def ok(i: int, j: int, lo: int, hi: int, gallop: bool) -> bool:
+            if j not in known:
+                if gallop:  # the rest of the gallop, then the first bisection it would need
+                    chain, c = [], lo
+                    while c < hi:
+                        c = min(i + 2 * (c - i), hi)
+                        chain.append(c)
+                    js = [*chain, *bisection(lo, chain[0] - 1, SHORTCUT_PREFETCH_DEPTH)]
+                else:
+                    js = bisection(lo, hi, SHORTCUT_PREFETCH_DEPTH)
+                test(i, within_budget(i, [j, *js]))
+            return known[j]
+
+        test(0, [k - 1])
+        if known[k - 1]:  # the straight segment from start to goal
             return self._piece(th[0], th[-1])
-        # how far each waypoint reaches within SHORTCUT_LOOKAHEAD waypoints: one batched test
+        # how far each waypoint reaches within SHORTCUT_LOOKAHEAD waypoints: the pieces that
+        # skip up to that many waypoints, all with the sub-steps of the longest of them,
+        # tested farthest first, each shorter one only where no longer one was good
         look = min(SHORTCUT_LOOKAHEAD, k - 1)
         reach = np.ones(k, dtype=np.int64)
         if look >= 2:
             ii = np.concatenate([np.arange(k - m) for m in range(2, look + 1)])
             jj = np.concatenate([np.arange(m, k) for m in range(2, look + 1)])
-            good = self._pieces_ok(objective, th[ii], th[jj], bound, cost[jj] - cost[ii])
-            np.maximum.at(reach, ii[good], (jj - ii)[good])
+            n = self._substeps(np.hypot(*(th[jj] - th[ii]).T).max(keepdims=True))
+            for m in range(look, 1, -1):  # a loop over the 2-4 lengths
+                i_m = np.flatnonzero(reach[: k - m] == 1)
+                if i_m.size == 0:
+                    continue
+                good = self._pieces_ok(
+                    objective, th[i_m], th[i_m + m], bound, cost[i_m + m] - cost[i_m],
+                    substeps=np.broadcast_to(n, i_m.shape),
+                )  # fmt: skip
+                reach[i_m[good]] = m
         pieces = [th[:1]]
         i = 0
         while i < k - 1:  # a loop over the pieces of the shortened path
@@ -1373,18 +1788,19 @@ class _Problem:
                 hi = k - 1  # reachable: lo; not known beyond hi
                 while lo < hi:  # gallop (double the reach), then bisect
                     cand = min(i + 2 * (lo - i), hi)
-                    if ok(i, cand):
+                    if ok(i, cand, lo, hi, gallop=True):
                         lo = cand
                         continue
                     hi = cand - 1
                     while lo < hi:
                         mid = (lo + hi + 1) // 2
-                        if ok(i, mid):
+                        if ok(i, mid, lo, hi, gallop=False):
                             lo = mid
                         else:
                             hi = mid - 1
             pieces.append(th[i + 1 : i + 2] if lo == i + 1 else self._piece(th[i], th[lo])[1:])
             i = lo
+            known.clear()
         return np.concatenate(pieces, axis=0)
 
     def _straight(self, objective: str) -> Path | None:
@@ -1396,11 +1812,12 @@ class _Problem:
         b = np.array([self.t1[self.goal_cell[0]], self.t2[self.goal_cell[1]]])
         if np.array_equal(a, b):
             return None
-        if not self._pieces_ok("length", a[None], b[None], math.inf, np.zeros(1))[0]:
+        # cheap tests and constraints first; the dense check is the path's verification
+        if not self._pieces_ok("length", a[None], b[None], math.inf, np.zeros(1), labels=False)[0]:
             return None
         th = self._piece(a, b)
         samples, bad_pt, bad_seg = self._verify(th)
-        if bad_pt.any() or bad_seg.any():  # cannot happen: the piece was just checked
+        if bad_pt.any() or bad_seg.any():
             return None
         return self._make_path(objective, th, samples, 0)
 
@@ -1413,13 +1830,13 @@ class _Problem:
             self._build_graph()
             self._graph_built = True
         s, g = self.s_node, self.g_node
-        if not _reachable(self.graph, self.allowed, s, g):
+        if not _reachable(self.adj, self.allowed, s, g):
             raise self._constraint_error()
         allowed = self.allowed.copy()
         replans = 0
         while True:
             try:
-                route = best_route(self.graph, objective, s, g, allowed=allowed)
+                route = _best_route(self.adj, objective, s, g, allowed=allowed)
             except NoPathError as exc:
                 if replans == 0:
                     raise PlanningError(
@@ -1468,14 +1885,7 @@ class _Problem:
             replans += 1
 
     def _make_path(self, objective: str, th_deg: Array, samples: int, replans: int) -> Path:
-        m = path_measures(
-            self.scene,
-            th_deg,
-            sheet=self.sheet,
-            mu=self.mu,
-            direction=self.direction,
-            tol=self.tol,
-        )
+        m = _measures(self.engine, th_deg, sheet=self.sheet, direction=self.direction)
         t0 = np.array([self.t1[0], self.t2[0]])
         cells = np.rint((th_deg - t0) / self.step).astype(np.int64)
         return Path(
@@ -1518,6 +1928,7 @@ def plan_paths(
     max_replans: int = MAX_REPLANS,
     smooth: bool = True,
     connectivity: int = DEFAULT_CONNECTIVITY,
+    backend: str = "auto",
 ) -> dict[str, Path]:
     """Plan with several objectives, sharing the graph and the direction-aware mechanics.
 
@@ -1548,6 +1959,7 @@ def plan_paths(
         smooth=smooth,
         connectivity=connectivity,
         workers=None,
+        backend=backend,
     )
     return {o: problem.solve(o) for o in objs}
 
@@ -1572,6 +1984,7 @@ def plan_path(
     max_replans: int = MAX_REPLANS,
     smooth: bool = True,
     connectivity: int = DEFAULT_CONNECTIVITY,
+    backend: str = "auto",
 ) -> Path:
     """An optimal joint trajectory from ``start_deg`` to ``goal_deg`` in one sheet's valid region.
 
@@ -1609,6 +2022,14 @@ def plan_path(
         Moves of the grid graph: to the 8 neighbours, or (default) also the 8 knight
         moves (2, 1), ..., which give 16 directions of motion (a knight move needs the
         two cells it passes between to be valid too).
+    backend : {"auto", "numpy", "compiled"}
+        The closed-form engine of the plan (and of the maps it computes when ``maps`` is
+        None), chosen as :func:`~dexplan.maps.compute_maps` chooses: "numpy" is the
+        reference; "compiled" the numba kernel of :mod:`dexplan._kernel` (same formulas,
+        results equal to rounding, so plans equal up to floating-point ties; raises
+        ConfigurationError without numba); "auto" (default) takes "compiled" for maps of
+        at least :data:`~dexplan.maps.AUTO_COMPILED_MIN_POINTS` grid points when numba
+        is installed.
 
     Returns
     -------
@@ -1644,5 +2065,6 @@ def plan_path(
         max_replans=max_replans,
         smooth=smooth,
         connectivity=connectivity,
+        backend=backend,
     )
     return paths[objective]
