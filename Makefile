@@ -31,7 +31,7 @@ typecheck: $(TSTAMP)
 	$(BIN)/mypy
 
 unit: $(TSTAMP)
-	$(BIN)/python -m pytest -q -m "not slow"
+	$(BIN)/python -m pytest -q -m "not slow" -n auto
 
 # The longer MuJoCo brackets (CI runs them after make test).
 test-slow: $(TSTAMP)

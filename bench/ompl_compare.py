@@ -80,16 +80,23 @@ def measure(scene: Scene, th: NDArray[np.float64], step: float) -> dict[str, Any
     }
 
 
-def run_dexplan(scene: Scene, grid: int, repeats: int, step: float) -> dict[str, Any]:
+def run_dexplan(scene: Scene, grid: int, repeats: int, step: float, backend: str) -> dict[str, Any]:
     t0 = time.perf_counter()
-    maps = compute_maps(scene, grid=grid)
+    maps = compute_maps(scene, grid=grid, backend=backend)
     t_maps = time.perf_counter() - t0
-    out: dict[str, Any] = {"grid": grid, "maps_time_s": t_maps, "objectives": {}}
+    out: dict[str, Any] = {
+        "grid": grid,
+        "backend": backend,
+        "maps_time_s": t_maps,
+        "objectives": {},
+    }
     for objective in ("length", "mu"):
         times = []
         for _ in range(repeats):
             t0 = time.perf_counter()
-            p = plan_path(scene, maps, start_deg=START, goal_deg=GOAL, objective=objective)
+            p = plan_path(
+                scene, maps, start_deg=START, goal_deg=GOAL, objective=objective, backend=backend
+            )
             times.append(time.perf_counter() - t0)
         res = measure(scene, np.asarray(p.theta_deg), step)
         res.update(
@@ -282,11 +289,18 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--resolution-deg", type=float, default=0.25, help="OMPL motion checks")
     ap.add_argument("--measure-step-deg", type=float, default=0.025, help="dense measure")
+    ap.add_argument(
+        "--backend",
+        choices=["auto", "numpy", "compiled"],
+        default="compiled",
+        help="dexplan's engine (default compiled: both planners run warm in one process, so "
+        "loading numba, which 'auto' avoids for one small plan, is not part of either time)",
+    )
     ap.add_argument("--out", default=str(RESULTS))
     args = ap.parse_args(argv)
 
     scene = default_scene()
-    dex = run_dexplan(scene, args.grid, 3, args.measure_step_deg)
+    dex = run_dexplan(scene, args.grid, 3, args.measure_step_deg, args.backend)
     runs: list[dict[str, Any]] = []
     jobs = [("length", p) for p in args.planners] + [("mu", p) for p in args.mu_planners]
     for objective, planner in jobs:

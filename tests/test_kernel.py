@@ -49,6 +49,13 @@ RTOL = 1e-9
 MISMATCH_FRACTION = 1e-4
 #: Absolute agreement of v = 1 / mu_max (v is of order 0.1-10 where it means something).
 V_ATOL = 1e-12
+#: Floats are compared where the object sits within this distance of the origin (the scenes
+#: here are of size ~1-10). Farther out two contact lines are nearly parallel (a grid point
+#: exactly on a degenerate joint angle of a scene tilted by 1e-9 puts the object ~1e9 away,
+#: on no link, label 1): forces and torques reach 1e9-1e18 and lose digits in proportion,
+#: and the friction polynomial's coefficients cancel at ~1e18, so that both engines return
+#: rounding noise for mu_max, e.g. 0.58 against 0.41 (cases hypothesis found).
+FAR_POSE = 1e6
 
 HYPO = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
@@ -100,7 +107,8 @@ def assert_maps_match(got: MapSet, ref: MapSet) -> None:
             assert _near_boundary(r.label, g.label, i, j) or _near_boundary(r_solv, g_solv, i, j), (
                 f"sheet {sheet}: label mismatch at {(i, j)} away from any boundary"
             )
-        keep = ~bad
+        near = ~(np.hypot(r.pose[..., 0], r.pose[..., 1]) > FAR_POSE)  # NaN: no pose, kept
+        keep = ~bad & near
         _assert_mu_max_match(g.mu_max[keep], r.mu_max[keep], f"sheet {sheet} mu_max")
         for name in FLOAT_FIELDS:
             if name == "mu_max":

@@ -224,11 +224,17 @@ BACKENDS = ("auto", "numpy", "compiled")
 #: stay bit-for-bit the reference's.
 AUTO_COMPILED_MIN_POINTS = 512 * 512
 
-#: dtype="auto" stores the float maps as float64 up to this many grid points (2048 x 2048,
-#: 1.35 GB for both sheets) and as float32 above it, so that a 4096 x 4096 map set needs
-#: ~2.7 GB instead of ~5.4 GB. float32 keeps 7 significant digits: more than any figure,
-#: summary or plan uses, and the labels (int8) are computed in float64 either way.
-FLOAT64_MAX_POINTS = 2048 * 2048
+#: dtype="auto" stores the float maps as float64 up to this many grid points (512 x 512,
+#: the scenes' usual grids of 301-401 included) and as float32 above it. float32 keeps 7
+#: significant digits (relative rounding <= 6e-8), far below what the grid itself resolves
+#: (on the default scene at 1024 x 1024, mu_max changes from one grid point to the next by
+#: 2e-3 relative at the median, 1e-4 at the 10th percentile), and more than any figure,
+#: summary or plan uses (region_summary is identical there to float64's); the
+#: labels (int8) are computed in float64 either way, and `dexplan point` and the planner
+#: evaluate in float64. It halves what a large map set writes and holds: ~169 MB instead of
+#: ~338 MB for 1024 x 1024 (writing maps.npz was most of `dexplan map --grid 1024`), ~2.7 GB
+#: instead of ~5.4 GB for 4096 x 4096. dtype="float64" keeps full precision at any size.
+FLOAT64_MAX_POINTS = 512 * 512
 
 #: GraspAnalysis fields stored in the maps as they are (the pose's phi becomes degrees).
 _FIELDS_AS_COMPUTED = (

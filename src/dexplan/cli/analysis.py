@@ -60,6 +60,13 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
     m.add_argument("--no-figures", action="store_true", help="write maps.npz and summary only")
     m.add_argument("--compress", action="store_true", help="compress maps.npz")
     m.add_argument(
+        "--dtype",
+        choices=["auto", "float64", "float32"],
+        default="auto",
+        help="storage of the float maps (default auto: float64 up to 512 x 512 points, "
+        "float32 above; everything is computed in float64)",
+    )
+    m.add_argument(
         "--backend",
         choices=["auto", "numpy", "compiled"],
         default="auto",
@@ -323,6 +330,7 @@ def run_map(args: argparse.Namespace) -> int:
             joint_velocity=args.velocity,
             progress=cb,
             backend=args.backend,
+            dtype=args.dtype,
         )
     finally:
         close()
