@@ -245,3 +245,32 @@ def test_written_files_have_ordinary_permissions(tmp_path: Path) -> None:
     os.umask(umask)
     assert p.stat().st_mode & 0o777 == 0o666 & ~umask
     assert p.read_text() == "hello"
+
+
+def test_each_command_is_registered_by_the_module_commands_names() -> None:
+    import argparse
+
+    from dexplan.cli import COMMANDS, build_parser
+
+    def choices(p: argparse.ArgumentParser) -> set[str]:
+        sub = next(a for a in p._actions if isinstance(a, argparse._SubParsersAction))
+        return set(sub.choices)
+
+    assert choices(build_parser()) == set(COMMANDS)
+    for command in COMMANDS:
+        assert command in choices(build_parser(command)), command
+
+
+def test_point_loads_neither_the_planner_nor_the_maps() -> None:
+    code = "\n".join(
+        [
+            "import contextlib, io, sys",
+            "import dexplan.cli",
+            "with contextlib.redirect_stdout(io.StringIO()):",
+            "    rc = dexplan.cli.main(['point', '--theta', '105', '75'])",
+            "heavy = ('dexplan.planning', 'dexplan.maps', 'dexplan.verify', 'matplotlib')",
+            "print(rc, [m for m in heavy if m in sys.modules])",
+        ]
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip().splitlines()[-1] == "0 []"

@@ -26,7 +26,7 @@ from typing import NoReturn
 
 from dexplan.errors import DexplanError
 
-__all__ = ["SUBCOMMANDS", "build_parser", "main"]
+__all__ = ["COMMANDS", "SUBCOMMANDS", "build_parser", "main"]
 
 #: Subcommand modules, in the order ``dexplan --help`` lists them.
 SUBCOMMANDS = (
@@ -38,6 +38,21 @@ SUBCOMMANDS = (
     "dexplan.cli.demo",
 )
 
+#: The module that registers each command. ``dexplan COMMAND ...`` imports only that one
+#: (``dexplan point`` then never loads the planner, the maps or the MuJoCo bridge: ~80 ms
+#: of its start-up); ``dexplan --help`` and anything else build the whole parser.
+COMMANDS = {
+    "scene": "dexplan.cli.scene_cmd",
+    "point": "dexplan.cli.analysis",
+    "map": "dexplan.cli.analysis",
+    "draw": "dexplan.cli.analysis",
+    "plan": "dexplan.cli.plan",
+    "explore": "dexplan.cli.explore",
+    "animate": "dexplan.cli.explore",
+    "verify": "dexplan.cli.verify",
+    "demo": "dexplan.cli.demo",
+}
+
 
 class _Parser(argparse.ArgumentParser):
     """An ArgumentParser whose usage errors are one line and exit code 2."""
@@ -46,8 +61,9 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The full ``dexplan`` argument parser."""
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The ``dexplan`` argument parser: the whole one, or with ``command`` (a key of
+    :data:`COMMANDS`) only the subcommands of the module that registers it."""
     from dexplan import __version__
 
     parser = _Parser(
@@ -66,7 +82,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
-    for name in SUBCOMMANDS:
+    for name in SUBCOMMANDS if command is None else (COMMANDS[command],):
         try:
             module = importlib.import_module(name)
         except ModuleNotFoundError as exc:  # a subcommand not written yet
@@ -79,8 +95,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit code (0 success, 2 bad input)."""
-    parser = build_parser()
-    args = parser.parse_args(list(sys.argv[1:] if argv is None else argv))
+    argv = list(sys.argv[1:] if argv is None else argv)
+    first = next((a for a in argv if not a.startswith("-")), None)
+    parser = build_parser(first if first in COMMANDS and argv[0] == first else None)
+    args = parser.parse_args(argv)
     try:
         return int(args.run(args))
     except DexplanError as exc:
