@@ -825,6 +825,11 @@ class _Mechanics:
     velocity_margin_deg: Array
     joint_torques: Array
 
+    @classmethod
+    def of(cls, r: Any) -> _Mechanics:
+        """The fields of a :class:`~dexplan.mechanics.GraspAnalysis` (or alike)."""
+        return cls(**{f.name: getattr(r, f.name) for f in fields(cls)})
+
 
 def _nworkers(workers: int | None) -> int:
     return min(os.cpu_count() or 1, 8) if workers is None else max(int(workers), 1)
@@ -862,15 +867,7 @@ class _Engine:
         ``w`` ((2,) or (..., 2), any length; None: the scene's nominal one)."""
         if self.kernel is None:
             r = analyse(self.scene, theta, sheet=sheet, mu=self.mu, joint_velocity=w, tol=self.tol)
-            return _Mechanics(
-                label=r.label,
-                pose=r.pose,
-                normal_forces=r.normal_forces,
-                tangential_forces=r.tangential_forces,
-                mu_max=r.mu_max,
-                velocity_margin_deg=r.velocity_margin_deg,
-                joint_torques=r.joint_torques,
-            )
+            return _Mechanics.of(r)
         t = np.asarray(theta, dtype=np.float64)
         u = unit_joint_velocity(self.scene, w)
         shape = np.broadcast_shapes(t.shape, u.shape)
@@ -881,19 +878,11 @@ class _Engine:
             sheet=SHEETS.index(check_sheet(sheet)),
         )
         batch = shape[:-1]
-
-        def f(name: str) -> NDArray[Any]:
-            a = d[name]
-            return np.asarray(a.reshape(batch + a.shape[1:]))
-
         return _Mechanics(
-            label=f("label"),
-            pose=f("pose"),
-            normal_forces=f("normal_forces"),
-            tangential_forces=f("tangential_forces"),
-            mu_max=f("mu_max"),
-            velocity_margin_deg=f("velocity_margin_deg"),
-            joint_torques=f("joint_torques"),
+            **{
+                f.name: np.asarray(d[f.name].reshape(batch + d[f.name].shape[1:]))
+                for f in fields(_Mechanics)
+            }
         )
 
     def analyse_twice(self, theta: Array, w_in: Array, w_out: Array, sheet: str) -> _Mechanics:
@@ -913,15 +902,7 @@ class _Engine:
         g2 = replace(g, **both)
         u = unit_joint_velocity(self.scene, w)
         r = analyse_geometry(self.scene, g2, mu=self.mu, w=u, tol=self.tol)
-        return _Mechanics(
-            label=r.label,
-            pose=r.pose,
-            normal_forces=r.normal_forces,
-            tangential_forces=r.tangential_forces,
-            mu_max=r.mu_max,
-            velocity_margin_deg=r.velocity_margin_deg,
-            joint_torques=r.joint_torques,
-        )
+        return _Mechanics.of(r)
 
     def node_values(
         self, theta: Array, directions: Array, *, sheet: str, workers: int | None
