@@ -163,6 +163,29 @@ def test_map_writes_npz_and_summary(capsys: pytest.CaptureFixture[str], tmp_path
     assert not list(out.glob(".*"))  # no temporary files left
 
 
+def test_map_dtype_chooses_the_storage(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    args = ("map", "--grid", "9", "--no-figures", "-q", "--backend", "numpy")
+    for dtype in ("float32", "float64", "auto"):
+        out = tmp_path / dtype
+        assert run(capsys, *args, "--dtype", dtype, "--out", str(out))[0] == 0
+        with np.load(out / "maps.npz") as z:
+            want = np.float32 if dtype == "float32" else np.float64  # auto: 81 points
+            assert z["mu_max_pos"].dtype == want and z["pose_neg"].dtype == want, dtype
+            assert z["label_pos"].dtype == np.int8
+    with (
+        np.load(tmp_path / "float32" / "maps.npz") as a,
+        np.load(tmp_path / "float64" / "maps.npz") as b,
+    ):
+        np.testing.assert_array_equal(
+            a["normal_forces_pos"], b["normal_forces_pos"].astype(np.float32)
+        )
+    with pytest.raises(SystemExit) as exc:  # a usage error: argparse exits
+        main([*args, "--dtype", "float16", "--out", str(tmp_path / "x")])
+    err = capsys.readouterr().err
+    assert exc.value.code == 2 and "float16" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "x").exists()
+
+
 def test_map_with_bad_scene_writes_nothing(
     capsys: pytest.CaptureFixture[str], tmp_path: Path
 ) -> None:
