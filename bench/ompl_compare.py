@@ -220,6 +220,7 @@ def run_ompl(
             res["status"] = f"bogus path from {th[0].tolist()} to {th[-1].tolist()}"
         else:
             res.update(measure(scene, th, step))
+            res["path_deg"] = th.tolist()
     return res
 
 

@@ -19,6 +19,7 @@ from dexplan.errors import ConfigurationError, NoPathError, PlanningError, Verif
 from dexplan.maps import MapSet, compute_maps
 from dexplan.mechanics import VALID, analyse, grasp_labels
 from dexplan.planning import (
+    BOTTLENECK_OBJECTIVES,
     MOVES,
     OBJECTIVES,
     best_route,
@@ -569,6 +570,26 @@ def test_cells_the_engine_rejects_are_removed(scene: Scene, small_maps: MapSet) 
     assert truth.length_deg > 5 * np.hypot(2.5, 2.5) + 1e-9
 
 
+@pytest.mark.parametrize("objective", ["mu", "margin"])
+def test_refinement_raises_the_bottleneck_off_the_grid(
+    scene: Scene, maps101: MapSet, objective: str
+) -> None:
+    """Moving corners off the grid raises these bottlenecks on the default scene; the
+    result is valid at a far denser sampling than the planner's and its reported value
+    is that of an independent evaluation of its waypoints."""
+    kw: dict[str, Any] = {"start_deg": START, "goal_deg": GOAL, "objective": objective}
+    grid = plan_path(scene, maps101, smooth=False, **kw)
+    refined = plan_path(scene, maps101, **kw)
+    assert refined.objective_value > grid.objective_value * (1 + 1e-4)
+    th = np.asarray(refined.theta_deg)
+    t = np.linspace(0.0, 1.0, 101)[:, None, None]
+    dense = (th[:-1] + t * np.diff(th, axis=0)).reshape(-1, 2)
+    assert np.all(grasp_labels(scene, np.radians(dense), sheet="+") == VALID)
+    m = path_measures(scene, th, sheet="+")
+    got = m.min_mu_max if objective == "mu" else m.min_velocity_margin_deg
+    assert got == refined.objective_value
+
+
 def test_straightening_never_worsens_the_objective_or_a_constraint(
     scene: Scene, maps101: MapSet
 ) -> None:
@@ -578,6 +599,8 @@ def test_straightening_never_worsens_the_objective_or_a_constraint(
     for o in OBJECTIVES:
         better = -1 if o in ("length", "mean-mu", "force", "torque") else 1
         assert better * smooth[o].objective_value >= better * grid[o].objective_value - 1e-12
+        if o in BOTTLENECK_OBJECTIVES and smooth[o].objective_value != grid[o].objective_value:
+            continue  # refined off the grid: a better bottleneck may take a longer path
         assert smooth[o].length_deg <= grid[o].length_deg + 1e-12
     # the straight segment from start to goal is valid: the shortest path is that segment
     assert smooth["length"].length_deg == pytest.approx(np.hypot(25.0, 35.0), rel=1e-3)

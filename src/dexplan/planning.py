@@ -202,6 +202,20 @@ SHORTCUT_PREFETCH_STEPS: Final = 400
 #: e.g. where the first greedy choice stopped short; more rarely gain anything).
 SHORTCUT_PASSES: Final = 2
 
+#: Refinement of a bottleneck path after straightening (``smooth=True``): the corners of
+#: the path next to its bottleneck are moved, and corners added at the bottleneck point,
+#: by steps of REFINE_FIRST_STEP grid steps, halved when no move helps, down to
+#: REFINE_LAST_STEP grid steps: off the grid's 16 directions and cell centres the
+#: bottleneck of a direction-aware path can still rise (on the default scene's mu plan,
+#: grid 401: 0.3887 -> 0.389x). A move is kept only when it raises the path's bottleneck
+#: by more than REFINE_GAIN (relative) and its pieces pass the same dense and constraint
+#: checks as a shortcut.
+REFINE_FIRST_STEP: Final = 1.0
+REFINE_LAST_STEP: Final = 1.0 / 64
+REFINE_GAIN: Final = 1e-9
+#: Bound on the refinement's rounds (each evaluates up to 24 candidate moves in one batch).
+REFINE_MAX_ROUNDS: Final = 120
+
 #: Relative tolerance on the uniformity of a map's grid axes: linspace spacing varies
 #: by rounding only (~1e-15 relative); anything larger means a non-uniform axis.
 GRID_UNIFORMITY_TOL: Final = 1e-9
@@ -1784,6 +1798,127 @@ class _Problem:
             known.clear()
         return np.concatenate(pieces, axis=0)
 
+    def _piece_values(self, objective: str, a: Array, b: Array) -> tuple[Array, Array]:
+        """For m straight pieces a[p] -> b[p] (degrees, (m, 2)), cut into sub-steps as
+        :meth:`_pieces_ok` cuts them: the objective's bottleneck over each piece's
+        waypoints in the maximised form ``sign * value`` (-inf where a waypoint is not
+        valid or misses a constraint; no dense check), and where on the piece (0-1) it
+        is reached."""
+        attribute, sign = BOTTLENECK_OBJECTIVES[objective]
+        m = a.shape[0]
+        d = b - a
+        length = np.hypot(*d.T)
+        n = self._substeps(length)
+        piece = np.repeat(np.arange(m), n + 1)
+        first = np.concatenate([[0], np.cumsum(n + 1)[:-1]])
+        t = (np.arange(piece.size) - first[piece]) / n[piece]
+        pts = a[piece] + t[:, None] * d[piece]
+        empty = length == 0.0  # no direction: not a piece a path may take
+        d_move = np.where(empty[:, None], 1.0, d)
+        w = np.radians(d_move)[piece] if self.direction == "move" else None
+        r = self.engine.analyse(np.radians(pts), w, self.sheet)
+        values = {
+            "mu_max": r.mu_max,
+            "velocity_margin_deg": r.velocity_margin_deg,
+            "max_normal_force": r.normal_forces.max(-1),
+            "max_abs_joint_torque": np.abs(r.joint_torques).max(-1),
+        }
+        good = (r.label == VALID) & self._on_valid_cells(pts) & ~empty[piece]
+        for name, limit in self.constraints.items():
+            attr, sgn, _, _ = CONSTRAINTS[name]
+            good &= sgn * values[attr] >= sgn * limit
+        v = np.where(good, np.nan_to_num(sign * values[attribute], nan=-np.inf), -np.inf)
+        order = np.lexsort((v, piece))  # per piece, its smallest value first
+        lowest = order[first]
+        return np.asarray(v[lowest]), np.asarray(t[lowest])
+
+    def _refine(self, objective: str, th: Array) -> Array:
+        """Raise the bottleneck of a verified path (degrees, waypoints at most one grid
+        step apart) by moving the corners next to its bottleneck piece, or adding one at
+        the bottleneck point, off the grid (see :data:`REFINE_FIRST_STEP`). Start and goal
+        stay; every new piece passes :meth:`_pieces_ok` (dense check, constraints) and
+        the pieces left alone keep their waypoints. Returns ``th`` itself unless the
+        result is valid and strictly better."""
+        seg = np.diff(th, axis=0)
+        u = seg / np.hypot(*seg.T)[:, None]
+        cross = np.abs(u[1:, 0] * u[:-1, 1] - u[1:, 1] * u[:-1, 0])
+        bend = (cross > 1e-12) | ((u[1:] * u[:-1]).sum(axis=1) < 0.0)
+        orig = np.flatnonzero(np.concatenate([[True], bend, [True]]))  # corner -> waypoint
+        corners = th[orig]
+        values, where = self._piece_values(objective, corners[:-1], corners[1:])
+        if not np.isfinite(values).all():  # cannot happen on a verified path
+            return th
+        h = REFINE_FIRST_STEP * float(self.step.min())
+        h_min = REFINE_LAST_STEP * float(self.step.min())
+        ang = np.arange(8) * (np.pi / 4)
+        dirs = np.stack([np.cos(ang), np.sin(ang)], axis=-1)
+        changed = False
+        for _ in range(REFINE_MAX_ROUNDS):  # a loop over rounds of 8-24 batched moves
+            if h < h_min:
+                break
+            b = int(np.argmin(values))
+            cur = float(values[b])
+            # a candidate replaces corners first .. first + span - 1 by its 3 points
+            cands: list[tuple[int, int, Array]] = []
+            for j in (b, b + 1):
+                if 0 < j < corners.shape[0] - 1:
+                    c0, c1, c2 = corners[j - 1], corners[j], corners[j + 1]
+                    cands += [(j - 1, 3, np.stack([c0, c1 + h * dv, c2])) for dv in dirs]
+            tb = float(where[b])
+            if 0.0 < tb < 1.0:
+                c0, c2 = corners[b], corners[b + 1]
+                p = c0 + tb * (c2 - c0)
+                cands += [(b, 2, np.stack([c0, p + h * dv, c2])) for dv in dirs]
+            if not cands:
+                break
+            pts = np.stack([c[2] for c in cands])  # (n, 3, 2)
+            v, w_at = self._piece_values(
+                objective, pts[:, :-1].reshape(-1, 2), pts[:, 1:].reshape(-1, 2)
+            )
+            v2, w2 = v.reshape(-1, 2), w_at.reshape(-1, 2)
+            score = v2.min(axis=1)
+            gain = REFINE_GAIN * max(abs(cur), 1e-300)
+            accepted = False
+            for c in np.argsort(-score, kind="stable"):
+                if not score[c] > cur + gain:
+                    break
+                first, span, new = cands[c]
+                _, sign = BOTTLENECK_OBJECTIVES[objective]
+                if not self._pieces_ok(
+                    objective, new[:-1], new[1:], sign * float(score[c]), np.zeros(2)
+                ).all():
+                    continue
+                rest = slice(first + span, None)
+                corners = np.concatenate([corners[:first], new, corners[rest]])
+                orig = np.concatenate(
+                    [orig[:first], [orig[first], -1, orig[first + span - 1]], orig[rest]]
+                )
+                done = slice(first + span - 1, None)  # the pieces after the replaced ones
+                values = np.concatenate([values[:first], v2[c], values[done]])
+                where = np.concatenate([where[:first], w2[c], where[done]])
+                accepted = changed = True
+                break
+            if not accepted:
+                h /= 2.0
+        if not changed:
+            return th
+        parts = [corners[:1]]
+        for i in range(corners.shape[0] - 1):  # a loop over the path's few corners
+            if orig[i] >= 0 and orig[i + 1] >= 0:  # a piece left alone: its own waypoints
+                parts.append(th[orig[i] + 1 : orig[i + 1] + 1])
+            else:
+                parts.append(self._piece(corners[i], corners[i + 1])[1:])
+        out = np.concatenate(parts)
+        _, bad_pt, bad_seg = self._verify(out)
+        if bad_pt.any() or bad_seg.any():
+            return th
+        field = OBJECTIVE_FIELDS[objective]
+        _, sign = BOTTLENECK_OBJECTIVES[objective]
+        before = _measures(self.engine, th, sheet=self.sheet, direction=self.direction)
+        after = _measures(self.engine, out, sheet=self.sheet, direction=self.direction)
+        better = sign * float(getattr(after, field)) > sign * float(getattr(before, field))
+        return out if better else th
+
     def _straight(self, objective: str) -> Path | None:
         """The straight segment from the start cell to the goal cell when it is valid and
         meets every constraint: then it is the exact shortest path (no grid needed)."""
@@ -1838,6 +1973,8 @@ class _Problem:
                         if shorter.shape == th.shape and np.array_equal(shorter, th):
                             break
                         th = shorter
+                    if objective in BOTTLENECK_OBJECTIVES:
+                        th = self._refine(objective, th)
                     samples, bad_pt, bad_seg = self._verify(th)
                     if bad_pt.any() or bad_seg.any():  # cannot happen: every piece was checked
                         raise VerificationError(
