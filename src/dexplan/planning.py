@@ -44,7 +44,12 @@ With ``smooth=True`` (the default) the verified grid optimum is then shortened b
 straight pieces of any direction (greedy shortcuts, each checked densely, with every
 constraint and the objective re-evaluated for the piece's own direction at points at
 most one grid step apart; a piece is taken only if the objective does not get worse).
-``smooth=False`` returns the exact grid optimum.
+For the bottleneck objectives it is then refined off the grid: the corners next to the
+bottleneck are moved, or a corner added at it, by steps from one grid step down to 1/64
+of one, wherever that raises the bottleneck (each new piece checked as a shortcut is;
+the result is kept only if it is strictly better). This can lengthen the path (ties are
+broken by length only among equal bottlenecks). ``smooth=False`` returns the exact grid
+optimum.
 
 Waypoint values: at a waypoint where the direction changes, each quantity is the worse
 of its values for the arriving and the leaving move (forces and torques: the vector of
@@ -2134,8 +2139,9 @@ def plan_path(
     smooth : bool
         Shorten the optimal grid path with straight pieces (any angle, waypoints at
         most one grid step apart) wherever that keeps it valid (dense check), keeps
-        every constraint and does not worsen the objective; False returns the exact
-        grid optimum.
+        every constraint and does not worsen the objective, then for the bottleneck
+        objectives move its corners off the grid where that raises the bottleneck
+        (see the module docs); False returns the exact grid optimum.
     connectivity : {8, 16}
         Moves of the grid graph: to the 8 neighbours, or (default) also the 8 knight
         moves (2, 1), ..., which give 16 directions of motion (a knight move needs the
