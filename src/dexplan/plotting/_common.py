@@ -94,7 +94,9 @@ def save_figure(fig: Figure, path: str | Path, *, dpi: float = 150) -> Path:
     """
     dest = Path(path)
     with atomic_path(dest, suffix=".png") as tmp:
-        fig.savefig(tmp, format="png", dpi=dpi)
+        # "tight": legends and tables below the axes grow with their text (scene, link and
+        # path names); the saved image grows with them instead of cutting them off
+        fig.savefig(tmp, format="png", dpi=dpi, bbox_inches="tight", pad_inches=0.15)
     return dest
 
 
