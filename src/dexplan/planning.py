@@ -844,6 +844,16 @@ class _Mechanics:
     velocity_margin_deg: Array
     joint_torques: Array
 
+    def attributes(self) -> dict[str, Array]:
+        """The per-point values that objectives and constraints bound, by attribute name
+        (:data:`BOTTLENECK_OBJECTIVES`, :data:`CONSTRAINTS`)."""
+        return {
+            "mu_max": self.mu_max,
+            "velocity_margin_deg": self.velocity_margin_deg,
+            "max_normal_force": self.normal_forces.max(-1),
+            "max_abs_joint_torque": np.abs(self.joint_torques).max(-1),
+        }
+
     @classmethod
     def of(cls, r: Any) -> _Mechanics:
         """The fields of a :class:`~dexplan.mechanics.GraspAnalysis` (or alike)."""
@@ -1655,12 +1665,7 @@ class _Problem:
             piece, pts = piece[sel], pts[sel]
             w = np.radians(d)[piece] if self.direction == "move" else None
             r = self.engine.analyse(np.radians(pts), w, self.sheet)
-            values = {
-                "mu_max": r.mu_max,
-                "velocity_margin_deg": r.velocity_margin_deg,
-                "max_normal_force": r.normal_forces.max(-1),
-                "max_abs_joint_torque": np.abs(r.joint_torques).max(-1),
-            }
+            values = r.attributes()
             for name, limit in self.constraints.items():
                 attribute, sign, _, _ = CONSTRAINTS[name]
                 ok = ok & all_of(sign * values[attribute] >= sign * limit, piece)
@@ -1822,12 +1827,7 @@ class _Problem:
         d_move = np.where(empty[:, None], 1.0, d)
         w = np.radians(d_move)[piece] if self.direction == "move" else None
         r = self.engine.analyse(np.radians(pts), w, self.sheet)
-        values = {
-            "mu_max": r.mu_max,
-            "velocity_margin_deg": r.velocity_margin_deg,
-            "max_normal_force": r.normal_forces.max(-1),
-            "max_abs_joint_torque": np.abs(r.joint_torques).max(-1),
-        }
+        values = r.attributes()
         good = (r.label == VALID) & self._on_valid_cells(pts) & ~empty[piece]
         for name, limit in self.constraints.items():
             attr, sgn, _, _ = CONSTRAINTS[name]
