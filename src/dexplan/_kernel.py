@@ -666,6 +666,59 @@ def _friction(
     return mm
 
 
+@_jit_stage
+def _store_no_pose(sh: int, k: int, out: Any) -> None:
+    """Write point ``k`` of sheet ``sh`` of the :data:`FIELDS` arrays (the tuple ``out``)
+    where there is no pose: label 1, NaN everywhere else."""
+    label, pose, det_wn, cn0_out, cn_out, ct_out, xi_out, mu_max, margin_out, tau_out = out
+    nan = math.nan
+    label[sh, k] = 1
+    det_wn[sh, k] = nan
+    mu_max[sh, k] = nan
+    margin_out[sh, k] = nan
+    for i in range(3):
+        pose[sh, k, i] = nan
+        cn0_out[sh, k, i] = nan
+        cn_out[sh, k, i] = nan
+        ct_out[sh, k, i] = nan
+        xi_out[sh, k, i] = nan
+    for j in range(2):
+        tau_out[sh, k, j] = nan
+
+
+@_jit_stage
+def _store(
+    sh: int,
+    k: int,
+    lab: int,
+    x: float,
+    y: float,
+    phi: float,
+    det: float,
+    mm: float,
+    margin: float,
+    ws: Any,
+    out: Any,
+) -> None:
+    """Write point ``k`` of sheet ``sh`` of the :data:`FIELDS` arrays (the tuple ``out``):
+    the stages' results and the rows cn0, cn, ct, xi, tau of ``ws``."""
+    label, pose, det_wn, cn0_out, cn_out, ct_out, xi_out, mu_max, margin_out, tau_out = out
+    label[sh, k] = lab
+    pose[sh, k, 0] = x
+    pose[sh, k, 1] = y
+    pose[sh, k, 2] = phi
+    det_wn[sh, k] = det
+    mu_max[sh, k] = mm
+    margin_out[sh, k] = margin
+    for i in range(3):
+        cn0_out[sh, k, i] = ws[_CN0, i]
+        cn_out[sh, k, i] = ws[_CN, i]
+        ct_out[sh, k, i] = ws[_CT, i]
+        xi_out[sh, k, i] = ws[_XI, i]
+    for j in range(2):
+        tau_out[sh, k, j] = ws[_TAU, j]
+
+
 # ----------------------------------------------------------------------------
 # the kernels
 # ----------------------------------------------------------------------------
@@ -702,11 +755,11 @@ def map_chunk(
     the :data:`FIELDS` arrays, shaped ``(2, n_points)`` or ``(2, n_points, k)``, of any
     float dtype (``label`` int8); the scene comes from :func:`pack_scene`.
     """
-    nan = math.nan
     w0, w1 = gpar[5], gpar[6]
     cos_t = np.empty(2)
     sin_t = np.empty(2)
     ws = np.empty((_N_WORK, 3))
+    out = (label, pose, det_wn, cn0_out, cn_out, ct_out, xi_out, mu_max, margin_out, tau_out)
     for k in range(start, stop):
         k1_ = k // n2
         k2_ = k % n2
@@ -715,40 +768,15 @@ def map_chunk(
         cos_t[1] = cos2[k2_]
         sin_t[1] = sin2[k2_]
         solvable, at, ac, sxx, syy, sxy, lam2 = _frames(cos_t, sin_t, cpar, cfin, gpar, ws)
-        if not solvable:
-            for sh in range(2):
-                label[sh, k] = 1
-                det_wn[sh, k] = nan
-                mu_max[sh, k] = nan
-                margin_out[sh, k] = nan
-                for i in range(3):
-                    pose[sh, k, i] = nan
-                    cn0_out[sh, k, i] = nan
-                    cn_out[sh, k, i] = nan
-                    ct_out[sh, k, i] = nan
-                    xi_out[sh, k, i] = nan
-                for j in range(2):
-                    tau_out[sh, k, j] = nan
-            continue
         for sh in range(2):
+            if not solvable:
+                _store_no_pose(sh, k, out)
+                continue
             lab, x, y, phi, det = _statics(sh, at, ac, sxx, syy, sxy, lam2, cpar, gpar, ws)
             _sliding(x, y, det, cfin, fpar, ws)
             rolling, margin = _motion(w0, w1, gpar, ws)
             mm = _friction(rolling, x, y, cos_t, sin_t, cfin, fpar, gpar, ws)
-            label[sh, k] = lab
-            pose[sh, k, 0] = x
-            pose[sh, k, 1] = y
-            pose[sh, k, 2] = phi * _RAD2DEG
-            det_wn[sh, k] = det
-            mu_max[sh, k] = mm
-            margin_out[sh, k] = margin
-            for i in range(3):
-                cn0_out[sh, k, i] = ws[_CN0, i]
-                cn_out[sh, k, i] = ws[_CN, i]
-                ct_out[sh, k, i] = ws[_CT, i]
-                xi_out[sh, k, i] = ws[_XI, i]
-            for j in range(2):
-                tau_out[sh, k, j] = ws[_TAU, j]
+            _store(sh, k, lab, x, y, phi * _RAD2DEG, det, mm, margin, ws, out)
 
 
 @_jit
@@ -781,47 +809,23 @@ def points_chunk(
     ``cos_t``, ``sin_t`` are ``np.cos(theta)``, ``np.sin(theta)`` of the joint angles
     (n, 2), ``w`` the unit directions (n, 2); the scene, mu and tolerances come from
     :func:`pack_scene` (its joint velocity is not used). Outputs are the :data:`FIELDS`
-    arrays without the sheet axis: (n,) or (n, k), ``pose``'s phi in radians as
-    ``analyse`` gives it.
+    arrays with a sheet axis of length 1, as :func:`map_chunk`'s: (1, n) or (1, n, k),
+    ``pose``'s phi in radians as ``analyse`` gives it.
     """
-    nan = math.nan
     ws = np.empty((_N_WORK, 3))
+    out = (label, pose, det_wn, cn0_out, cn_out, ct_out, xi_out, mu_max, margin_out, tau_out)
     for k in range(start, stop):
         ct_k = cos_t[k]
         st_k = sin_t[k]
         solvable, at, ac, sxx, syy, sxy, lam2 = _frames(ct_k, st_k, cpar, cfin, gpar, ws)
         if not solvable:
-            label[k] = 1
-            det_wn[k] = nan
-            mu_max[k] = nan
-            margin_out[k] = nan
-            for i in range(3):
-                pose[k, i] = nan
-                cn0_out[k, i] = nan
-                cn_out[k, i] = nan
-                ct_out[k, i] = nan
-                xi_out[k, i] = nan
-            for j in range(2):
-                tau_out[k, j] = nan
+            _store_no_pose(0, k, out)
             continue
         lab, x, y, phi, det = _statics(sheet, at, ac, sxx, syy, sxy, lam2, cpar, gpar, ws)
         _sliding(x, y, det, cfin, fpar, ws)
         rolling, margin = _motion(w[k, 0], w[k, 1], gpar, ws)
         mm = _friction(rolling, x, y, ct_k, st_k, cfin, fpar, gpar, ws)
-        label[k] = lab
-        pose[k, 0] = x
-        pose[k, 1] = y
-        pose[k, 2] = phi
-        det_wn[k] = det
-        mu_max[k] = mm
-        margin_out[k] = margin
-        for i in range(3):
-            cn0_out[k, i] = ws[_CN0, i]
-            cn_out[k, i] = ws[_CN, i]
-            ct_out[k, i] = ws[_CT, i]
-            xi_out[k, i] = ws[_XI, i]
-        for j in range(2):
-            tau_out[k, j] = ws[_TAU, j]
+        _store(0, k, lab, x, y, phi, det, mm, margin, ws, out)
 
 
 @_jit
@@ -962,20 +966,20 @@ def analyse_points(
     """
     cos_t, sin_t, n = _trig(theta)
     ww = np.ascontiguousarray(np.broadcast_to(w, (n, 2)), dtype=np.float64)
-    out: dict[str, NDArray[Any]] = {
-        "label": np.empty(n, dtype=np.int8),
-        "pose": np.empty((n, 3)),
-        "det_wn": np.empty(n),
-        "frictionless_normal_forces": np.empty((n, 3)),
-        "normal_forces": np.empty((n, 3)),
-        "tangential_forces": np.empty((n, 3)),
-        "xi": np.empty((n, 3)),
-        "mu_max": np.empty(n),
-        "velocity_margin_deg": np.empty(n),
-        "joint_torques": np.empty((n, 2)),
+    out: dict[str, NDArray[Any]] = {  # with the kernels' sheet axis, of length 1 here
+        "label": np.empty((1, n), dtype=np.int8),
+        "pose": np.empty((1, n, 3)),
+        "det_wn": np.empty((1, n)),
+        "frictionless_normal_forces": np.empty((1, n, 3)),
+        "normal_forces": np.empty((1, n, 3)),
+        "tangential_forces": np.empty((1, n, 3)),
+        "xi": np.empty((1, n, 3)),
+        "mu_max": np.empty((1, n)),
+        "velocity_margin_deg": np.empty((1, n)),
+        "joint_torques": np.empty((1, n, 2)),
     }
     points_chunk(0, n, sheet, cos_t, sin_t, ww, *packed, *(out[f] for f in FIELDS))
-    return out
+    return {f: a[0] for f, a in out.items()}
 
 
 def label_points(packed: Packed, theta: NDArray[np.float64], *, sheet: int) -> NDArray[np.int8]:
