@@ -45,7 +45,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dexplan._io import write_text_atomic
-from dexplan.maps import compute_maps
+from dexplan.maps import BACKENDS, compute_maps
 from dexplan.mechanics import VALID, analyse, grasp_labels
 from dexplan.planning import path_measures, plan_path
 from dexplan.scene import Scene, default_scene
@@ -292,7 +292,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--measure-step-deg", type=float, default=0.025, help="dense measure")
     ap.add_argument(
         "--backend",
-        choices=["auto", "numpy", "compiled"],
+        choices=BACKENDS,
         default="compiled",
         help="dexplan's engine (default compiled: both planners run warm in one process, so "
         "loading numba, which 'auto' avoids for one small plan, is not part of either time)",

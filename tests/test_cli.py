@@ -163,6 +163,19 @@ def test_map_writes_npz_and_summary(capsys: pytest.CaptureFixture[str], tmp_path
     assert not list(out.glob(".*"))  # no temporary files left
 
 
+def test_map_engine_choices_are_the_library_s() -> None:
+    """The map command spells its --backend choices out (importing dexplan.maps to read
+    them would slow down every command): they must stay the library's."""
+    import argparse
+
+    from dexplan.cli import build_parser
+    from dexplan.maps import BACKENDS
+
+    sub = next(a for a in build_parser("map")._actions if isinstance(a, argparse._SubParsersAction))
+    backend = next(a for a in sub.choices["map"]._actions if a.dest == "backend")
+    assert tuple(backend.choices) == BACKENDS
+
+
 def test_map_dtype_chooses_the_storage(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
     args = ("map", "--grid", "9", "--no-figures", "-q", "--backend", "numpy")
     for dtype in ("float32", "float64", "auto"):

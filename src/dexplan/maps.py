@@ -256,6 +256,11 @@ def _kernel_module() -> Any:
     return _kernel if _kernel._numba is not None else None
 
 
+def worker_count(workers: int | None) -> int:
+    """Threads for chunked work: ``workers``, or with None every core (at most 8)."""
+    return min(os.cpu_count() or 1, 8) if workers is None else max(int(workers), 1)
+
+
 def _resolve_backend(backend: str, scene: Scene, npts: int) -> Any:
     """The kernel module for the compiled backend, None for the NumPy path."""
     if backend not in BACKENDS:
@@ -400,7 +405,7 @@ def compute_maps(
                     out[name][s, start:stop] = getattr(r, name)
             return stop - start
 
-    nworkers = min(os.cpu_count() or 1, 8) if workers is None else max(int(workers), 1)
+    nworkers = worker_count(workers)
     done = 0
     if nworkers == 1 or len(starts) <= 1:
         for s in starts:

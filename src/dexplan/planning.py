@@ -80,7 +80,6 @@ Examples
 from __future__ import annotations
 
 import math
-import os
 import threading
 import weakref
 from collections.abc import Mapping, Sequence
@@ -93,7 +92,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from dexplan.errors import ConfigurationError, NoPathError, PlanningError, VerificationError
 from dexplan.kinematics import SHEETS, check_sheet, sheet_geometry
-from dexplan.maps import DEFAULT_CHUNK, MapSet, _resolve_backend, compute_maps
+from dexplan.maps import DEFAULT_CHUNK, MapSet, _resolve_backend, compute_maps, worker_count
 from dexplan.mechanics import (
     DEFAULT_TOLERANCES,
     LABEL_NAMES,
@@ -674,7 +673,8 @@ class Path:
     replans : int
         Verification rounds that removed an edge or a cell and planned again.
     smoothed : bool
-        Whether the grid path was shortened by straight pieces (``smooth=True``).
+        Whether the grid path was shortened by straight pieces and, for a bottleneck
+        objective, refined off the grid (``smooth=True``).
     """
 
     scene_name: str
@@ -860,10 +860,6 @@ class _Mechanics:
         return cls(**{f.name: getattr(r, f.name) for f in fields(cls)})
 
 
-def _nworkers(workers: int | None) -> int:
-    return min(os.cpu_count() or 1, 8) if workers is None else max(int(workers), 1)
-
-
 class _Engine:
     """The closed-form engine of a plan: the NumPy reference (:mod:`dexplan.mechanics`) or,
     with ``kernel`` (:mod:`dexplan._kernel`), the compiled kernel - the same formulas with
@@ -948,7 +944,7 @@ class _Engine:
         evaluated for that direction directly. Both engines follow exactly these rules.
         """
         n, m = theta.shape[0], directions.shape[0]
-        nworkers = _nworkers(workers)
+        nworkers = worker_count(workers)
         chunk = max(min(DEFAULT_CHUNK, -(-n // nworkers)), 1)
         starts = list(range(0, n, chunk))
         if self.kernel is None:
@@ -1147,6 +1143,17 @@ def _measures(engine: _Engine, th_deg: Array, *, sheet: str, direction: str) -> 
         max_normal_force=float(normal.max()),
         max_abs_joint_torque=float(np.abs(torques).max()),
     )
+
+
+def _piece_points(a: Array, d: Array, per: IntArray) -> tuple[IntArray, IntArray, Array, Array]:
+    """Points a[p] + (q / per[p]) d[p], q = 0 .. per[p], of m straight pieces, in order:
+    the piece of each point, the index of each piece's first point, each point's q / per
+    and the points."""
+    m = a.shape[0]
+    piece = np.repeat(np.arange(m), per + 1)
+    first = np.concatenate([[0], np.cumsum(per + 1)[:-1]])
+    t = (np.arange(piece.size) - first[piece]) / per[piece]
+    return piece, first, t, a[piece] + t[:, None] * d[piece]
 
 
 # ----------------------------------------------------------------------------
@@ -1616,6 +1623,14 @@ class _Problem:
         h = float(self.step.min())
         return np.maximum(1, np.ceil(length / h * (1.0 - SHORTCUT_ROUNDING))).astype(np.int64)
 
+    def _meets_constraints(self, values: Mapping[str, Array]) -> NDArray[np.bool_]:
+        """Per point: every constraint holds for these values (:meth:`_Mechanics.attributes`)."""
+        ok = np.ones(np.shape(values["mu_max"]), dtype=bool)
+        for name, limit in self.constraints.items():
+            attribute, sign, _, _ = CONSTRAINTS[name]
+            ok &= sign * values[attribute] >= sign * limit
+        return ok
+
     def _pieces_ok(
         self,
         objective: str,
@@ -1644,31 +1659,22 @@ class _Problem:
         length = np.hypot(*d.T)
         n = self._substeps(length) if substeps is None else np.asarray(substeps, np.int64)
 
-        def points(per: IntArray) -> tuple[IntArray, Array]:
-            """Piece of each point and the points a + (q / per) (b - a), q = 0 .. per."""
-            piece = np.repeat(np.arange(m), per + 1)
-            first = np.concatenate([[0], np.cumsum(per + 1)[:-1]])
-            t = (np.arange(piece.size) - first[piece]) / per[piece]
-            return piece, a[piece] + t[:, None] * d[piece]
-
         def all_of(good: NDArray[np.bool_], piece: IntArray) -> NDArray[np.bool_]:
             """Per piece: every one of its points is good."""
             return np.asarray(np.bincount(piece[~good], minlength=m) == 0)
 
-        dense_piece, dense = points(n * self.samples)
+        dense_piece, _, _, dense = _piece_points(a, d, n * self.samples)
         ok = all_of(self._on_valid_cells(dense), dense_piece)
         if not ok.any():
             return ok
         if objective != "length" or self.constraints:
-            piece, pts = points(n)
+            piece, _, _, pts = _piece_points(a, d, n)
             sel = ok[piece]
             piece, pts = piece[sel], pts[sel]
             w = np.radians(d)[piece] if self.direction == "move" else None
             r = self.engine.analyse(np.radians(pts), w, self.sheet)
             values = r.attributes()
-            for name, limit in self.constraints.items():
-                attribute, sign, _, _ = CONSTRAINTS[name]
-                ok = ok & all_of(sign * values[attribute] >= sign * limit, piece)
+            ok = ok & all_of(self._meets_constraints(values), piece)
             if objective in BOTTLENECK_OBJECTIVES:
                 attribute, sign = BOTTLENECK_OBJECTIVES[objective]
                 ok = ok & all_of(sign * values[attribute] >= sign * bound, piece)
@@ -1815,35 +1821,30 @@ class _Problem:
         valid or misses a constraint; no dense check), and where on the piece (0-1) it
         is reached."""
         attribute, sign = BOTTLENECK_OBJECTIVES[objective]
-        m = a.shape[0]
         d = b - a
         length = np.hypot(*d.T)
-        n = self._substeps(length)
-        piece = np.repeat(np.arange(m), n + 1)
-        first = np.concatenate([[0], np.cumsum(n + 1)[:-1]])
-        t = (np.arange(piece.size) - first[piece]) / n[piece]
-        pts = a[piece] + t[:, None] * d[piece]
+        piece, first, t, pts = _piece_points(a, d, self._substeps(length))
         empty = length == 0.0  # no direction: not a piece a path may take
         d_move = np.where(empty[:, None], 1.0, d)
         w = np.radians(d_move)[piece] if self.direction == "move" else None
         r = self.engine.analyse(np.radians(pts), w, self.sheet)
         values = r.attributes()
         good = (r.label == VALID) & self._on_valid_cells(pts) & ~empty[piece]
-        for name, limit in self.constraints.items():
-            attr, sgn, _, _ = CONSTRAINTS[name]
-            good &= sgn * values[attr] >= sgn * limit
+        good &= self._meets_constraints(values)
         v = np.where(good, np.nan_to_num(sign * values[attribute], nan=-np.inf), -np.inf)
         order = np.lexsort((v, piece))  # per piece, its smallest value first
         lowest = order[first]
         return np.asarray(v[lowest]), np.asarray(t[lowest])
 
-    def _refine(self, objective: str, th: Array) -> Array:
+    def _refine(self, objective: str, th: Array) -> tuple[Array, PathMeasures | None]:
         """Raise the bottleneck of a verified path (degrees, waypoints at most one grid
         step apart) by moving the corners next to its bottleneck piece, or adding one at
         the bottleneck point, off the grid (see :data:`REFINE_FIRST_STEP`). Start and goal
         stay; every new piece passes :meth:`_pieces_ok` (dense check, constraints) and
-        the pieces left alone keep their waypoints. Returns ``th`` itself unless the
-        result is valid and strictly better."""
+        the pieces left alone keep their waypoints. Returns the new waypoints and their
+        :func:`path_measures`, or ``(th, None)`` unless the result is strictly better (the
+        caller's dense verification follows)."""
+        _, sign = BOTTLENECK_OBJECTIVES[objective]
         seg = np.diff(th, axis=0)
         u = seg / np.hypot(*seg.T)[:, None]
         cross = np.abs(u[1:, 0] * u[:-1, 1] - u[1:, 1] * u[:-1, 0])
@@ -1852,7 +1853,7 @@ class _Problem:
         corners = th[orig]
         values, where = self._piece_values(objective, corners[:-1], corners[1:])
         if not np.isfinite(values).all():  # cannot happen on a verified path
-            return th
+            return th, None
         h = REFINE_FIRST_STEP * float(self.step.min())
         h_min = REFINE_LAST_STEP * float(self.step.min())
         ang = np.arange(8) * (np.pi / 4)
@@ -1888,7 +1889,6 @@ class _Problem:
                 if not score[c] > cur + gain:
                     break
                 first, span, new = cands[c]
-                _, sign = BOTTLENECK_OBJECTIVES[objective]
                 if not self._pieces_ok(
                     objective, new[:-1], new[1:], sign * float(score[c]), np.zeros(2)
                 ).all():
@@ -1906,7 +1906,7 @@ class _Problem:
             if not accepted:
                 h /= 2.0
         if not changed:
-            return th
+            return th, None
         parts = [corners[:1]]
         for i in range(corners.shape[0] - 1):  # a loop over the path's few corners
             if orig[i] >= 0 and orig[i + 1] >= 0:  # a piece left alone: its own waypoints
@@ -1914,15 +1914,13 @@ class _Problem:
             else:
                 parts.append(self._piece(corners[i], corners[i + 1])[1:])
         out = np.concatenate(parts)
-        _, bad_pt, bad_seg = self._verify(out)
-        if bad_pt.any() or bad_seg.any():
-            return th
+        # the pieces' values were found at the waypoints of re-cut pieces, so compare the
+        # paths as measured (a piece left alone keeps its own waypoints)
         field = OBJECTIVE_FIELDS[objective]
-        _, sign = BOTTLENECK_OBJECTIVES[objective]
         before = _measures(self.engine, th, sheet=self.sheet, direction=self.direction)
         after = _measures(self.engine, out, sheet=self.sheet, direction=self.direction)
         better = sign * float(getattr(after, field)) > sign * float(getattr(before, field))
-        return out if better else th
+        return (out, after) if better else (th, None)
 
     def _straight(self, objective: str) -> Path | None:
         """The straight segment from the start cell to the goal cell when it is valid and
@@ -1979,7 +1977,13 @@ class _Problem:
                             break
                         th = shorter
                     if objective in BOTTLENECK_OBJECTIVES:
-                        th = self._refine(objective, th)
+                        refined, measures = self._refine(objective, th)
+                        if measures is not None:
+                            samples, bad_pt, bad_seg = self._verify(refined)
+                            if not bad_pt.any() and not bad_seg.any():
+                                return self._make_path(
+                                    objective, refined, samples, replans, measures=measures
+                                )
                     samples, bad_pt, bad_seg = self._verify(th)
                     if bad_pt.any() or bad_seg.any():  # cannot happen: every piece was checked
                         raise VerificationError(
@@ -2007,8 +2011,20 @@ class _Problem:
             allowed[np.isin(key, rev_key)] = False
             replans += 1
 
-    def _make_path(self, objective: str, th_deg: Array, samples: int, replans: int) -> Path:
-        m = _measures(self.engine, th_deg, sheet=self.sheet, direction=self.direction)
+    def _make_path(
+        self,
+        objective: str,
+        th_deg: Array,
+        samples: int,
+        replans: int,
+        *,
+        measures: PathMeasures | None = None,
+    ) -> Path:
+        m = (
+            _measures(self.engine, th_deg, sheet=self.sheet, direction=self.direction)
+            if measures is None
+            else measures
+        )
         t0 = np.array([self.t1[0], self.t2[0]])
         cells = np.rint((th_deg - t0) / self.step).astype(np.int64)
         return Path(

@@ -28,19 +28,10 @@ from dexplan.errors import DexplanError
 
 __all__ = ["COMMANDS", "SUBCOMMANDS", "build_parser", "main"]
 
-#: Subcommand modules, in the order ``dexplan --help`` lists them.
-SUBCOMMANDS = (
-    "dexplan.cli.scene_cmd",
-    "dexplan.cli.analysis",
-    "dexplan.cli.plan",
-    "dexplan.cli.explore",
-    "dexplan.cli.verify",
-    "dexplan.cli.demo",
-)
-
-#: The module that registers each command. ``dexplan COMMAND ...`` imports only that one
-#: (``dexplan point`` then never loads the planner, the maps or the MuJoCo bridge: ~80 ms
-#: of its start-up); ``dexplan --help`` and anything else build the whole parser.
+#: The module that registers each command, in the order ``dexplan --help`` lists them.
+#: ``dexplan COMMAND ...`` imports only that one (``dexplan point`` then never loads the
+#: planner, the maps or the MuJoCo bridge: ~80 ms of its start-up); ``dexplan --help`` and
+#: anything else build the whole parser.
 COMMANDS = {
     "scene": "dexplan.cli.scene_cmd",
     "point": "dexplan.cli.analysis",
@@ -52,6 +43,9 @@ COMMANDS = {
     "verify": "dexplan.cli.verify",
     "demo": "dexplan.cli.demo",
 }
+
+#: Subcommand modules, each once, in that order.
+SUBCOMMANDS = tuple(dict.fromkeys(COMMANDS.values()))
 
 
 class _Parser(argparse.ArgumentParser):
@@ -96,8 +90,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit code (0 success, 2 bad input)."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    first = next((a for a in argv if not a.startswith("-")), None)
-    parser = build_parser(first if first in COMMANDS and argv[0] == first else None)
+    parser = build_parser(argv[0] if argv and argv[0] in COMMANDS else None)
     args = parser.parse_args(argv)
     try:
         return int(args.run(args))
