@@ -23,7 +23,7 @@ import numpy as np
 from scipy.optimize import fsolve
 
 from dexplan.maps import compute_maps
-from dexplan.scene import PALM, Scene, default_scene
+from dexplan.model import PALM, Scene, default_scene
 
 #: Fixed initial guesses (x, y, phi) for the two sheets: the object above the palm,
 #: turned a little one way or the other.
@@ -178,7 +178,7 @@ def point(
 
 def baseline_maps(scene: Scene, grid: int, *, mu: float = 0.0) -> dict[str, np.ndarray]:
     """Labels (both sheets) of the baseline over the scene's window; all else computed too."""
-    a = scene.analysis
+    a = scene.window
     t1 = np.radians(np.linspace(a.theta1[0], a.theta1[1], grid))
     t2 = np.radians(np.linspace(a.theta2[0], a.theta2[1], grid))
     w = np.asarray(a.nominal_joint_velocity, dtype=float)

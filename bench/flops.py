@@ -152,10 +152,10 @@ def count(grid: int = 48, mu: float = 0.3) -> dict[str, Any]:
     os.environ["NUMBA_DISABLE_JIT"] = "1"
     from dexplan import _kernel
     from dexplan.mechanics import DEFAULT_TOLERANCES, unit_joint_velocity
-    from dexplan.scene import default_scene
+    from dexplan.model import default_scene
 
     scene = default_scene()
-    a = scene.analysis
+    a = scene.window
     t1 = np.radians(np.linspace(a.theta1[0], a.theta1[1], grid))
     t2 = np.radians(np.linspace(a.theta2[0], a.theta2[1], grid))
     w = unit_joint_velocity(scene, None)

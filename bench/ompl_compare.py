@@ -48,7 +48,7 @@ from dexplan._io import write_text_atomic
 from dexplan.maps import BACKENDS, compute_maps
 from dexplan.mechanics import VALID, analyse, grasp_labels
 from dexplan.planning import path_measures, plan_path
-from dexplan.scene import Scene, default_scene
+from dexplan.model import Scene, default_scene
 
 START = (105.0, 75.0)
 GOAL = (130.0, 110.0)
@@ -126,8 +126,8 @@ def run_ompl(
     from ompl import util as ou
 
     ou.setLogLevel(ou.LOG_ERROR)
-    lo = (scene.analysis.theta1[0], scene.analysis.theta2[0])
-    hi = (scene.analysis.theta1[1], scene.analysis.theta2[1])
+    lo = (scene.window.theta1[0], scene.window.theta2[0])
+    hi = (scene.window.theta1[1], scene.window.theta2[1])
     space = ob.RealVectorStateSpace(2)
     bounds = ob.RealVectorBounds(2)
     for k in range(2):

@@ -116,7 +116,7 @@ def child(mode: str, **kw: Any) -> dict[str, Any]:
 def child_maps(grid: int, repeats: int, workers: str, backend: str) -> dict[str, Any]:
     """Map set timings at one size, workers interleaved; peak RSS of this process."""
     from dexplan.maps import compute_maps
-    from dexplan.scene import default_scene
+    from dexplan.model import default_scene
 
     scene = default_scene()
     t0 = time.perf_counter()
@@ -157,10 +157,10 @@ def child_kernel(grid: int, repeats: int) -> dict[str, Any]:
     and outputs written a second time (pure compute)."""
     from dexplan import _kernel
     from dexplan.mechanics import DEFAULT_TOLERANCES, unit_joint_velocity
-    from dexplan.scene import default_scene
+    from dexplan.model import default_scene
 
     scene = default_scene()
-    a = scene.analysis
+    a = scene.window
     t1 = np.radians(np.linspace(a.theta1[0], a.theta1[1], grid))
     t2 = np.radians(np.linspace(a.theta2[0], a.theta2[1], grid))
     trig = (np.cos(t1), np.sin(t1), np.cos(t2), np.sin(t2))
@@ -229,7 +229,7 @@ def child_plan(sizes: str, repeats: int) -> dict[str, Any]:
     except ImportError as exc:
         return {"skipped": f"dexplan.planning not available ({exc})"}
     from dexplan.maps import compute_maps
-    from dexplan.scene import default_scene
+    from dexplan.model import default_scene
 
     scene = default_scene()
     res: dict[str, Any] = {"start_deg": START_DEG, "goal_deg": GOAL_DEG, "sizes": {}}
@@ -254,7 +254,7 @@ def child_plan(sizes: str, repeats: int) -> dict[str, Any]:
 def child_npz(grid: int, repeats: int, compressed_repeats: int) -> dict[str, Any]:
     """maps.npz write time and size: savez vs savez_compressed, float64 and float32."""
     from dexplan.maps import compute_maps
-    from dexplan.scene import default_scene
+    from dexplan.model import default_scene
 
     scene = default_scene()
     res: dict[str, Any] = {"grid": grid}
@@ -283,7 +283,7 @@ def child_breakdown(grid: int, repeats: int) -> dict[str, Any]:
     """Where the time of ``dexplan map --no-figures`` goes, step by step, in one process."""
     from dexplan.cli.analysis import quantity_ranges
     from dexplan.maps import compute_maps, region_summary
-    from dexplan.scene import default_scene
+    from dexplan.model import default_scene
 
     scene = default_scene()
     compute_maps(scene, grid=8, backend="compiled")

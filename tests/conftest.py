@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 from numpy.typing import NDArray
 
-from dexplan.kinematics import SHEETS
+from dexplan.mechanics import SHEETS
 from dexplan.maps import compute_maps
-from dexplan.scene import Scene, default_scene, load_scene
+from dexplan.model import Scene, default_scene, load_scene
 
 #: The shared example scenes live beside the repository (MECHANICS.md's companions).
 SCENES_DIR = Path(__file__).parents[1] / ".." / "shared" / "scenes"

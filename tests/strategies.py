@@ -17,7 +17,7 @@ import numpy as np
 from hypothesis import strategies as st
 from numpy.typing import NDArray
 
-from dexplan.scene import DEFAULT_SCENE_TOML, PALM, Scene, scene_from_dict
+from dexplan.model import DEFAULT_SCENE_TOML, PALM, Scene, scene_from_dict
 
 Array = NDArray[np.float64]
 
@@ -260,7 +260,7 @@ def ref_torques(
 
 def snap_theta_deg(scene: Scene, theta_deg: Any, points: int = 40) -> Array:
     """Snap degrees to the example scenes' grid lo + (hi - lo) k / (points - 1)."""
-    a = scene.analysis
+    a = scene.window
     lo = np.array([a.theta1[0], a.theta2[0]])
     hi = np.array([a.theta1[1], a.theta2[1]])
     k = np.round((np.asarray(theta_deg, dtype=float) - lo) / (hi - lo) * (points - 1))

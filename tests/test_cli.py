@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from dexplan.cli import main
-from dexplan.scene import DEFAULT_SCENE_TOML, default_scene, scene_from_toml
+from dexplan.model import DEFAULT_SCENE_TOML, default_scene, scene_from_toml
 
 
 def run(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, str]:

@@ -13,7 +13,7 @@ from dexplan.cli import main
 from dexplan.cli.plan import run_plan_demo
 from dexplan.maps import compute_maps
 from dexplan.planning import plan_path
-from dexplan.scene import Scene
+from dexplan.model import Scene
 
 START = ["--start", "105", "75", "--goal", "130", "110"]
 

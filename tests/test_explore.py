@@ -20,12 +20,12 @@ from PIL import Image
 
 import dexplan.cli as cli
 from dexplan.errors import ConfigurationError
-from dexplan.kinematics import SHEETS
+from dexplan.mechanics import SHEETS
 from dexplan.maps import MapSet, compute_maps
-from dexplan.planning import Path as PlannedPath
+from dexplan.planning import Plan
 from dexplan.planning import plan_paths
 from dexplan.plotting import animate, explorer
-from dexplan.scene import Scene, default_scene, scene_from_dict, scene_from_toml, scene_to_toml
+from dexplan.model import Scene, default_scene, scene_from_dict, scene_from_toml, scene_to_toml
 
 START, GOAL = (105.0, 75.0), (130.0, 110.0)
 
@@ -36,7 +36,7 @@ def maps41(scene: Scene) -> MapSet:
 
 
 @pytest.fixture(scope="module")
-def paths41(scene: Scene, maps41: MapSet) -> list[PlannedPath]:
+def paths41(scene: Scene, maps41: MapSet) -> list[Plan]:
     planned = plan_paths(scene, maps41, start_deg=START, goal_deg=GOAL, objectives=("length", "mu"))
     return list(planned.values())
 
@@ -139,7 +139,7 @@ def test_page_grid_takes_every_kth_map_point(scene: Scene, maps41: MapSet) -> No
 
 
 def test_paths_are_embedded_with_their_own_values(
-    scene: Scene, maps41: MapSet, paths41: list[PlannedPath]
+    scene: Scene, maps41: MapSet, paths41: list[Plan]
 ) -> None:
     doc = explorer.explorer_data(scene, maps41, paths41)
     assert [p["objective"] for p in doc["paths"]] == ["length", "mu"]
@@ -200,7 +200,7 @@ def test_bad_arguments_are_named(scene: Scene, maps41: MapSet) -> None:
 
 
 def test_html_is_self_contained(
-    scene: Scene, maps41: MapSet, paths41: list[PlannedPath], tmp_path: Path
+    scene: Scene, maps41: MapSet, paths41: list[Plan], tmp_path: Path
 ) -> None:
     pytest.importorskip("plotly")
     out = explorer.write_explorer(tmp_path / "sub" / "page.html", scene, maps41, paths41)
@@ -270,7 +270,7 @@ def test_missing_plotly_is_a_one_line_error(
 # ----------------------------------------------------------------------------
 
 
-def test_frame_indices_spread_along_the_path(paths41: list[PlannedPath]) -> None:
+def test_frame_indices_spread_along_the_path(paths41: list[Plan]) -> None:
     p = paths41[1]
     assert animate.frame_indices(p, 1000).tolist() == list(range(p.n_waypoints))
     idx = animate.frame_indices(p, 6)
@@ -281,7 +281,7 @@ def test_frame_indices_spread_along_the_path(paths41: list[PlannedPath]) -> None
 
 
 def test_animation_is_a_gif_with_the_expected_frames(
-    scene: Scene, maps41: MapSet, paths41: list[PlannedPath], tmp_path: Path
+    scene: Scene, maps41: MapSet, paths41: list[Plan], tmp_path: Path
 ) -> None:
     p = paths41[0]
     out = tmp_path / "plan.gif"
@@ -301,7 +301,7 @@ def test_animation_is_a_gif_with_the_expected_frames(
     assert not list(tmp_path.glob(".plan.gif*"))
 
 
-def test_animation_without_maps(scene: Scene, paths41: list[PlannedPath], tmp_path: Path) -> None:
+def test_animation_without_maps(scene: Scene, paths41: list[Plan], tmp_path: Path) -> None:
     res = animate.save_animation(scene, paths41[1], tmp_path / "a.gif", max_frames=3, dpi=30)
     with Image.open(res.path) as im:
         assert im.n_frames == res.frames == 3
@@ -318,7 +318,7 @@ def test_animation_format_errors(monkeypatch: pytest.MonkeyPatch) -> None:
     assert animate.animation_format("x.mp4") == "mp4"
 
 
-def test_bad_fps_and_dpi(scene: Scene, paths41: list[PlannedPath], tmp_path: Path) -> None:
+def test_bad_fps_and_dpi(scene: Scene, paths41: list[Plan], tmp_path: Path) -> None:
     with pytest.raises(ConfigurationError, match="fps"):
         animate.save_animation(scene, paths41[0], tmp_path / "a.gif", fps=0)
     with pytest.raises(ConfigurationError, match="dpi"):

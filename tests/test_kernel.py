@@ -23,10 +23,10 @@ from numpy.typing import NDArray
 
 import dexplan.maps as maps_mod
 from dexplan.errors import ConfigurationError
-from dexplan.kinematics import SHEETS
+from dexplan.mechanics import SHEETS
 from dexplan.maps import MapSet, compute_maps
 from dexplan.mechanics import Tolerances
-from dexplan.scene import Scene
+from dexplan.model import Scene
 from strategies import near_default_scenes, scenes
 
 numba = pytest.importorskip("numba", reason="the compiled backend needs numba")
@@ -332,8 +332,8 @@ def _random_points(
     if torus:
         lo, hi = np.full(2, -math.pi), np.full(2, math.pi)
     else:
-        lo = np.radians([scene.analysis.theta1[0], scene.analysis.theta2[0]])
-        hi = np.radians([scene.analysis.theta1[1], scene.analysis.theta2[1]])
+        lo = np.radians([scene.window.theta1[0], scene.window.theta2[0]])
+        hi = np.radians([scene.window.theta1[1], scene.window.theta2[1]])
     theta = rng.uniform(lo, hi, (n, 2))
     ang = rng.uniform(-math.pi, math.pi, n)
     return theta, np.stack([np.cos(ang), np.sin(ang)], axis=-1)

@@ -12,7 +12,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy.optimize import fsolve
 
-from dexplan.kinematics import (
+from dexplan.mechanics import (
     SHEETS,
     c_functions,
     contact_frames,
@@ -22,7 +22,7 @@ from dexplan.kinematics import (
     wrap_angle,
 )
 from dexplan.mechanics import DET_TOL, normal_wrench_matrix, tangential_wrench_matrix
-from dexplan.scene import Scene
+from dexplan.model import Scene
 from strategies import link_frame, pose_residuals, ref_geometry, rot, scenes, torus_grid
 
 #: |F_i1| of the closed-form pose: coordinates are O(10), so rounding gives ~1e-14.

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from dexplan.errors import ConfigurationError
-from dexplan.kinematics import SHEETS
+from dexplan.mechanics import SHEETS
 from dexplan.maps import MapSet, SheetMaps, compute_maps, load_maps, region_summary
 from dexplan.mechanics import INFEASIBLE, LABEL_NAMES, SINGULAR, UNSTABLE, VALID, analyse
-from dexplan.scene import Scene
+from dexplan.model import Scene
 
 # ----------------------------------------------------------------------------
 # compute_maps against analyse()

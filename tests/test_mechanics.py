@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from dexplan.errors import ConfigurationError, DexplanError
-from dexplan.kinematics import SHEETS, c_functions, contact_frames, sheet_geometry, wrap_angle
+from dexplan.mechanics import SHEETS, c_functions, contact_frames, sheet_geometry, wrap_angle
 from dexplan.mechanics import (
     DEFAULT_TOLERANCES,
     INFEASIBLE,
@@ -35,7 +35,7 @@ from dexplan.mechanics import (
     sliding_velocity_matrix,
     velocity_margin_deg,
 )
-from dexplan.scene import Gravity, Scene
+from dexplan.model import Gravity, Scene
 from strategies import (
     J,
     near_default_scenes,
@@ -87,7 +87,7 @@ def unit(v) -> np.ndarray:
 
 
 def nominal(scene: Scene) -> np.ndarray:
-    return unit(scene.analysis.nominal_joint_velocity)
+    return unit(scene.window.nominal_joint_velocity)
 
 
 def solvable_samples(scene: Scene, n: int, seed: int, min_det: float = 0.0) -> np.ndarray:
@@ -463,8 +463,8 @@ def test_rigid_motion_without_rotating_gravity(any_scene: Scene, angle: float) -
 def test_rigid_motion_invariance_random_scenes(scene, angle, offset, mu) -> None:
     """Random scenes (some with an extra external wrench, which turns with the scene)."""
     moved = scene.transformed(angle, offset)
-    a0 = scene.analysis
-    assert moved.analysis.theta1 == pytest.approx(
+    a0 = scene.window
+    assert moved.window.theta1 == pytest.approx(
         (a0.theta1[0] + math.degrees(angle), a0.theta1[1] + math.degrees(angle))
     )
     th = torus_grid(24)

@@ -28,7 +28,7 @@ from dexplan.planning import (
     plan_paths,
     route_graph,
 )
-from dexplan.scene import Scene
+from dexplan.model import Scene
 
 START, GOAL = (105.0, 75.0), (130.0, 110.0)
 

@@ -29,7 +29,7 @@ from dexplan.plotting import (
 )
 from dexplan.plotting._common import cell_outline
 from dexplan.plotting.maps import fold_field
-from dexplan.scene import default_scene, load_scene
+from dexplan.model import default_scene, load_scene
 
 SCENES = Path("/work/shared/scenes")
 GRID = 31

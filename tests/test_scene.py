@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from dexplan.errors import DexplanError, SceneError
-from dexplan.scene import (
+from dexplan.model import (
     DEFAULT_SCENE_TOML,
     default_scene,
     describe_scene,
@@ -40,8 +40,8 @@ def test_default_scene_matches_mechanics_section_11() -> None:
     assert [f.name for f in s.fingers] == ["finger1", "finger2"]
     assert s.fingers[1].side == "right"
     np.testing.assert_allclose(s.gravity.vector, [0.0, -9.81])
-    assert s.analysis.theta1 == (60.0, 160.0)
-    assert s.analysis.grid == 401
+    assert s.window.theta1 == (60.0, 160.0)
+    assert s.window.grid == 401
 
 
 def test_round_trip_through_toml_is_exact() -> None:
@@ -59,14 +59,14 @@ def test_round_trip_through_toml_is_exact() -> None:
         )
         np.testing.assert_array_equal(a.joint, b.joint)
     assert t.contacts == s.contacts
-    assert t.analysis == s.analysis
+    assert t.analysis == s.window
 
 
 def test_optional_tables_take_documented_defaults() -> None:
     text = DEFAULT_SCENE_TOML.split("[gravity]")[0]
     s = scene_from_toml(text)
     np.testing.assert_allclose(s.gravity.vector, [0.0, -9.81])
-    assert s.analysis.nominal_joint_velocity == (1.0, 1.0)
+    assert s.window.nominal_joint_velocity == (1.0, 1.0)
 
 
 def test_explicit_center_of_mass_and_external_wrench() -> None:
@@ -226,4 +226,4 @@ def test_transformed_scene_moves_everything_rigidly() -> None:
     np.testing.assert_allclose(t.palm.start, [1.0, 2.0 - 2.2])
     np.testing.assert_allclose(t.fingers[0].joint, [1.0, 2.0 + 2.2])
     np.testing.assert_allclose(t.gravity.direction, [1.0, 0.0], atol=1e-15)
-    assert t.analysis.theta1 == (150.0, 250.0)
+    assert t.window.theta1 == (150.0, 250.0)

@@ -19,9 +19,9 @@ import pytest
 from conftest import load_example
 from dexplan import verify
 from dexplan.errors import ConfigurationError, DexplanError
-from dexplan.kinematics import sheet_geometry
+from dexplan.mechanics import sheet_geometry
 from dexplan.mechanics import analyse
-from dexplan.scene import default_scene
+from dexplan.model import default_scene
 
 DEFAULT_THETA = np.radians([105.0, 75.0])
 # MECHANICS section 11, theta = (105, 75), sheet "+"

@@ -25,7 +25,7 @@ from dexplan._io import atomic_path
 from dexplan.maps import compute_maps
 from dexplan.planning import plan_paths
 from dexplan.plotting.explorer import write_explorer
-from dexplan.scene import default_scene
+from dexplan.model import default_scene
 
 CHROMIUM = os.environ.get("DEXPLAN_CHROMIUM", "/usr/bin/chromium")
 ARGS = [

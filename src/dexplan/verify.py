@@ -61,7 +61,7 @@ and attribute, except fields named ``*_deg``.
 Examples
 --------
 >>> import numpy as np
->>> from dexplan.scene import default_scene
+>>> from dexplan.model import default_scene
 >>> xml = model_xml(default_scene(), np.radians([105.0, 75.0]), sheet="+")
 >>> xml.count("<pair "), 'axis="0 -1 0"' in xml
 (3, True)
@@ -77,7 +77,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from dexplan.errors import ConfigurationError
-from dexplan.kinematics import check_sheet, contact_frames, sheet_geometry, wrap_angle
+from dexplan.mechanics import check_sheet, contact_frames, sheet_geometry, wrap_angle
 from dexplan.mechanics import (
     DEFAULT_TOLERANCES,
     VALID,
@@ -86,8 +86,8 @@ from dexplan.mechanics import (
     external_wrench,
     unit_joint_velocity,
 )
-from dexplan.planning import Path as PlannedPath
-from dexplan.scene import PALM, Scene
+from dexplan.planning import Plan
+from dexplan.model import PALM, Scene
 
 __all__ = [
     "DEFAULT_SETTINGS",
@@ -388,7 +388,7 @@ def model_xml(
     Examples
     --------
     >>> import numpy as np
-    >>> from dexplan.scene import default_scene
+    >>> from dexplan.model import default_scene
     >>> xml = model_xml(default_scene(), np.radians([105.0, 75.0]), sheet="+")
     >>> xml.count("<pair "), xml.count('axis="0 -1 0"')
     (3, 3)
@@ -618,7 +618,7 @@ class _Simulation:
 
 
 def _check_valid(scene: Scene, theta: Array, sheet: str, tol: Tolerances) -> None:
-    from dexplan.planning import why_invalid
+    from dexplan.mechanics import why_invalid
 
     reason = why_invalid(scene, np.degrees(theta), sheet=sheet, tol=tol)
     if reason != "valid":
@@ -1596,7 +1596,7 @@ def bracket_mu_max(
 
 def replay_path(
     scene: Scene,
-    path: PlannedPath | ArrayLike,
+    path: Plan | ArrayLike,
     *,
     mu: float,
     sheet: str | None = None,
@@ -1638,7 +1638,7 @@ def replay_path(
     Motion
     """
     require_mujoco()
-    if isinstance(path, PlannedPath):
+    if isinstance(path, Plan):
         pts = np.radians(np.asarray(path.theta_deg, dtype=np.float64))
         if sheet is not None and check_sheet(sheet) != path.sheet:
             raise ConfigurationError(f"sheet {sheet!r} does not match the plan's {path.sheet!r}")

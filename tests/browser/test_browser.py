@@ -14,10 +14,10 @@ import pytest
 
 from dexplan.maps import MapSet, compute_maps
 from dexplan.mechanics import VALID, analyse
-from dexplan.planning import Path as PlannedPath
+from dexplan.planning import Plan
 from dexplan.planning import plan_paths
 from dexplan.plotting.explorer import write_explorer
-from dexplan.scene import Scene, default_scene
+from dexplan.model import Scene, default_scene
 
 Browser = Any  # conftest.Browser: .page (a Playwright page), .url, .errors(), .shot(name)
 
@@ -32,7 +32,7 @@ class Page:
     html: Path
     scene: Scene
     maps: MapSet
-    paths: list[PlannedPath]
+    paths: list[Plan]
     cell: tuple[int, int]  # a valid cell of sheet "+" well away from the paths
 
 

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from dexplan._io import write_text_atomic
-from dexplan.scene import Scene, default_scene, load_scene
+from dexplan.model import Scene, default_scene, load_scene
 
 __all__ = [
     "add_scene_argument",

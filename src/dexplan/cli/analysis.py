@@ -18,9 +18,9 @@ from dexplan.cli._common import (
     scene_from_args,
     write_json,
 )
-from dexplan.kinematics import SHEETS
+from dexplan.mechanics import SHEETS
 from dexplan.mechanics import LABEL_NAMES, GraspAnalysis, analyse
-from dexplan.scene import Scene
+from dexplan.model import Scene
 
 __all__ = ["point_document", "quantity_ranges", "register", "write_map_outputs"]
 
@@ -128,7 +128,7 @@ def point_document(
 ) -> dict[str, Any]:
     """The ``dexplan point --json`` document (infinite mu_max becomes null in JSON)."""
     theta = np.radians(np.asarray(theta_deg, dtype=np.float64))
-    vel = scene.analysis.nominal_joint_velocity if joint_velocity is None else joint_velocity
+    vel = scene.window.nominal_joint_velocity if joint_velocity is None else joint_velocity
     sheets = {s: analyse(scene, theta, sheet=s, mu=mu, joint_velocity=vel) for s in SHEETS}
     unit = sheets["+"].joint_velocity
     return {

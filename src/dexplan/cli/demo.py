@@ -13,7 +13,7 @@ import numpy as np
 from dexplan.cli._common import info, progress_callback
 from dexplan.cli.analysis import write_map_outputs
 from dexplan.mechanics import LABEL_NAMES, analyse
-from dexplan.scene import default_scene
+from dexplan.model import default_scene
 
 #: Configurations drawn by the demo: the MECHANICS worked example on both sheets
 #: (valid on "+", unstable on "-") and one outside the solvable set.

@@ -19,8 +19,8 @@ from dexplan.cli._common import (
 from dexplan.errors import ConfigurationError
 from dexplan.maps import MapSet
 from dexplan.planning import OBJECTIVES
-from dexplan.planning import Path as PlannedPath
-from dexplan.scene import Scene
+from dexplan.planning import Plan
+from dexplan.model import Scene
 
 __all__ = [
     "ANIMATE_DEFAULTS",
@@ -152,7 +152,7 @@ def _size(path: Path) -> str:
     return f"{n / 1e6:.1f} MB" if n >= 1e5 else f"{n / 1e3:.0f} kB"
 
 
-def _path_line(p: PlannedPath, prefix: str = "") -> str:
+def _path_line(p: Plan, prefix: str = "") -> str:
     mm = p.min_mu_max
     return (
         f"  {prefix}{p.objective:<8} sheet {p.sheet}: {p.n_waypoints} waypoints, length "
@@ -176,7 +176,7 @@ def run_explore(args: argparse.Namespace) -> int:
     if args.map not in keys:  # before any work
         raise ConfigurationError(f"--map must be one of {', '.join(keys)}, got {args.map!r}")
     maps = _maps(args, scene, mu=args.mu, velocity=args.velocity)
-    paths: list[PlannedPath] = []
+    paths: list[Plan] = []
     if args.plan:
         from dexplan.planning import plan_paths
 

@@ -28,8 +28,8 @@ from dexplan.cli._common import (
 from dexplan.errors import ConfigurationError
 from dexplan.maps import MapSet
 from dexplan.planning import DIRECTION_MODES, OBJECTIVES
-from dexplan.planning import Path as PlannedPath
-from dexplan.scene import Scene
+from dexplan.planning import Plan
+from dexplan.model import Scene
 
 __all__ = [
     "DEFAULT_SPEED_DEG_S",
@@ -136,7 +136,7 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
 
 
 def plan_document(
-    primary: PlannedPath, others: Sequence[PlannedPath] = (), *, speed: float
+    primary: Plan, others: Sequence[Plan] = (), *, speed: float
 ) -> dict[str, Any]:
     """The plan.json document: the primary path (as :meth:`Path.to_dict`), the speed and
     duration of the trajectory, and the other planned paths under ``"compared"``."""
@@ -151,7 +151,7 @@ def _safe(name: str) -> str:
     return "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in name)
 
 
-def trajectory_csv(scene: Scene, path: PlannedPath, *, speed: float) -> str:
+def trajectory_csv(scene: Scene, path: Plan, *, speed: float) -> str:
     """The trajectory as CSV text, one row per waypoint.
 
     Columns: index, time_s (constant joint-space speed ``speed`` in deg/s), theta1_deg,
@@ -192,7 +192,7 @@ def trajectory_csv(scene: Scene, path: PlannedPath, *, speed: float) -> str:
 def write_plan_outputs(
     scene: Scene,
     maps: MapSet,
-    paths: Mapping[str, PlannedPath],
+    paths: Mapping[str, Plan],
     out: Path,
     *,
     primary: str,
@@ -264,7 +264,7 @@ def _fmt(x: float, nd: int = 4) -> str:
     return f"{x:.{nd}g}"
 
 
-def _summary_lines(paths: Mapping[str, PlannedPath], primary: str) -> list[str]:
+def _summary_lines(paths: Mapping[str, Plan], primary: str) -> list[str]:
     main = paths[primary]
     lines = [
         f"  sheet {main.sheet}: start cell ({main.theta_deg[0, 0]:.6g}, "
@@ -402,6 +402,6 @@ def run_plan_demo(
     return {
         "files": files,
         "lines": lines,
-        "summary": {o: p.summary() for o, p in paths.items()},
+        "summary": {o: p.summary_dict() for o, p in paths.items()},
         "paths": paths,
     }

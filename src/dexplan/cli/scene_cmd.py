@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from dexplan.scene import DEFAULT_SCENE_TOML, describe_scene, load_scene
+from dexplan.model import DEFAULT_SCENE_TOML, describe_scene, load_scene
 
 
 def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentParser]) -> None:

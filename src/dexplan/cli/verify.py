@@ -25,7 +25,7 @@ from dexplan.cli._common import (
     write_json,
 )
 from dexplan.errors import ConfigurationError
-from dexplan.scene import Scene
+from dexplan.model import Scene
 
 __all__ = ["MAX_JSON_SAMPLES", "register", "run_verify", "verify_document"]
 

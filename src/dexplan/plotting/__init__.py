@@ -15,7 +15,7 @@ global state: figures can be made in any thread, without a GUI backend).
 
 Examples
 --------
->>> from dexplan.scene import default_scene
+>>> from dexplan.model import default_scene
 >>> from dexplan.maps import compute_maps
 >>> fig = plot_labels(compute_maps(default_scene(), grid=21))
 >>> len(fig.axes)

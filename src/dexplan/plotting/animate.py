@@ -33,9 +33,9 @@ from numpy.typing import NDArray
 
 from dexplan._io import atomic_path
 from dexplan.errors import ConfigurationError
-from dexplan.kinematics import contact_frames, contact_points
+from dexplan.mechanics import contact_frames, contact_points
 from dexplan.maps import MapSet
-from dexplan.planning import Path as PlannedPath
+from dexplan.planning import Plan
 from dexplan.plotting._common import (
     FONT_LABEL,
     FONT_LEGEND,
@@ -47,7 +47,7 @@ from dexplan.plotting._common import (
     nice_step,
     show_grid,
 )
-from dexplan.scene import Scene
+from dexplan.model import Scene
 
 __all__ = [
     "ANIMATION_FORMATS",
@@ -114,7 +114,7 @@ class AnimationFile:
         return self.frames / self.fps
 
 
-def frame_indices(path: PlannedPath, max_frames: int = MAX_FRAMES) -> NDArray[np.int64]:
+def frame_indices(path: Plan, max_frames: int = MAX_FRAMES) -> NDArray[np.int64]:
     """Waypoints shown by the frames: all of them, or ``max_frames`` spread evenly by arc
     length (the first and the last always included, none twice).
 
@@ -183,7 +183,7 @@ class _Frames:
     size: float
 
 
-def _frames(scene: Scene, path: PlannedPath) -> _Frames:
+def _frames(scene: Scene, path: Plan) -> _Frames:
     theta = np.radians(np.asarray(path.theta_deg, dtype=np.float64))
     pose_deg = np.asarray(path.pose, dtype=np.float64)
     pose = np.concatenate([pose_deg[:, :2], np.radians(pose_deg[:, 2:3])], axis=-1)
@@ -289,7 +289,7 @@ def _fmt(x: float) -> str:
 class _Animator:
     """The figure and its artists; :meth:`show` moves them to one waypoint."""
 
-    def __init__(self, scene: Scene, path: PlannedPath, maps: MapSet | None, *, dpi: float) -> None:
+    def __init__(self, scene: Scene, path: Plan, maps: MapSet | None, *, dpi: float) -> None:
         self.scene = scene
         self.path = path
         self.fr = _frames(scene, path)
@@ -513,7 +513,7 @@ class _Animator:
 
 def save_animation(
     scene: Scene,
-    path: PlannedPath,
+    path: Plan,
     out: str | Path,
     *,
     maps: MapSet | None = None,

@@ -31,7 +31,7 @@ anything that produces these fields can be drawn.
 
 Examples
 --------
->>> from dexplan.scene import default_scene
+>>> from dexplan.model import default_scene
 >>> from dexplan.maps import compute_maps
 >>> scene = default_scene()
 >>> doc = explorer_data(scene, compute_maps(scene, grid=21))
@@ -57,12 +57,12 @@ from numpy.typing import NDArray
 
 from dexplan._io import write_text_atomic
 from dexplan.errors import ConfigurationError
-from dexplan.kinematics import SHEETS, check_sheet, contact_frames, contact_points
+from dexplan.mechanics import SHEETS, check_sheet, contact_frames, contact_points
 from dexplan.maps import MapSet, SheetMaps
 from dexplan.mechanics import LABEL_NAMES, VALID
-from dexplan.planning import Path as PlannedPath
+from dexplan.planning import Plan
 from dexplan.plotting._common import LABEL_COLOURS, NOT_VALID_COLOUR, nice_step
-from dexplan.scene import PALM, Scene
+from dexplan.model import PALM, Scene
 
 __all__ = [
     "DATA_VERSION",
@@ -256,7 +256,7 @@ def _sub(sm: SheetMaps, ii: NDArray[np.int64], jj: NDArray[np.int64]) -> dict[st
     }
 
 
-def path_entry(path: PlannedPath, *, label: str | None = None) -> dict[str, Any]:
+def path_entry(path: Plan, *, label: str | None = None) -> dict[str, Any]:
     """A planned path in the page's format (JSON-ready; an unbounded mu_max is None).
 
     ``label`` names the path in the page's legend (default: its objective and the
@@ -266,7 +266,7 @@ def path_entry(path: PlannedPath, *, label: str | None = None) -> dict[str, Any]
         from dexplan.plotting.plan import path_label
 
         label = path_label(path)
-    summary = path.summary()
+    summary = path.summary_dict()
     return {
         "objective": path.objective,
         "label": label,
@@ -346,7 +346,7 @@ def _tips(scene: Scene, theta_deg: Array) -> Array:
 
 
 def _configurations(
-    scene: Scene, cells: list[tuple[Array, Array, Array, Array]], paths: Sequence[PlannedPath]
+    scene: Scene, cells: list[tuple[Array, Array, Array, Array]], paths: Sequence[Plan]
 ) -> tuple[Array, Array, Array, Array]:
     """Stack (theta_deg, pose, c_n, c_t) of the shown cells and the paths' waypoints."""
     parts = list(cells) + [
@@ -430,7 +430,7 @@ def _view(
 def explorer_data(
     scene: Scene,
     maps: MapSet,
-    paths: Sequence[PlannedPath] = (),
+    paths: Sequence[Plan] = (),
     *,
     page_grid: int = PAGE_GRID,
     sheet: str | None = None,
@@ -627,7 +627,7 @@ def _header(doc: dict[str, Any]) -> str:
 def explorer_html(
     scene: Scene,
     maps: MapSet,
-    paths: Sequence[PlannedPath] = (),
+    paths: Sequence[Plan] = (),
     *,
     page_grid: int = PAGE_GRID,
     sheet: str | None = None,
@@ -666,7 +666,7 @@ def write_explorer(
     path: str | Path,
     scene: Scene,
     maps: MapSet,
-    paths: Sequence[PlannedPath] = (),
+    paths: Sequence[Plan] = (),
     *,
     page_grid: int = PAGE_GRID,
     sheet: str | None = None,

@@ -13,7 +13,7 @@ from matplotlib.patches import Circle, Polygon
 from numpy.typing import NDArray
 
 from dexplan.errors import ConfigurationError
-from dexplan.kinematics import contact_frames
+from dexplan.mechanics import contact_frames
 from dexplan.mechanics import LABEL_NAMES, GraspAnalysis
 from dexplan.plotting._common import (
     FONT_LABEL,
@@ -23,7 +23,7 @@ from dexplan.plotting._common import (
     new_figure,
     nice_step,
 )
-from dexplan.scene import Scene
+from dexplan.model import Scene
 
 __all__ = ["draw_configuration"]
 

@@ -20,7 +20,7 @@ from matplotlib.patches import Patch
 from numpy.typing import NDArray
 
 from dexplan.errors import ConfigurationError
-from dexplan.kinematics import SHEETS, check_sheet
+from dexplan.mechanics import SHEETS, check_sheet
 from dexplan.maps import MapSet, SheetMaps, region_summary
 from dexplan.plotting._common import (
     FONT_LABEL,

@@ -2,7 +2,7 @@
 (the paper's figures 2, 3, 4, 6, 7 and 8 with paths from I to G), a strip of hand
 drawings along a path, and a comparison of several objectives with a table of measures.
 
-Every function takes :class:`~dexplan.planning.Path` results and returns a
+Every function takes :class:`~dexplan.planning.Plan` results and returns a
 :class:`~matplotlib.figure.Figure` (no ``pyplot``).
 """
 
@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 from dexplan.errors import ConfigurationError
 from dexplan.maps import MapSet
 from dexplan.mechanics import analyse
-from dexplan.planning import Path
+from dexplan.planning import Plan
 from dexplan.plotting._common import (
     FONT_LABEL,
     FONT_LEGEND,
@@ -40,7 +40,7 @@ from dexplan.plotting._common import (
 )
 from dexplan.plotting.hand import draw_configuration
 from dexplan.plotting.maps import plot_labels, plot_quantity, plot_valid_region
-from dexplan.scene import Scene
+from dexplan.model import Scene
 
 __all__ = [
     "PATH_COLOURS",
@@ -78,7 +78,7 @@ OBJECTIVE_NAMES: Final = {
 }
 
 
-def path_label(path: Path, *, short: bool = False) -> str:
+def path_label(path: Plan, *, short: bool = False) -> str:
     """A legend entry for a path: its objective (named in full unless ``short``) and the
     measure it optimises."""
     name = OBJECTIVE_NAMES.get(path.objective, path.objective)
@@ -93,7 +93,7 @@ def path_label(path: Path, *, short: bool = False) -> str:
     return f"{path.objective}: {value}" if short else f"{path.objective} ({name}): {value}"
 
 
-def _check_paths(paths: Sequence[Path]) -> list[Path]:
+def _check_paths(paths: Sequence[Plan]) -> list[Plan]:
     ps = list(paths)
     if not ps:
         raise ConfigurationError("at least one path is needed")
@@ -105,7 +105,7 @@ def _check_paths(paths: Sequence[Path]) -> list[Path]:
 
 def draw_paths(
     ax: Axes,
-    paths: Sequence[Path],
+    paths: Sequence[Plan],
     *,
     legend: bool = True,
     maps: MapSet | None = None,
@@ -206,7 +206,7 @@ def draw_paths(
 Corner = Literal["upper left", "upper right", "lower left", "lower right"]
 
 
-def _free_corner(ax: Axes, paths: Sequence[Path], maps: MapSet | None) -> Corner:
+def _free_corner(ax: Axes, paths: Sequence[Plan], maps: MapSet | None) -> Corner:
     """The corner of the axes' view with the fewest valid cells and path points."""
     (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
     pts = [np.concatenate([p.theta_deg for p in paths])]
@@ -228,7 +228,7 @@ def _free_corner(ax: Axes, paths: Sequence[Path], maps: MapSet | None) -> Corner
     return min(boxes, key=lambda k: float(w[boxes[k] & inside].sum()))
 
 
-def _zoom(ax: Axes, maps: MapSet, paths: Sequence[Path]) -> None:
+def _zoom(ax: Axes, maps: MapSet, paths: Sequence[Plan]) -> None:
     """Zoom onto the valid region of the paths' sheet and the paths, keeping the aspect."""
     sm = maps.sheets[paths[0].sheet]
     i, j = np.nonzero(sm.valid)
@@ -247,7 +247,7 @@ def _zoom(ax: Axes, maps: MapSet, paths: Sequence[Path]) -> None:
     ax.set_ylim(y0, y1)
 
 
-def _subtitle(paths: Sequence[Path], *, on_map: bool = False) -> str:
+def _subtitle(paths: Sequence[Plan], *, on_map: bool = False) -> str:
     p = paths[0]
     if p.direction_mode == "move":
         mode = "path measures for each move's own direction"
@@ -277,7 +277,7 @@ def _legend_with_figure(fig: Figure, handles: Sequence[Line2D]) -> None:
     )
 
 
-def plot_paths_on_labels(maps: MapSet, paths: Sequence[Path]) -> Figure:
+def plot_paths_on_labels(maps: MapSet, paths: Sequence[Plan]) -> Figure:
     """The label map (paper fig. 2) with the paths drawn on their sheet's panel."""
     ps = _check_paths(paths)
     fig = plot_labels(maps)
@@ -290,7 +290,7 @@ def plot_paths_on_labels(maps: MapSet, paths: Sequence[Path]) -> Figure:
     return fig
 
 
-def plot_paths_on_region(maps: MapSet, paths: Sequence[Path], *, zoom: bool = True) -> Figure:
+def plot_paths_on_region(maps: MapSet, paths: Sequence[Plan], *, zoom: bool = True) -> Figure:
     """The valid region (paper fig. 3, "intra-cell planning") with the paths from I to G."""
     ps = _check_paths(paths)
     fig = plot_valid_region(maps, sheet=ps[0].sheet)
@@ -306,7 +306,7 @@ def plot_paths_on_region(maps: MapSet, paths: Sequence[Path], *, zoom: bool = Tr
 
 def plot_paths_on_quantity(
     maps: MapSet,
-    paths: Sequence[Path],
+    paths: Sequence[Plan],
     quantity: str,
     *,
     index: int | None = None,
@@ -338,7 +338,7 @@ def plot_paths_on_quantity(
     return fig
 
 
-def _measure_on_map(path: Path, quantity: str, index: int | None) -> str:
+def _measure_on_map(path: Plan, quantity: str, index: int | None) -> str:
     """The path's own extreme of the quantity a map shows (for its legend entry)."""
     if quantity == "mu_max":
         return f"on it: smallest mu_max {path.min_mu_max:.4g}"
@@ -355,7 +355,7 @@ def _measure_on_map(path: Path, quantity: str, index: int | None) -> str:
     return ""
 
 
-def _frame_indices(path: Path, n: int) -> NDArray[np.int64]:
+def _frame_indices(path: Plan, n: int) -> NDArray[np.int64]:
     """Indices of ``n`` waypoints evenly spaced by arc length (first and last included)."""
     k = path.n_waypoints
     if k <= n:
@@ -380,7 +380,7 @@ def _force_scale(ax: Axes) -> str:
     return ""
 
 
-def plot_hand_strip(scene: Scene, path: Path, *, frames: int = 5) -> Figure:
+def plot_hand_strip(scene: Scene, path: Plan, *, frames: int = 5) -> Figure:
     """Drawings of the hand and the object at ``frames`` waypoints evenly spaced along a path.
 
     Each panel is :func:`dexplan.plotting.draw_configuration` at the waypoint (forces at
@@ -449,7 +449,7 @@ def plot_hand_strip(scene: Scene, path: Path, *, frames: int = 5) -> Figure:
     return fig
 
 
-#: Rows of the comparison table: (heading, Path attribute, format).
+#: Rows of the comparison table: (heading, Plan attribute, format).
 TABLE_ROWS: Final = (
     ("length (deg)", "length_deg", "{:.4g}"),
     ("smallest mu_max", "min_mu_max", "{:.4g}"),
@@ -470,7 +470,7 @@ def _cell(value: float | int, fmt: str) -> str:
 
 
 def plot_path_comparison(
-    maps: MapSet, paths: Mapping[str, Path] | Sequence[Path], *, zoom: bool = True
+    maps: MapSet, paths: Mapping[str, Plan] | Sequence[Plan], *, zoom: bool = True
 ) -> Figure:
     """All paths over the valid region, with a table of their measures below.
 

@@ -1,26 +1,22 @@
-"""Kinematics: link frames, the object's pose in closed form on both sheets, C-functions.
+"""The object's pose from joint angles in closed form, on both sheets, and the contact
+geometry that goes with it (docs/mechanics.md, pose and C-functions).
 
-Batch contract (for this module and every numerical function in dexplan): joint
-angles are array_like of shape ``(..., 2)`` in **radians**, ``theta[..., j]`` being
-the angle of ``scene.fingers[j]``; results have shape ``(..., k)`` (per-contact
-results ``(..., n_contacts)`` or ``(..., n_contacts, 2)``, scalar results ``(...)``).
-A single configuration is the 0-d batch ``theta.shape == (2,)``. Nothing loops over
-batch elements in Python.
-
-The pose solution (MECHANICS.md section 4): with N the matrix of contact normals,
-``lambda`` the cross product of its two columns, ``A = lambda.a``, ``B = lambda.b``,
-``C = lambda.d``,
+With N the matrix of contact normals, ``lambda`` the cross product of its two columns,
+``A = lambda.a``, ``B = lambda.b``, ``C = lambda.d``,
 
     phi = atan2(B, A) -/+ acos(C / sqrt(A^2 + B^2)).
 
-Along the way one finds det W_n = B cos(phi) - A sin(phi) = +/- sqrt(A^2 + B^2 - C^2),
-so the "-" branch of the ``acos`` is sheet "+" (det W_n > 0) and the "+" branch is
-sheet "-". Both are computed without iteration.
+Along the way det W_n = B cos(phi) - A sin(phi) = +/- sqrt(A^2 + B^2 - C^2), so the "-"
+branch of the ``acos`` is sheet "+" (det W_n > 0) and the "+" branch is sheet "-". Both
+are computed without iteration.
+
+Batch contract: joint angles (..., n_joints) in radians; per-contact results
+(..., n_contacts); nothing loops over batch elements in Python.
 
 Examples
 --------
 >>> import numpy as np
->>> from dexplan.scene import default_scene
+>>> from dexplan.model import default_scene
 >>> scene = default_scene()
 >>> pose = object_pose(scene, np.radians([105.0, 75.0]), sheet="+")
 >>> np.round([pose[0], pose[1], np.degrees(pose[2])], 4).tolist()
@@ -30,80 +26,33 @@ Examples
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from dexplan.errors import ConfigurationError
-from dexplan.scene import PALM, Scene
+from dexplan.mechanics.geometry import Sheet, as_joint_angles, check_sheet, rotate, wrap_angle
+from dexplan.model import Scene
 
 __all__ = [
     "PARALLEL_TOL",
-    "SHEETS",
     "ContactFrames",
     "SheetGeometry",
-    "as_joint_angles",
     "c_functions",
-    "check_sheet",
     "contact_frames",
+    "contact_offsets",
     "contact_points",
     "object_pose",
     "sheet_geometry",
-    "wrap_angle",
 ]
 
-Sheet = Literal["+", "-"]
-
-#: The two pose sheets, told apart by the sign of det W_n.
-SHEETS: tuple[Sheet, Sheet] = ("+", "-")
+Array = NDArray[np.float64]
 
 #: |lambda| (a 2x2 minor of the unit-normal matrix N, hence in [0, 1]) below which the
 #: contact normals count as parallel and the pose is not isolated. Rounding of unit
 #: vectors gives ~1e-16; 1e-12 leaves room for that and nothing physical.
 PARALLEL_TOL = 1e-12
-
-Array = NDArray[np.float64]
-
-
-def wrap_angle(angle: ArrayLike) -> Array:
-    """Wrap radians to (-pi, pi].
-
-    Examples
-    --------
-    >>> wrap_angle([np.pi, -np.pi, 3 * np.pi / 2]).round(6).tolist()
-    [3.141593, 3.141593, -1.570796]
-    """
-    a = np.asarray(angle, dtype=np.float64)
-    return np.pi - np.mod(np.pi - a, 2.0 * np.pi)
-
-
-def check_sheet(sheet: str) -> Sheet:
-    """Return ``sheet`` if it is "+" or "-", else raise ConfigurationError."""
-    if sheet == "+":
-        return "+"
-    if sheet == "-":
-        return "-"
-    raise ConfigurationError(f"sheet must be '+' or '-', got {sheet!r}")
-
-
-def as_joint_angles(theta: ArrayLike, scene: Scene) -> Array:
-    """Validate joint angles (radians) and return them as a float array of shape (..., n_joints).
-
-    Raises
-    ------
-    ConfigurationError
-        If the last axis does not have one entry per finger or a value is not finite.
-    """
-    t = np.asarray(theta, dtype=np.float64)
-    if t.ndim == 0 or t.shape[-1] != scene.n_joints:
-        raise ConfigurationError(
-            f"joint angles (theta) must have shape (..., {scene.n_joints}), got shape {t.shape}"
-        )
-    if not np.all(np.isfinite(t)):
-        bad = t[~np.isfinite(t)].ravel()[0]
-        raise ConfigurationError(f"joint angles (theta) must be finite, got {bad!r}")
-    return t
 
 
 @dataclass(frozen=True)
@@ -128,64 +77,45 @@ class ContactFrames:
     length: Array
 
 
+def _links(scene: Scene) -> tuple[str, ...]:
+    return tuple(c.link for c in scene.contacts)
+
+
 def contact_frames(scene: Scene, theta: ArrayLike) -> ContactFrames:
     """Link frames (p, u, n, L) at each contact for joint angles ``theta`` (radians).
 
     Examples
     --------
-    >>> from dexplan.scene import default_scene
+    >>> from dexplan.model import default_scene
     >>> f = contact_frames(default_scene(), np.radians([90.0, 90.0]))
     >>> (f.normal.round(12) + 0.0).tolist()  # + 0.0 turns -0.0 into 0.0
     [[-1.0, 0.0], [0.0, 1.0], [1.0, 0.0]]
     """
-    t = as_joint_angles(theta, scene)
-    ux, uy, nx, ny, px, py, length = _frame_components(scene, t)
+    t = as_joint_angles(theta, scene.n_joints)
+    f = scene.hand.link_frames(_links(scene), np.cos(t), np.sin(t))
     shape = (*t.shape[:-1], scene.n_contacts)
 
     def stack(a: Array, b: Array) -> Array:
         return np.stack([np.broadcast_to(a, shape), np.broadcast_to(b, shape)], axis=-1)
 
-    return ContactFrames(stack(px, py), stack(ux, uy), stack(nx, ny), length)
-
-
-def _frame_components(
-    scene: Scene, t: Array
-) -> tuple[Array, Array, Array, Array, Array, Array, Array]:
-    """Per-contact link frame components, each of shape (..., n_contacts)."""
-    cos_t, sin_t = np.cos(t), np.sin(t)
-    ux, uy, px, py, sg, length = [], [], [], [], [], []
-    batch = t.shape[:-1]
-    for c in scene.contacts:
-        if c.link == PALM:
-            u = scene.palm.direction
-            ux.append(np.full(batch, u[0]))
-            uy.append(np.full(batch, u[1]))
-            px.append(np.full(batch, scene.palm.start[0]))
-            py.append(np.full(batch, scene.palm.start[1]))
-            sg.append(scene.palm.side_sign)
-            length.append(scene.palm.length)
-        else:
-            j = scene.finger_index(c.link)
-            f = scene.fingers[j]
-            ux.append(cos_t[..., j])
-            uy.append(sin_t[..., j])
-            px.append(np.full(batch, f.joint[0]))
-            py.append(np.full(batch, f.joint[1]))
-            sg.append(f.side_sign)
-            length.append(f.length)
-    uxa, uya = np.stack(ux, axis=-1), np.stack(uy, axis=-1)
-    s = np.asarray(sg)
-    # n = +/- J u with J(a, b) = (-b, a)
-    nx, ny = -s * uya, s * uxa
-    return (
-        uxa,
-        uya,
-        nx,
-        ny,
-        np.stack(px, axis=-1),
-        np.stack(py, axis=-1),
-        np.asarray(length, dtype=np.float64),
+    return ContactFrames(
+        stack(f.base_x, f.base_y),
+        stack(f.dir_x, f.dir_y),
+        stack(f.normal_x, f.normal_y),
+        f.length,
     )
+
+
+def contact_offsets(scene: Scene) -> tuple[Array, Array, Array]:
+    """Object-frame geometry of the contacts: the touching points relative to the centre
+    of mass (n_contacts, 2) and the edges to their next and previous neighbours (each
+    (n_contacts, 2)), from the contact models."""
+    obj = scene.object
+    offsets = np.array([c.offset(obj) for c in scene.contacts], dtype=np.float64)
+    edges = [c.neighbour_edges(obj) for c in scene.contacts]
+    nxt = np.array([e[0] for e in edges], dtype=np.float64)
+    prv = np.array([e[1] for e in edges], dtype=np.float64)
+    return offsets, nxt, prv
 
 
 @dataclass(frozen=True)
@@ -197,8 +127,8 @@ class SheetGeometry:
 
     Attributes
     ----------
-    sheet : {"+", "-"}
-    theta : ndarray (..., 2)
+    sheet : Sheet
+    theta : ndarray (..., n_joints)
         Joint angles, radians.
     solvable : ndarray of bool (...)
         A pose exists (|C| <= sqrt(A^2 + B^2) and the normals are not all parallel).
@@ -249,16 +179,24 @@ class SheetGeometry:
         return np.stack([self.x, self.y, self.phi], axis=-1)
 
     @property
+    def contact_x(self) -> Array:
+        """(..., n_contacts): world x of the contact points."""
+        return self.x[..., None] + self.rx
+
+    @property
+    def contact_y(self) -> Array:
+        """(..., n_contacts): world y of the contact points."""
+        return self.y[..., None] + self.ry
+
+    @property
     def contact_points(self) -> Array:
         """(..., n_contacts, 2): world contact points V_a."""
-        return np.stack([self.x[..., None] + self.rx, self.y[..., None] + self.ry], axis=-1)
+        return np.stack([self.contact_x, self.contact_y], axis=-1)
 
     @property
     def c_functions(self) -> Array:
         """(..., n_contacts, 3): (F_B1, F_B2, F_B3) at each contact."""
-        f1 = self.nx * (self.x[..., None] + self.rx - self.px) + self.ny * (
-            self.y[..., None] + self.ry - self.py
-        )
+        f1 = self.nx * (self.contact_x - self.px) + self.ny * (self.contact_y - self.py)
         return np.stack([f1, self.f_next, self.f_prev], axis=-1)
 
     @property
@@ -273,12 +211,12 @@ class SheetGeometry:
 
 
 def sheet_geometry(scene: Scene, theta: ArrayLike, *, sheet: str) -> SheetGeometry:
-    """Closed-form pose and contact geometry on one sheet (MECHANICS section 4).
+    """Closed-form pose and contact geometry on one sheet.
 
     Parameters
     ----------
     scene : Scene
-    theta : array_like, shape (..., 2)
+    theta : array_like, shape (..., n_joints)
         Joint angles in radians.
     sheet : {"+", "-"}
         "+" is the pose with det W_n > 0, "-" the one with det W_n < 0.
@@ -289,18 +227,17 @@ def sheet_geometry(scene: Scene, theta: ArrayLike, *, sheet: str) -> SheetGeomet
 
     Examples
     --------
-    >>> from dexplan.scene import default_scene
+    >>> from dexplan.model import default_scene
     >>> g = sheet_geometry(default_scene(), np.radians([105.0, 75.0]), sheet="-")
     >>> round(float(g.det_wn), 4)
     -0.7088
     """
     sh = check_sheet(sheet)
-    t = as_joint_angles(theta, scene)
-    ux, uy, nx, ny, px, py, length = _frame_components(scene, t)
-    off = scene.object.offsets
-    idx = np.array([c.vertex for c in scene.contacts])
-    nv = scene.object.n_vertices
-    wx, wy = off[idx, 0], off[idx, 1]
+    t = as_joint_angles(theta, scene.n_joints)
+    fr = scene.hand.link_frames(_links(scene), np.cos(t), np.sin(t))
+    ux, uy, nx, ny, px, py = fr.dir_x, fr.dir_y, fr.normal_x, fr.normal_y, fr.base_x, fr.base_y
+    off, en, ep = contact_offsets(scene)
+    wx, wy = off[:, 0], off[:, 1]
     # a_i = n.w, b_i = n.Jw with Jw = (-wy, wx); d_i = n.p
     a = nx * wx + ny * wy
     b = ny * wx - nx * wy
@@ -317,7 +254,7 @@ def sheet_geometry(scene: Scene, theta: ArrayLike, *, sheet: str) -> SheetGeomet
     solvable = (rho2 - big_c * big_c >= 0.0) & (lam2 > PARALLEL_TOL**2) & (rho2 > 0.0)
     with np.errstate(invalid="ignore", divide="ignore"):
         ratio = np.clip(big_c / np.sqrt(rho2), -1.0, 1.0)
-        branch = -1.0 if sh == "+" else 1.0
+        branch = -1.0 if sh is Sheet.POS else 1.0
         phi = np.arctan2(big_b, big_a) + branch * np.arccos(ratio)
         phi = np.where(solvable, wrap_angle(phi), np.nan)
         cp, sp = np.cos(phi), np.sin(phi)
@@ -328,15 +265,11 @@ def sheet_geometry(scene: Scene, theta: ArrayLike, *, sheet: str) -> SheetGeomet
         x = (syy * bx - sxy * by) / lam2
         y = (sxx * by - sxy * bx) / lam2
     cpe, spe = cp[..., None], sp[..., None]
-    rx = cpe * wx - spe * wy
-    ry = spe * wx + cpe * wy
+    rx, ry = rotate(cpe, spe, wx, wy)
     moment_n = rx * ny - ry * nx
     moment_t = rx * nx + ry * ny
     det_wn = (lam * moment_n).sum(-1)
     # neighbouring edges, rotated: F_B2 = n.R(v_{a+1} - v_a), F_B3 = n.R(v_{a-1} - v_a)
-    verts = scene.object.vertices
-    en = verts[(idx + 1) % nv] - verts[idx]
-    ep = verts[(idx - 1) % nv] - verts[idx]
     f_next = cpe * (nx * en[:, 0] + ny * en[:, 1]) + spe * (ny * en[:, 0] - nx * en[:, 1])
     f_prev = cpe * (nx * ep[:, 0] + ny * ep[:, 1]) + spe * (ny * ep[:, 0] - nx * ep[:, 1])
     extent = ux * (x[..., None] + rx - px) + uy * (y[..., None] + ry - py)
@@ -353,7 +286,7 @@ def sheet_geometry(scene: Scene, theta: ArrayLike, *, sheet: str) -> SheetGeomet
         ny=ny,
         px=px,
         py=py,
-        length=length,
+        length=fr.length,
         rx=rx,
         ry=ry,
         moment_n=moment_n,
@@ -373,8 +306,22 @@ def object_pose(scene: Scene, theta: ArrayLike, *, sheet: str) -> Array:
     return sheet_geometry(scene, theta, sheet=sheet).pose
 
 
+def _pose_array(pose: ArrayLike) -> Array:
+    q = np.asarray(pose, dtype=np.float64)
+    if q.ndim == 0 or q.shape[-1] != 3:
+        raise ConfigurationError(f"pose must have shape (..., 3), got shape {q.shape}")
+    return q
+
+
+def _place(q: Array, w: Array) -> tuple[Any, Any]:
+    """World positions of object points w (k, 2) for poses q (..., 3): (..., k) each."""
+    c, s = np.cos(q[..., 2:3]), np.sin(q[..., 2:3])
+    rx, ry = rotate(c, s, w[:, 0], w[:, 1])
+    return q[..., 0:1] + rx, q[..., 1:2] + ry
+
+
 def contact_points(scene: Scene, pose: ArrayLike) -> Array:
-    """World positions of the contact vertices for object poses ``pose`` (..., 3).
+    """World positions of the contact points for object poses ``pose`` (..., 3).
 
     Returns
     -------
@@ -382,46 +329,33 @@ def contact_points(scene: Scene, pose: ArrayLike) -> Array:
 
     Examples
     --------
-    >>> from dexplan.scene import default_scene
+    >>> from dexplan.model import default_scene
     >>> contact_points(default_scene(), [0.0, 0.0, 0.0]).shape
     (3, 2)
     """
-    q = np.asarray(pose, dtype=np.float64)
-    if q.ndim == 0 or q.shape[-1] != 3:
-        raise ConfigurationError(f"pose must have shape (..., 3), got shape {q.shape}")
-    idx = np.array([c.vertex for c in scene.contacts])
-    w = scene.object.offsets[idx]
-    c, s = np.cos(q[..., 2:3]), np.sin(q[..., 2:3])
-    x = q[..., 0:1] + c * w[:, 0] - s * w[:, 1]
-    y = q[..., 1:2] + s * w[:, 0] + c * w[:, 1]
+    q = _pose_array(pose)
+    x, y = _place(q, contact_offsets(scene)[0])
     return np.stack([x, y], axis=-1)
 
 
 def c_functions(scene: Scene, theta: ArrayLike, pose: ArrayLike) -> Array:
     """C-functions (F_B1, F_B2, F_B3) of each contact at joint angles and an object pose.
 
-    Unlike :func:`sheet_geometry`, the pose here is free: use it to measure how far
-    any pose is from satisfying the contacts (F_B1 = 0, F_B2 >= 0, F_B3 >= 0).
+    Unlike :func:`sheet_geometry`, the pose here is free: use it to measure how far any
+    pose is from satisfying the contacts (F_B1 = 0, F_B2 >= 0, F_B3 >= 0).
 
     Returns
     -------
     ndarray, shape (..., n_contacts, 3)
     """
-    t = as_joint_angles(theta, scene)
-    q = np.asarray(pose, dtype=np.float64)
-    _ux, _uy, nx, ny, px, py, _ = _frame_components(scene, t)
-    verts = scene.object.offsets
-    nv = scene.object.n_vertices
-    idx = np.array([c.vertex for c in scene.contacts])
-    c, s = np.cos(q[..., 2:3]), np.sin(q[..., 2:3])
-
-    def world(k: Any) -> tuple[Array, Array]:
-        w = verts[k]
-        return (q[..., 0:1] + c * w[:, 0] - s * w[:, 1], q[..., 1:2] + s * w[:, 0] + c * w[:, 1])
-
-    vx, vy = world(idx)
-    nxt = world((idx + 1) % nv)
-    prv = world((idx - 1) % nv)
+    t = as_joint_angles(theta, scene.n_joints)
+    q = _pose_array(pose)
+    fr = scene.hand.link_frames(_links(scene), np.cos(t), np.sin(t))
+    nx, ny, px, py = fr.normal_x, fr.normal_y, fr.base_x, fr.base_y
+    off, en, ep = contact_offsets(scene)
+    vx, vy = _place(q, off)
+    nxt = _place(q, off + en)
+    prv = _place(q, off + ep)
     f1 = nx * (vx - px) + ny * (vy - py)
     f2 = nx * (nxt[0] - vx) + ny * (nxt[1] - vy)
     f3 = nx * (prv[0] - vx) + ny * (prv[1] - vy)

@@ -1,0 +1,228 @@
+"""The engine interface: one contract, interchangeable implementations.
+
+An :class:`Engine` evaluates the closed-form mechanics of one scene, at one friction and
+with one set of tolerances, for batches of points: the labels, the full analysis for
+given joint-velocity directions, the values of many directions at once (the planner's
+nodes) and blocks of a map grid. :class:`~dexplan.engine.numpy_engine.NumpyEngine` is the
+reference; :class:`~dexplan.engine.compiled.CompiledEngine` runs the same formulas in
+numba kernels. Both return the same types, equal to rounding.
+
+:func:`run_chunks` is the one thread-pool driver of the code base: the maps and the
+planner's node values both run their chunks through it (NumPy and the kernels release
+the GIL, so threads use every core).
+
+Examples
+--------
+>>> worker_count(1), worker_count(None) >= 1
+(1, True)
+>>> run_chunks(lambda a: None, [0, 10, 20], workers=2, sizes=[10, 10, 5])
+25
+"""
+
+from __future__ import annotations
+
+import os
+from abc import ABC, abstractmethod
+from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, fields
+from typing import Any, ClassVar
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dexplan.mechanics import Friction, Sheet, Tolerances
+from dexplan.model import Scene
+
+__all__ = [
+    "DEFAULT_CHUNK",
+    "DirectionalValues",
+    "Engine",
+    "MapBlock",
+    "PointValues",
+    "run_chunks",
+    "worker_count",
+]
+
+Array = NDArray[np.float64]
+
+#: Points per work item: large enough that NumPy's per-call overhead is small, small
+#: enough that a chunk's temporaries stay in cache-sized blocks and peak memory stays
+#: bounded whatever the grid.
+DEFAULT_CHUNK = 32768
+
+#: Most worker threads used when none is asked for.
+MAX_DEFAULT_WORKERS = 8
+
+
+def worker_count(workers: int | None) -> int:
+    """Threads for chunked work: ``workers``, or with None every core (at most 8)."""
+    if workers is None:
+        return min(os.cpu_count() or 1, MAX_DEFAULT_WORKERS)
+    return max(int(workers), 1)
+
+
+def run_chunks(
+    work: Callable[[int], Any],
+    starts: Sequence[int],
+    *,
+    workers: int | None,
+    sizes: Sequence[int] | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> int:
+    """Run ``work(start)`` for every chunk start, on ``workers`` threads (in order with
+    one). ``progress(done, total)`` is called after each chunk with the summed ``sizes``
+    (default: one per chunk) done so far. Returns the total."""
+    sz = [1] * len(starts) if sizes is None else list(sizes)
+    total = int(sum(sz))
+    done = 0
+    n = worker_count(workers)
+    if n == 1 or len(starts) <= 1:
+        for s, k in zip(starts, sz, strict=True):
+            work(s)
+            done += k
+            if progress is not None:
+                progress(done, total)
+        return total
+    with ThreadPoolExecutor(max_workers=n) as pool:
+        for _, k in zip(pool.map(work, starts), sz, strict=True):
+            done += k
+            if progress is not None:
+                progress(done, total)
+    return total
+
+
+@dataclass(frozen=True)
+class PointValues:
+    """The analysis quantities at a batch of points (``mechanics.QUANTITIES``; the pose's
+    phi in radians), as both engines' :meth:`Engine.analyse` return them."""
+
+    label: NDArray[np.int8]
+    pose: Array
+    det_wn: Array
+    frictionless_normal_forces: Array
+    normal_forces: Array
+    tangential_forces: Array
+    xi: Array
+    mu_max: Array
+    velocity_margin_deg: Array
+    joint_torques: Array
+
+    @classmethod
+    def of(cls, r: Any) -> PointValues:
+        """The fields of a :class:`~dexplan.mechanics.GraspAnalysis` (or alike)."""
+        return cls(**{f.name: getattr(r, f.name) for f in fields(cls)})
+
+    def take(self, index: Any) -> PointValues:
+        """The values at ``index`` of the batch axes."""
+        return PointValues(**{f.name: getattr(self, f.name)[index] for f in fields(self)})
+
+
+@dataclass(frozen=True)
+class DirectionalValues:
+    """The values of m directions at n points, as the planner's graph needs them.
+
+    mu_max, the forces and the torques depend on a direction only through the sign
+    pattern of its sliding velocities, so each is evaluated once per pattern at each
+    point: ``source[p, d]`` is the direction whose evaluation holds direction d's values
+    at point p, and ``mu_max``, ``normal_forces``, ``joint_torques`` are meaningful only
+    at ``[p, source[p, d]]``. The velocity margin depends on the direction itself and is
+    given for every (p, d).
+
+    Attributes
+    ----------
+    margin : (n, m) velocity margin, degrees
+    source : (n, m) int
+    mu_max : (n, m)
+    normal_forces : (n, m, n_contacts)
+    joint_torques : (n, m, n_joints)
+    """
+
+    margin: Array
+    source: NDArray[np.int64]
+    mu_max: Array
+    normal_forces: Array
+    joint_torques: Array
+
+    def gather(self, values: Array) -> Array:
+        """Per (point, direction) values (n, m) from ``values`` computed at the evaluated
+        entries (for example ``normal_forces.max(-1)``)."""
+        return np.take_along_axis(values, self.source, axis=1)
+
+
+@dataclass(frozen=True)
+class MapBlock:
+    """The output arrays of a map over a regular grid of two joint angles.
+
+    ``arrays`` maps each quantity name to an array with a leading sheet axis (index
+    ``Sheet.index``) and then the flat grid index ``i * n2 + j`` (the pose's phi in
+    degrees); ``theta1``, ``theta2`` are the grid axes in radians.
+    """
+
+    theta1: Array
+    theta2: Array
+    joint_velocity: Array
+    arrays: dict[str, NDArray[Any]]
+
+    @property
+    def n2(self) -> int:
+        """Points along the second axis."""
+        return int(self.theta2.size)
+
+
+class Engine(ABC):
+    """Evaluates the mechanics of one scene at one friction with one set of tolerances.
+
+    Subclasses register under :attr:`name` in :data:`dexplan.engine.ENGINES`. Every
+    method takes joint angles in radians and releases its work to :func:`run_chunks`
+    where it is large.
+    """
+
+    #: The name by which ``backend=`` chooses this engine.
+    name: ClassVar[str]
+
+    def __init__(self, scene: Scene, *, friction: Friction, tol: Tolerances) -> None:
+        self.scene = scene
+        self.friction = friction
+        self.tol = tol
+
+    @classmethod
+    def unavailable_reason(cls) -> str | None:
+        """Why this engine cannot run on this machine (a missing package), or None."""
+        return None
+
+    @classmethod
+    def unsupported_reason(cls, scene: Scene) -> str | None:
+        """Why this engine cannot evaluate ``scene``, or None."""
+        return None
+
+    @abstractmethod
+    def labels(self, theta: Array, sheet: Sheet) -> NDArray[np.int8]:
+        """Labels 1-4 at joint angles (..., n_joints), shape (...)."""
+
+    @abstractmethod
+    def analyse(self, theta: Array, w: Array | None, sheet: Sheet) -> PointValues:
+        """The analysis for joint-velocity direction(s) ``w`` ((n_joints,) or broadcasting
+        with ``theta``, any length; None: the scene's nominal one)."""
+
+    def analyse_both(
+        self, theta: Array, w_a: Array, w_b: Array, sheet: Sheet
+    ) -> tuple[PointValues, PointValues]:
+        """:meth:`analyse` at the same joint angles (k, n_joints) for two sets of directions
+        (each (k, n_joints)): the values an engine may share (the pose) computed once."""
+        both = self.analyse(np.stack([theta, theta]), np.stack([w_a, w_b]), sheet)
+        return both.take(0), both.take(1)
+
+    @abstractmethod
+    def directional(
+        self, theta: Array, directions: Array, *, sheet: Sheet, workers: int | None
+    ) -> DirectionalValues:
+        """The values of each direction (m, n_joints; any length) at joint angles (n,
+        n_joints): one evaluation per sign pattern at each point."""
+
+    @abstractmethod
+    def map_chunk(self, block: MapBlock, start: int, stop: int) -> None:
+        """Fill flat grid points ``start:stop`` of ``block``'s arrays, both sheets."""
+
+    def prepare_map(self, block: MapBlock) -> None:  # noqa: B027 - optional hook
+        """Called once before the chunks of a map run in threads (e.g. to compile)."""

@@ -1,0 +1,204 @@
+"""Map sets: every quantity on both sheets over a grid, frozen; ``maps.npz`` files.
+
+Every array of a :class:`MapSet` is read-only, so what derives from the labels alone
+(the valid region's cells and components, :class:`~dexplan.maps.topology.ValidRegion`)
+is computed once and kept on the map set itself: every plan on the same maps shares it.
+Use :func:`dataclasses.replace` to make a changed copy.
+
+``maps.npz`` holds the grid axes, the friction, the joint velocity, the scene's name, its
+contact and finger names and, per sheet ``s`` in {``pos``, ``neg``}, one array per
+quantity named ``<quantity>_<s>`` (the pose's phi in degrees).
+
+Examples
+--------
+>>> from dexplan.maps import compute_maps
+>>> from dexplan.model import default_scene
+>>> ms = compute_maps(default_scene(), grid=21)
+>>> sm = ms.sheets["+"]
+>>> sm.label.shape, sm.label.flags.writeable, sm.region is sm.region
+((21, 21), False, True)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from functools import cached_property
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dexplan._io import atomic_path
+from dexplan.maps.grid import Grid
+from dexplan.maps.topology import ValidRegion
+from dexplan.mechanics import QUANTITIES, SHEETS, Sheet
+
+__all__ = ["MapSet", "SheetMaps", "load_maps"]
+
+Array = NDArray[np.float64]
+
+
+def _read_only(a: NDArray[Any]) -> NDArray[Any]:
+    if a.flags.writeable:
+        a = a.view()
+        a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True, eq=False)
+class SheetMaps:
+    """All maps of one sheet; shape (n1, n2) or (n1, n2, k); NaN where there is no pose.
+    The fields are :data:`dexplan.mechanics.QUANTITIES` (read-only arrays).
+
+    Attributes
+    ----------
+    label : int8 (n1, n2)
+    pose : (n1, n2, 3) x, y, phi in degrees
+    det_wn : (n1, n2)
+    frictionless_normal_forces : (n1, n2, n_contacts)
+    normal_forces, tangential_forces : (n1, n2, n_contacts) at the map set's friction
+    xi : (n1, n2, n_contacts)
+    mu_max : (n1, n2) inf where unbounded
+    velocity_margin_deg : (n1, n2)
+    joint_torques : (n1, n2, n_joints) at the map set's friction
+    """
+
+    label: NDArray[np.int8]
+    pose: Array
+    det_wn: Array
+    frictionless_normal_forces: Array
+    normal_forces: Array
+    tangential_forces: Array
+    xi: Array
+    mu_max: Array
+    velocity_margin_deg: Array
+    joint_torques: Array
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            object.__setattr__(self, f.name, _read_only(np.asarray(getattr(self, f.name))))
+
+    @property
+    def valid(self) -> NDArray[np.bool_]:
+        """Boolean mask of label 4."""
+        return self.region.valid
+
+    @cached_property
+    def region(self) -> ValidRegion:
+        """The valid region's cells and components (computed once)."""
+        return ValidRegion(self.label)
+
+    def as_dict(self) -> dict[str, NDArray[Any]]:
+        """The arrays by quantity name."""
+        return {q.name: getattr(self, q.name) for q in QUANTITIES}
+
+
+@dataclass(frozen=True, eq=False)
+class MapSet:
+    """Maps of every quantity on both sheets over a grid of joint angles.
+
+    Attributes
+    ----------
+    scene_name : str
+    theta1_deg, theta2_deg : (n1,), (n2,) grid axes in degrees
+    friction : (n_contacts,) friction coefficients of the forces and torques
+    joint_velocity : (2,) unit joint-velocity direction used for xi, mu_max, margins
+    contact_links : tuple of str, the link of each contact (for labelling figures)
+    contact_vertices : tuple of int, the object vertex of each contact, 1-based as in files
+    finger_names : tuple of str
+    sheets : dict {"+": SheetMaps, "-": SheetMaps} (keys are :class:`Sheet`, equal to
+        their text)
+    """
+
+    scene_name: str
+    theta1_deg: Array
+    theta2_deg: Array
+    friction: Array
+    joint_velocity: Array
+    contact_links: tuple[str, ...]
+    contact_vertices: tuple[int, ...]
+    finger_names: tuple[str, ...]
+    sheets: dict[Sheet, SheetMaps]
+
+    def __post_init__(self) -> None:
+        for name in ("theta1_deg", "theta2_deg", "friction", "joint_velocity"):
+            arr = np.asarray(getattr(self, name), dtype=np.float64)
+            object.__setattr__(self, name, _read_only(arr))
+        object.__setattr__(self, "sheets", {Sheet(k): v for k, v in self.sheets.items()})
+
+    @property
+    def mu(self) -> float:
+        """The friction scale (the coefficient, when every contact has the same one)."""
+        return float(self.friction.max(initial=0.0))
+
+    @cached_property
+    def grid(self) -> Grid:
+        """The grid of the maps."""
+        return Grid(self.theta1_deg, self.theta2_deg)
+
+    def contact_label(self, i: int) -> str:
+        """Human-readable name of contact ``i``, e.g. ``'vertex 1 on finger1'``."""
+        return f"vertex {self.contact_vertices[i]} on {self.contact_links[i]}"
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """Grid shape (n1, n2)."""
+        return (self.theta1_deg.size, self.theta2_deg.size)
+
+    @property
+    def cell_area_deg2(self) -> float:
+        """Area of one grid cell in square degrees."""
+        return self.grid.cell_area_deg2
+
+    def to_arrays(self) -> dict[str, NDArray[Any]]:
+        """Flat dictionary of arrays with the ``maps.npz`` key names."""
+        out: dict[str, NDArray[Any]] = {
+            "theta1_deg": self.theta1_deg,
+            "theta2_deg": self.theta2_deg,
+            "mu": np.asarray(self.mu),
+            "friction": self.friction,
+            "joint_velocity": self.joint_velocity,
+            "scene_name": np.asarray(self.scene_name),
+            "contact_links": np.asarray(self.contact_links),
+            "contact_vertices": np.asarray(self.contact_vertices),
+            "finger_names": np.asarray(self.finger_names),
+        }
+        for sheet, maps in self.sheets.items():
+            for name, arr in maps.as_dict().items():
+                out[f"{name}_{sheet.file_key}"] = arr
+        return out
+
+    def save(self, path: str | Path, *, compress: bool = False) -> None:
+        """Write ``maps.npz`` atomically (temporary file, then rename)."""
+        arrays = self.to_arrays()
+        with atomic_path(path, suffix=".npz") as tmp:
+            if compress:
+                np.savez_compressed(tmp, **arrays)  # type: ignore[arg-type]
+            else:
+                np.savez(tmp, **arrays)  # type: ignore[arg-type]
+
+
+def load_maps(path: str | Path) -> MapSet:
+    """Read a ``maps.npz`` written by :meth:`MapSet.save`."""
+    with np.load(path, allow_pickle=False) as z:
+        sheets = {
+            sheet: SheetMaps(**{q.name: z[f"{q.name}_{sheet.file_key}"] for q in QUANTITIES})
+            for sheet in SHEETS
+        }
+        links = tuple(str(s) for s in z["contact_links"])
+        friction = (
+            z["friction"] if "friction" in z.files else np.full(len(links), float(z["mu"]))
+        )
+        return MapSet(
+            scene_name=str(z["scene_name"]),
+            theta1_deg=z["theta1_deg"],
+            theta2_deg=z["theta2_deg"],
+            friction=friction,
+            joint_velocity=z["joint_velocity"],
+            contact_links=links,
+            contact_vertices=tuple(int(v) for v in z["contact_vertices"]),
+            finger_names=tuple(str(s) for s in z["finger_names"]),
+            sheets=sheets,
+        )
+

@@ -1,0 +1,208 @@
+"""The grid graph of one sheet: valid cells as nodes, grid moves as edges, and the
+direction-aware mechanics of every move.
+
+The valid cells (label 4) of one component are the nodes; the edges are moves to other
+valid cells: the 8 neighbours and (with ``connectivity=16``) the 8 knight moves (2, 1),
+(1, 2), ..., which need the two cells they pass between to be valid as well. A move has
+a joint-velocity direction (its step in degrees, ``(di * dtheta1, dj * dtheta2)``; cells
+may be non-square), and the mode of motion depends on it, so every edge carries the
+mechanics *for its own direction*: each path quantity is evaluated by the engine at both
+end cells with the move's joint velocity, and an edge's value is the worse of its two
+end values (an integrand's: their mean). Moving backwards reverses every sliding
+direction, so the graph is directed. With ``direction="nominal"`` every move uses the
+scene's nominal joint velocity instead, as the paper does.
+
+Edge values are computed when an objective or a constraint first asks for them, from one
+engine evaluation of every (cell, direction) pair shared by all of them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator, Mapping
+from typing import Any, Final
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dexplan.engine import DirectionalValues, Engine
+from dexplan.maps import Grid, ValidRegion
+from dexplan.mechanics import Sheet, unit_joint_velocity
+from dexplan.planning.graph import Adjacency, RouteGraph, nan_edge_value
+from dexplan.planning.objectives import PATH_QUANTITIES, edge_value_names, integrands
+
+__all__ = [
+    "DEFAULT_CONNECTIVITY",
+    "KNIGHT_MOVES",
+    "MOVES",
+    "MOVES_8",
+    "GridGraph",
+]
+
+Array = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+#: The 8 grid moves (di, dj) in (theta1 index, theta2 index), counter-clockwise from +theta1.
+MOVES_8: Final = ((1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1))
+#: The 8 knight moves that a 16-connected grid adds: they give the moves 16 directions
+#: instead of 8, which matters because the mode of motion depends on the direction.
+KNIGHT_MOVES: Final = ((2, 1), (1, 2), (-1, 2), (-2, 1), (-2, -1), (-1, -2), (1, -2), (2, -1))
+#: Moves of each supported connectivity.
+MOVES: Final[Mapping[int, tuple[tuple[int, int], ...]]] = {8: MOVES_8, 16: MOVES_8 + KNIGHT_MOVES}
+#: Default connectivity of the grid graph.
+DEFAULT_CONNECTIVITY: Final = 16
+
+#: Border of the padded grid (the longest move: a knight's 2).
+_PAD: Final = 2
+
+
+class _LazyValues(Mapping[str, Array]):
+    """Edge values computed on first access (NaN: the worst value), read-only."""
+
+    def __init__(self, compute: Callable[[str], Array]) -> None:
+        self._compute = compute
+        self._names = edge_value_names()
+        self._done: dict[str, Array] = {}
+
+    def __getitem__(self, name: str) -> Array:
+        if name not in self._done:
+            if name not in self._names:
+                raise KeyError(name)
+            a = np.asarray(self._compute(name), dtype=np.float64)
+            nan = np.isnan(a)
+            if nan.any():
+                a = np.where(nan, nan_edge_value(name), a)
+            a.setflags(write=False)
+            self._done[name] = a
+        return self._done[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._names)
+
+    def __len__(self) -> int:
+        return len(self._names)
+
+
+class GridGraph:
+    """The graph of the valid cells of one component of a sheet (see the module docs).
+
+    Attributes
+    ----------
+    cells : int (n, 2) grid indices of the nodes (row-major)
+    s_node, g_node : int node numbers of the start and goal cells
+    graph : RouteGraph (edge values lazy)
+    adj : Adjacency
+    """
+
+    def __init__(
+        self,
+        engine: Engine,
+        region: ValidRegion,
+        grid: Grid,
+        *,
+        sheet: Sheet,
+        start: int,
+        goal: int,
+        connectivity: int,
+        direction: str,
+        workers: int | None = None,
+    ) -> None:
+        """``start``, ``goal``: indices into ``region.cells``, in one component."""
+        comp = region.component_of_cell
+        keep = comp == comp[start]
+        new_id = np.cumsum(keep) - 1
+        self.cells: IntArray = region.cells[keep]
+        self.s_node, self.g_node = int(new_id[start]), int(new_id[goal])
+        self._engine, self._sheet, self._workers = engine, sheet, workers
+        src, dst, dirs = self._edges(region, keep, new_id, connectivity)
+        moves = np.array(MOVES[connectivity], dtype=np.float64) * grid.step  # (m, 2) degrees
+        move_len = np.hypot(moves[:, 0], moves[:, 1])
+        if direction == "move":
+            self._directions = moves / move_len[:, None]
+            col = dirs
+        else:
+            self._directions = unit_joint_velocity(engine.scene, None)[None, :]
+            col = np.zeros_like(dirs)
+        self._theta = np.radians(grid.points_deg(self.cells))
+        m = self._directions.shape[0]
+        self._at_src, self._at_dst = src * m + col, dst * m + col  # into the (n, m) values
+        self._node_values: DirectionalValues | None = None
+        length = move_len[dirs]
+        length.setflags(write=False)
+        src.setflags(write=False)
+        dst.setflags(write=False)
+        self.graph = RouteGraph(
+            int(self.cells.shape[0]), src, dst, length, _LazyValues(self._edge_values)
+        )
+        self.adj = Adjacency(self.graph)
+
+    @property
+    def node_values(self) -> DirectionalValues:
+        """The engine's values of every (node, direction): one evaluation per pattern."""
+        if self._node_values is None:
+            self._node_values = self._engine.directional(
+                self._theta, self._directions, sheet=self._sheet, workers=self._workers
+            )
+        return self._node_values
+
+    def _per_node(self, of: Callable[[Any], Array], directional: bool) -> Array:
+        v = self.node_values
+        if directional:
+            return v.margin
+        with np.errstate(all="ignore"):  # unevaluated entries are never gathered
+            return v.gather(np.asarray(of(v)))
+
+    def _edge_values(self, name: str) -> Array:
+        """The edge values ``name``: a path quantity's worse end value, an integrand's mean."""
+        fs = integrands()
+        if name in fs:
+            per = self._per_node(fs[name].of, False).ravel()
+            with np.errstate(invalid="ignore"):
+                out = per.take(self._at_src)
+                out += per.take(self._at_dst)
+                out *= 0.5
+            return out
+        q = PATH_QUANTITIES[name]
+        per = self._per_node(q.of, q.directional).ravel()
+        return np.asarray(q.worse(per.take(self._at_src), per.take(self._at_dst)))
+
+    def theta_deg(self, grid: Grid, nodes: IntArray) -> Array:
+        """Joint angles (degrees) of nodes."""
+        return grid.points_deg(self.cells[nodes])
+
+    @staticmethod
+    def _edges(
+        region: ValidRegion, keep: NDArray[np.bool_], new_id: IntArray, connectivity: int
+    ) -> tuple[IntArray, IntArray, IntArray]:
+        """The moves between the kept valid cells (node numbers ``new_id``), sorted by
+        (src, dst): (src, dst, index of the move in MOVES[connectivity])."""
+        ids, valid = region.padded_ids(_PAD)
+        width = region.valid.shape[1] + 2 * _PAD
+        cells = region.cells[keep]
+        base = (cells[:, 0] + _PAD) * width + (cells[:, 1] + _PAD)
+        moves_i = MOVES[connectivity]
+        # moves in lexicographic (di, dj) order: then, as node numbers follow the row-major
+        # order of the cells, every cell's targets come out in increasing node order
+        order = sorted(range(len(moves_i)), key=lambda d: moves_i[d])
+        targets = np.empty((base.size, len(order)), dtype=np.int64)
+        for c, d in enumerate(order):  # a loop over the 8 or 16 moves
+            di, dj = moves_i[d]
+            t = ids.take(base + (di * width + dj))  # -1: not a valid cell
+            ok = t >= 0
+            t = np.where(ok, t, 0)
+            ok &= keep.take(t)  # the same component
+            if max(abs(di), abs(dj)) == 2:
+                # a knight move passes half-way between two cells: both must be valid
+                if abs(di) == 2:
+                    h1, h2 = (di // 2, 0), (di // 2, dj)
+                else:
+                    h1, h2 = (0, dj // 2), (di, dj // 2)
+                for hi, hj in (h1, h2):
+                    ok &= valid.take(base + (hi * width + hj))
+            targets[:, c] = np.where(ok, new_id.take(t), -1)
+        has = targets >= 0
+        src, c_idx = np.nonzero(has)
+        return (
+            np.asarray(src, dtype=np.int64),
+            targets[has],
+            np.asarray(order, dtype=np.int64).take(c_idx),
+        )

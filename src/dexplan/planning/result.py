@@ -1,0 +1,175 @@
+"""The result of planning: :class:`Plan`, a joint trajectory on one sheet and its mechanics.
+
+Examples
+--------
+>>> from dexplan.maps import compute_maps
+>>> from dexplan.model import default_scene
+>>> from dexplan.planning import plan_path
+>>> scene = default_scene()
+>>> p = plan_path(scene, compute_maps(scene, grid=61), start_deg=(105, 75),
+...               goal_deg=(130, 110), objective="grip")
+>>> p.objective_value == p.min_normal_force == p.values["min_normal_force"].min()
+True
+>>> "min_normal_force" in p.to_dict()
+True
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dexplan.planning.objectives import PATH_QUANTITIES, integrands
+
+__all__ = ["Plan", "json_float", "summary_keys"]
+
+Array = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+
+def json_float(x: float) -> float | None:
+    """JSON has no infinity: unbounded (inf) and undefined (nan) values become null."""
+    return float(x) if math.isfinite(x) else None
+
+
+def summary_keys() -> tuple[str, ...]:
+    """The summary fields of every plan, in the order of ``plan.json``: the length, the
+    mean mu_max, each path quantity's worst value, each integrand's path integral."""
+    return (
+        "length_deg",
+        "mean_mu_max",
+        *(q.summary for q in PATH_QUANTITIES.values()),
+        *(f.summary for f in integrands().values()),
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class Plan:
+    """A planned joint trajectory on one sheet and its mechanics.
+
+    Per-waypoint arrays have ``k = n_waypoints`` rows, from the start cell to the goal
+    cell: the centres of the grid cells of the optimal grid path, or, when ``smoothed``,
+    points of its straightened version at most one grid step apart. Each quantity is for
+    the direction of motion (see :mod:`dexplan.planning.measures` for waypoints where it
+    changes). Angles in degrees.
+
+    Attributes
+    ----------
+    scene_name, sheet, objective : str
+    mu : float
+        Friction coefficient of ``normal_forces``, ``tangential_forces``, ``joint_torques``.
+    direction_mode : {"move", "nominal"}
+    constraints : dict
+        The constraints that were imposed, by name (``min_mu``, ``max_force``, ...).
+    start_deg, goal_deg : (2,) the requested start and goal
+    start_cell, goal_cell : (int, int) grid indices of the first and last waypoint
+    cells : int (k, 2) grid indices of every waypoint (of its nearest cell when smoothed)
+    theta_deg : (k, 2)
+    pose : (k, 3) x, y, phi (degrees)
+    normal_forces, tangential_forces : (k, n_contacts)
+    mu_max : (k,) inf where unbounded
+    velocity_margin_deg : (k,)
+    joint_torques : (k, n_joints)
+    values : mapping of str to (k,)
+        Every path quantity's waypoint values (the worse of arriving and leaving).
+    summary : mapping of str to float
+        The path's numbers (:func:`summary_keys`): ``length_deg``, ``mean_mu_max`` and,
+        per path quantity, its worst value (``min_mu_max``, ``max_normal_force``,
+        ``min_normal_force``, ...), per integrand its integral (``integral_inverse_mu``).
+        Each is also an attribute: ``plan.min_mu_max``.
+    objective_value : float
+        The objective's value (the summary field that the objective optimises).
+    verified_samples : int
+        Configurations checked valid on ``sheet`` by the dense verification.
+    replans : int
+        Verification rounds that removed an edge or a cell and planned again.
+    smoothed : bool
+        Whether the grid path was shortened by straight pieces and, for a bottleneck
+        objective, refined off the grid.
+    """
+
+    scene_name: str
+    sheet: str
+    objective: str
+    mu: float
+    direction_mode: str
+    constraints: dict[str, float]
+    start_deg: Array
+    goal_deg: Array
+    start_cell: tuple[int, int]
+    goal_cell: tuple[int, int]
+    cells: IntArray
+    theta_deg: Array
+    pose: Array
+    normal_forces: Array
+    tangential_forces: Array
+    mu_max: Array
+    velocity_margin_deg: Array
+    joint_torques: Array
+    values: Mapping[str, Array]
+    summary: Mapping[str, float]
+    objective_value: float
+    verified_samples: int
+    replans: int = 0
+    smoothed: bool = False
+
+    def __getattr__(self, name: str) -> float:
+        summary = self.__dict__.get("summary", {})
+        if name in summary:
+            return float(summary[name])
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+
+    @property
+    def length_deg(self) -> float:
+        """Path length in joint space (degrees)."""
+        return float(self.summary["length_deg"])
+
+    @property
+    def n_waypoints(self) -> int:
+        """Number of waypoints k."""
+        return int(self.theta_deg.shape[0])
+
+    def summary_dict(self) -> dict[str, float | None]:
+        """The summary measures and the objective's value (JSON-ready: inf, nan -> None)."""
+        out = {k: json_float(self.summary[k]) for k in summary_keys()}
+        out["objective_value"] = json_float(self.objective_value)
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON document of the plan (``plan.json``); inf and nan become None."""
+        waypoints = []
+        for k in range(self.n_waypoints):
+            waypoints.append(
+                {
+                    "theta_deg": self.theta_deg[k].tolist(),
+                    "pose": self.pose[k].tolist(),
+                    "normal_forces": self.normal_forces[k].tolist(),
+                    "tangential_forces": self.tangential_forces[k].tolist(),
+                    "mu_max": json_float(float(self.mu_max[k])),
+                    "velocity_margin_deg": json_float(float(self.velocity_margin_deg[k])),
+                    "joint_torques": self.joint_torques[k].tolist(),
+                }
+            )
+        return {
+            "scene": self.scene_name,
+            "sheet": str(self.sheet),
+            "objective": self.objective,
+            "mu": self.mu,
+            "direction_mode": self.direction_mode,
+            "constraints": dict(self.constraints),
+            "start_deg": self.start_deg.tolist(),
+            "goal_deg": self.goal_deg.tolist(),
+            "start_cell": list(self.start_cell),
+            "goal_cell": list(self.goal_cell),
+            "n_waypoints": self.n_waypoints,
+            **self.summary_dict(),
+            "verified_samples": self.verified_samples,
+            "replans": self.replans,
+            "smoothed": self.smoothed,
+            "waypoints": waypoints,
+        }

@@ -1,0 +1,1 @@
+"""MuJoCo replays of dexplan predictions (extra ``dexplan[sim]``)."""
