@@ -1,5 +1,5 @@
-"""Shared fixtures: the default scene, the example scenes of /work/shared/scenes, and
-robustly valid sample configurations of each scene."""
+"""Shared fixtures: the default scene, the example scenes of ``examples/`` (with their
+independently computed values), and robustly valid sample configurations of each scene."""
 
 from __future__ import annotations
 
@@ -16,8 +16,8 @@ from dexplan.mechanics import SHEETS
 from dexplan.maps import compute_maps
 from dexplan.model import Scene, default_scene, load_scene
 
-#: The shared example scenes live beside the repository (MECHANICS.md's companions).
-SCENES_DIR = Path(__file__).parents[1] / ".." / "shared" / "scenes"
+#: The example scenes and their expected values, part of the repository.
+SCENES_DIR = Path(__file__).parents[1] / "examples"
 EXAMPLES = ("example1", "example2", "example3")
 
 
@@ -30,17 +30,8 @@ class ExampleCase:
     points: list[dict[str, Any]]
 
 
-def _require_scenes_dir() -> Path:
-    if not SCENES_DIR.is_dir():
-        pytest.skip(
-            f"example scenes folder {SCENES_DIR.resolve()} is absent "
-            "(it holds example*.toml and their independently computed .expected.json)"
-        )
-    return SCENES_DIR
-
-
 def load_example(name: str) -> ExampleCase:
-    folder = _require_scenes_dir()
+    folder = SCENES_DIR
     scene = load_scene(folder / f"{name}.toml")
     doc = json.loads((folder / f"{name}.expected.json").read_text(encoding="utf-8"))
     return ExampleCase(name, scene, doc["points"])
@@ -54,7 +45,7 @@ def scene() -> Scene:
 
 @pytest.fixture(scope="session", params=EXAMPLES)
 def example(request: pytest.FixtureRequest) -> ExampleCase:
-    """Each example scene with its expected values (skipped if the folder is absent)."""
+    """Each example scene with its expected values."""
     return load_example(request.param)
 
 
