@@ -19,7 +19,7 @@ from dexplan.model import (
     scene_to_toml,
 )
 
-SCENES_DIR = Path(__file__).resolve().parents[1] / ".." / "shared" / "scenes"
+SCENES_DIR = Path(__file__).resolve().parents[1] / "examples"
 
 
 @pytest.fixture
