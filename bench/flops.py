@@ -150,8 +150,8 @@ def _np_shim() -> types.SimpleNamespace:
 def count(grid: int = 48, mu: float = 0.3) -> dict[str, Any]:
     """Instrumented operation counts per grid point (both sheets) on the default scene."""
     os.environ["NUMBA_DISABLE_JIT"] = "1"
-    from dexplan import _kernel
-    from dexplan.mechanics import DEFAULT_TOLERANCES, unit_joint_velocity
+    from dexplan.engine import _kernel
+    from dexplan.mechanics import DEFAULT_TOLERANCES, as_friction, unit_joint_velocity
     from dexplan.model import default_scene
 
     scene = default_scene()
@@ -159,14 +159,16 @@ def count(grid: int = 48, mu: float = 0.3) -> dict[str, Any]:
     t1 = np.radians(np.linspace(a.theta1[0], a.theta1[1], grid))
     t2 = np.radians(np.linspace(a.theta2[0], a.theta2[1], grid))
     w = unit_joint_velocity(scene, None)
-    packed = _kernel.pack_scene(scene, mu=mu, w=w, tol=DEFAULT_TOLERANCES)
+    packed = _kernel.pack_scene(scene, friction=as_friction(mu, 3), tol=DEFAULT_TOLERANCES)
 
     def obj(x: np.ndarray) -> np.ndarray:
         out = np.empty(x.shape, dtype=object)
         out.flat[:] = [F(v) if isinstance(v, float | np.floating) else v for v in x.flat]
         return out
 
-    cpar, cfin, fpar, gpar = packed
+    sc = _kernel.PackedScene(
+        obj(packed.contact), packed.contact_joint, obj(packed.joint), obj(packed.params)
+    )
     _kernel.math = _math_shim()  # type: ignore[attr-defined]
     _kernel.np = _np_shim()  # type: ignore[attr-defined]
     args = (obj(np.cos(t1)), obj(np.sin(t1)), obj(np.cos(t2)), obj(np.sin(t2)))
@@ -176,7 +178,7 @@ def count(grid: int = 48, mu: float = 0.3) -> dict[str, Any]:
         for s in ((), (3,), (), (3,), (3,), (3,), (3,), (), (), (2,))
     ]
     _COUNT.clear()
-    _kernel.map_chunk(0, n, grid, *args, obj(cpar), cfin, obj(fpar), obj(gpar), *outs)
+    _kernel.map_chunk(0, n, grid, *args, obj(w), sc, tuple(outs))
     total = dict(_COUNT)
     # the trigonometry of the grid axes is done once per row / column, outside the kernel
     per_point = {k: v / n for k, v in sorted(total.items())}

@@ -155,17 +155,16 @@ def child_maps(grid: int, repeats: int, workers: str, backend: str) -> dict[str,
 def child_kernel(grid: int, repeats: int) -> dict[str, Any]:
     """The compiled kernel alone on one core: fresh output arrays (page faults included)
     and outputs written a second time (pure compute)."""
-    from dexplan import _kernel
-    from dexplan.mechanics import DEFAULT_TOLERANCES, unit_joint_velocity
+    from dexplan.engine import _kernel
+    from dexplan.mechanics import DEFAULT_TOLERANCES, as_friction, unit_joint_velocity
     from dexplan.model import default_scene
 
     scene = default_scene()
     a = scene.window
     t1 = np.radians(np.linspace(a.theta1[0], a.theta1[1], grid))
     t2 = np.radians(np.linspace(a.theta2[0], a.theta2[1], grid))
-    trig = (np.cos(t1), np.sin(t1), np.cos(t2), np.sin(t2))
-    w = unit_joint_velocity(scene, None)
-    packed = _kernel.pack_scene(scene, mu=0.0, w=w, tol=DEFAULT_TOLERANCES)
+    trig = (np.cos(t1), np.sin(t1), np.cos(t2), np.sin(t2), unit_joint_velocity(scene, None))
+    packed = _kernel.pack_scene(scene, friction=as_friction(0.0, 3), tol=DEFAULT_TOLERANCES)
     n = grid * grid
     shapes = {
         "label": ((2, n), np.int8),
@@ -180,19 +179,19 @@ def child_kernel(grid: int, repeats: int) -> dict[str, Any]:
         "joint_torques": ((2, n, 2), np.float64),
     }
 
-    def fresh() -> list[np.ndarray]:
-        return [np.empty(*shapes[f]) for f in _kernel.FIELDS]
+    def fresh() -> tuple[np.ndarray, ...]:
+        return tuple(np.empty(*shapes[f]) for f in _kernel.FIELDS)
 
     out = fresh()
-    _kernel.map_chunk(0, 0, grid, *trig, *packed, *out)
+    _kernel.map_chunk(0, 0, grid, *trig, packed, out)
     cold, warm, warm_cpu = [], [], []
     for _ in range(repeats):
         out = fresh()
         t = time.perf_counter()
-        _kernel.map_chunk(0, n, grid, *trig, *packed, *out)
+        _kernel.map_chunk(0, n, grid, *trig, packed, out)
         cold.append(time.perf_counter() - t)
         t, c = time.perf_counter(), time.thread_time()
-        _kernel.map_chunk(0, n, grid, *trig, *packed, *out)
+        _kernel.map_chunk(0, n, grid, *trig, packed, out)
         warm_cpu.append(time.thread_time() - c)
         warm.append(time.perf_counter() - t)
     return {
@@ -281,7 +280,7 @@ def child_npz(grid: int, repeats: int, compressed_repeats: int) -> dict[str, Any
 
 def child_breakdown(grid: int, repeats: int) -> dict[str, Any]:
     """Where the time of ``dexplan map --no-figures`` goes, step by step, in one process."""
-    from dexplan.cli.analysis import quantity_ranges
+    from dexplan.cli.map_cmd import quantity_ranges
     from dexplan.maps import compute_maps, region_summary
     from dexplan.model import default_scene
 

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 from numpy.typing import NDArray
 
-from dexplan.mechanics import SHEETS
 from dexplan.maps import compute_maps
+from dexplan.mechanics import SHEETS
 from dexplan.model import Scene, default_scene, load_scene
 
 #: The example scenes and their expected values, part of the repository.

@@ -1,4 +1,5 @@
-"""The compiled map kernel (dexplan._kernel) against the NumPy reference path of compute_maps.
+"""The compiled engine (dexplan.engine.compiled, numba kernels in dexplan.engine._kernel)
+against the NumPy reference engine.
 
 Every field of both sheets is compared on the default scene, the example scenes and random
 scenes: labels identical (a mismatch is allowed only at a point within rounding of a label
@@ -21,11 +22,12 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from numpy.typing import NDArray
 
-import dexplan.maps as maps_mod
+import dexplan.engine as engine_mod
+import dexplan.maps.compute as compute_mod
+from dexplan.engine import CompiledEngine, NumpyEngine
 from dexplan.errors import ConfigurationError
-from dexplan.mechanics import SHEETS
 from dexplan.maps import MapSet, compute_maps
-from dexplan.mechanics import Tolerances
+from dexplan.mechanics import SHEETS, Sheet, Tolerances, as_friction
 from dexplan.model import Scene
 from strategies import near_default_scenes, scenes
 
@@ -56,6 +58,17 @@ V_ATOL = 1e-12
 #: and the friction polynomial's coefficients cancel at ~1e18, so that both engines return
 #: rounding noise for mu_max, e.g. 0.58 against 0.41 (cases hypothesis found).
 FAR_POSE = 1e6
+
+
+@dataclasses.dataclass(frozen=True)
+class Node:
+    """Per (point, direction) values the planner's graph takes from an engine."""
+
+    mu_max: NDArray[np.float64]
+    margin: NDArray[np.float64]
+    force: NDArray[np.float64]
+    torque: NDArray[np.float64]
+
 
 HYPO = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
@@ -241,7 +254,7 @@ def test_dtype_auto_switches_to_float32_above_the_threshold(
     scene: Scene, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     assert compute_maps(scene, grid=10).sheets["+"].mu_max.dtype == np.float64
-    monkeypatch.setattr(maps_mod, "FLOAT64_MAX_POINTS", 99)
+    monkeypatch.setattr(compute_mod, "FLOAT64_MAX_POINTS", 99)
     ms = compute_maps(scene, grid=10)
     assert all(getattr(ms.sheets["-"], n).dtype == np.float32 for n in FLOAT_FIELDS)
     assert ms.sheets["-"].label.dtype == np.int8
@@ -250,7 +263,7 @@ def test_dtype_auto_switches_to_float32_above_the_threshold(
 
 def test_compiled_backend_needs_three_contacts_and_two_fingers(scene: Scene) -> None:
     two = dataclasses.replace(scene, contacts=scene.contacts[:2])
-    with pytest.raises(ConfigurationError, match="3 contacts and 2 fingers"):
+    with pytest.raises(ConfigurationError, match="3 contacts, got 2"):
         compute_maps(two, grid=5, backend="compiled")
 
 
@@ -270,7 +283,7 @@ def test_auto_backend_picks_by_size(scene: Scene, monkeypatch: pytest.MonkeyPatc
     ref = compute_maps(scene, grid=20, backend="numpy")
     for name, x in ref.to_arrays().items():  # small grids: the reference itself
         np.testing.assert_array_equal(small.to_arrays()[name], x, err_msg=name)
-    monkeypatch.setattr(maps_mod, "AUTO_COMPILED_MIN_POINTS", 100)
+    monkeypatch.setattr(engine_mod, "AUTO_COMPILED_MIN_POINTS", 100)
     big = compute_maps(scene, grid=20)
     kernel = compute_maps(scene, grid=20, backend="compiled")
     for name, x in kernel.to_arrays().items():
@@ -278,8 +291,10 @@ def test_auto_backend_picks_by_size(scene: Scene, monkeypatch: pytest.MonkeyPatc
 
 
 def test_without_numba(scene: Scene, monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(maps_mod, "_kernel_module", lambda: None)
-    monkeypatch.setattr(maps_mod, "AUTO_COMPILED_MIN_POINTS", 1)
+    monkeypatch.setattr(
+        CompiledEngine, "unavailable_reason", classmethod(lambda cls: "it needs numba")
+    )
+    monkeypatch.setattr(engine_mod, "AUTO_COMPILED_MIN_POINTS", 1)
     with pytest.raises(ConfigurationError, match="numba"):
         compute_maps(scene, grid=5, backend="compiled")
     auto = compute_maps(scene, grid=12, mu=0.1)  # silently the NumPy path
@@ -309,18 +324,15 @@ def test_numba_is_imported_only_when_the_kernel_runs() -> None:
 # arbitrary points: points_chunk, labels_chunk, directions_chunk
 # ----------------------------------------------------------------------------
 
-#: Fields of dexplan._kernel.analyse_points compared with mechanics.analyse.
+#: Fields of the compiled engine's analyse compared with mechanics.analyse.
 POINT_FIELDS = FLOAT_FIELDS
 #: Step of the nudges that tell a point within rounding of a label boundary (radians).
 NUDGE = 1e-9
 DEFAULT_TOL = Tolerances()
 
 
-def _packed(scene: Scene, mu: float, tol: Tolerances = DEFAULT_TOL) -> Any:
-    from dexplan import _kernel
-    from dexplan.mechanics import unit_joint_velocity
-
-    return _kernel.pack_scene(scene, mu=mu, w=unit_joint_velocity(scene, None), tol=tol)
+def _compiled(scene: Scene, mu: float, tol: Tolerances = DEFAULT_TOL) -> CompiledEngine:
+    return CompiledEngine(scene, friction=as_friction(mu, scene.n_contacts), tol=tol)
 
 
 def _random_points(
@@ -358,19 +370,18 @@ def assert_points_match(
     mu: float,
     tol: Tolerances = DEFAULT_TOL,
 ) -> int:
-    """analyse_points equals mechanics.analyse field by field on both sheets (labels
-    identical except within rounding of a boundary; floats as in assert_maps_match).
-    Returns the number of valid points seen."""
-    from dexplan import _kernel
+    """The compiled engine's analyse equals mechanics.analyse field by field on both
+    sheets (labels identical except within rounding of a boundary; floats as in
+    assert_maps_match). Returns the number of valid points seen."""
     from dexplan.mechanics import analyse, grasp_labels
 
-    packed = _packed(scene, mu, tol)
+    engine = _compiled(scene, mu, tol)
     n_valid = 0
-    for s, sheet in enumerate(SHEETS):
-        got = _kernel.analyse_points(packed, theta, w, sheet=s)
+    for sheet in SHEETS:
+        got = dataclasses.asdict(engine.analyse(theta, w, sheet))
         ref = analyse(scene, theta, sheet=sheet, mu=mu, joint_velocity=w, tol=tol)
         # the label-only kernel runs the same stages: bit for bit the same labels
-        np.testing.assert_array_equal(_kernel.label_points(packed, theta, sheet=s), got["label"])
+        np.testing.assert_array_equal(engine.labels(theta, sheet), got["label"])
         np.testing.assert_array_equal(grasp_labels(scene, theta, sheet=sheet, tol=tol), ref.label)
         solvable = ~np.isnan(got["det_wn"])
         bad = (got["label"] != ref.label) | (solvable != ref.solvable)
@@ -417,7 +428,6 @@ def test_point_kernel_matches_analyse_with_other_tolerances(scene: Scene) -> Non
 def test_point_kernel_one_direction_and_rolling(scene: Scene) -> None:
     """One direction (2,) for every point; and directions along which a contact rolls
     (xi_i = 0 exactly: w orthogonal to row i of K), where mu_max and the margin are 0."""
-    from dexplan import _kernel
     from dexplan.mechanics import analyse, sliding_velocity_matrix
 
     theta, _ = _random_points(scene, 500, seed=4)
@@ -426,12 +436,12 @@ def test_point_kernel_one_direction_and_rolling(scene: Scene) -> None:
     k_mat = sliding_velocity_matrix(scene, valid, sheet="+")
     w = np.stack([-k_mat[:, 0, 1], k_mat[:, 0, 0]], axis=-1)  # K_0 . w = 0 (up to rounding)
     w /= np.hypot(w[:, 0], w[:, 1])[:, None]
-    got = _kernel.analyse_points(_packed(scene, 0.1), valid, w, sheet=0)
+    got = _compiled(scene, 0.1).analyse(valid, w, Sheet.POS)
     ref = analyse(scene, valid, sheet="+", mu=0.1, joint_velocity=w)
     assert np.all(ref.mu_max == 0) and np.all(ref.velocity_margin_deg == 0)
-    np.testing.assert_array_equal(got["mu_max"], ref.mu_max)
-    np.testing.assert_array_equal(got["velocity_margin_deg"], ref.velocity_margin_deg)
-    np.testing.assert_allclose(got["normal_forces"], ref.normal_forces, rtol=RTOL)
+    np.testing.assert_array_equal(got.mu_max, ref.mu_max)
+    np.testing.assert_array_equal(got.velocity_margin_deg, ref.velocity_margin_deg)
+    np.testing.assert_allclose(got.normal_forces, ref.normal_forces, rtol=RTOL)
 
 
 def robust_interior(scene: Scene) -> NDArray[np.float64]:
@@ -455,19 +465,20 @@ def test_point_kernel_matches_analyse_on_random_scenes(scene: Scene, mu: float, 
 
 
 def test_point_kernel_runs_the_map_kernels_arithmetic(scene: Scene) -> None:
-    """At the grid points of a map, analyse_points gives map_chunk's numbers bit for bit
-    (phi in radians instead of degrees): both run the same per-point stages."""
-    from dexplan import _kernel
+    """At the grid points of a map, the engine's analyse (points_chunk) gives map_chunk's
+    numbers bit for bit (phi in radians instead of degrees): both run the same per-point
+    stages."""
+    from dexplan.mechanics import QUANTITIES
 
     ms = compute_maps(scene, grid=(23, 29), mu=0.25, joint_velocity=(1.0, -0.3), backend="compiled")
     t1, t2 = np.meshgrid(np.radians(ms.theta1_deg), np.radians(ms.theta2_deg), indexing="ij")
     theta = np.stack([t1.ravel(), t2.ravel()], axis=-1)
-    packed = _packed(scene, 0.25)
-    for s, sheet in enumerate(SHEETS):
-        got = _kernel.analyse_points(packed, theta, ms.joint_velocity, sheet=s)
+    engine = _compiled(scene, 0.25)
+    for sheet in SHEETS:
+        got = engine.analyse_unit(theta, ms.joint_velocity, sheet)
         sm = ms.sheets[sheet]
-        for name in _kernel.FIELDS:
-            a = got[name].reshape(getattr(sm, name).shape)
+        for name in (q.name for q in QUANTITIES):
+            a = getattr(got, name).reshape(getattr(sm, name).shape)
             b = getattr(sm, name)
             if name == "pose":
                 a = a.copy()
@@ -481,7 +492,6 @@ def test_direction_kernel_matches_the_numpy_node_values(
 ) -> None:
     """The planner's per-direction node values: compiled kernel against the NumPy path."""
     import dexplan.planning as planning
-    from dexplan import _kernel
     from dexplan.mechanics import DEFAULT_TOLERANCES, unit_joint_velocity
 
     ms = compute_maps(scene, grid=61, backend="numpy")
@@ -493,9 +503,18 @@ def test_direction_kernel_matches_the_numpy_node_values(
     else:
         dirs = unit_joint_velocity(scene, None)[None, :]
     values = {}
-    for name, kernel in (("numpy", None), ("compiled", _kernel)):
-        engine = planning._Engine(scene, kernel, mu=mu, tol=DEFAULT_TOLERANCES)
-        values[name] = engine.node_values(theta, dirs, sheet="+", workers=2)
+    for name, cls in (("numpy", NumpyEngine), ("compiled", CompiledEngine)):
+        engine = cls(scene, friction=as_friction(mu, 3), tol=DEFAULT_TOLERANCES)
+        v = engine.directional(theta, dirs, sheet=Sheet.POS, workers=2)
+        values[name] = Node(
+            mu_max=v.gather(v.mu_max),
+            margin=v.margin,
+            force=v.gather(v.normal_forces.max(-1)),
+            torque=v.gather(np.abs(v.joint_torques).max(-1)),
+        )
+        # the same sign patterns, so the same directions are evaluated
+        values[name + " source"] = v.source
+    np.testing.assert_array_equal(values["numpy source"], values["compiled source"])
     got, ref = values["compiled"], values["numpy"]
     assert ref.mu_max.shape == (theta.shape[0], dirs.shape[0])
     _assert_mu_max_match(got.mu_max, ref.mu_max, "mu_max")

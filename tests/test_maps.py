@@ -9,9 +9,8 @@ import numpy as np
 import pytest
 
 from dexplan.errors import ConfigurationError
-from dexplan.mechanics import SHEETS
 from dexplan.maps import MapSet, SheetMaps, compute_maps, load_maps, region_summary
-from dexplan.mechanics import INFEASIBLE, LABEL_NAMES, SINGULAR, UNSTABLE, VALID, analyse
+from dexplan.mechanics import INFEASIBLE, LABEL_NAMES, SHEETS, SINGULAR, UNSTABLE, VALID, analyse
 from dexplan.model import Scene
 
 # ----------------------------------------------------------------------------
@@ -48,7 +47,7 @@ def test_compute_maps_equals_analyse(any_scene: Scene, kwargs, backend: str, tol
     grid = kwargs["grid"]
     n1, n2 = grid if isinstance(grid, tuple) else (grid, grid)
     assert ms.shape == (n1, n2)
-    a = any_scene.analysis
+    a = any_scene.window
     w1 = kwargs.get("theta1", a.theta1)
     w2 = kwargs.get("theta2", a.theta2)
     np.testing.assert_allclose(ms.theta1_deg, np.linspace(w1[0], w1[1], n1), rtol=1e-15)
@@ -157,7 +156,7 @@ def map_set(plus: np.ndarray, minus: np.ndarray | None = None) -> MapSet:
         scene_name="synthetic",
         theta1_deg=np.linspace(10.0, 10.0 + 2.0 * (n1 - 1), n1),
         theta2_deg=np.linspace(-5.0, -5.0 + 0.5 * (n2 - 1), n2),
-        mu=0.0,
+        friction=np.zeros(3),
         joint_velocity=np.array([1.0, 1.0]) / math.sqrt(2.0),
         contact_links=("a", "palm", "b"),
         contact_vertices=(1, 2, 3),

@@ -7,6 +7,7 @@ import importlib.util
 import itertools
 import json
 import math
+from collections.abc import Mapping
 from dataclasses import fields, replace
 from typing import Any
 
@@ -15,9 +16,11 @@ import pytest
 from numpy.typing import NDArray
 
 import dexplan.planning as planning
+from dexplan.engine import NumpyEngine
 from dexplan.errors import ConfigurationError, NoPathError, PlanningError, VerificationError
 from dexplan.maps import MapSet, compute_maps
 from dexplan.mechanics import VALID, analyse, grasp_labels
+from dexplan.model import Scene
 from dexplan.planning import (
     BOTTLENECK_OBJECTIVES,
     MOVES,
@@ -27,8 +30,10 @@ from dexplan.planning import (
     plan_path,
     plan_paths,
     route_graph,
+    smoothing,
 )
-from dexplan.model import Scene
+from dexplan.planning.graph import solve_route
+from dexplan.planning.verification import SHORTCUT_ROUNDING
 
 START, GOAL = (105.0, 75.0), (130.0, 110.0)
 
@@ -51,7 +56,7 @@ def maps101(scene: Scene) -> MapSet:
 # brute force references
 # ----------------------------------------------------------------------------
 
-MAXIMISED = {"mu": "mu_max", "margin": "velocity_margin_deg"}
+MAXIMISED = {"mu": "mu_max", "margin": "velocity_margin_deg", "grip": "min_normal_force"}
 MINIMISED = {"force": "max_normal_force", "torque": "max_abs_joint_torque"}
 
 
@@ -143,6 +148,7 @@ def test_best_route_matches_exhaustive_enumeration_on_random_graphs() -> None:
             "velocity_margin_deg": rng.integers(0, 3, m).astype(float),
             "max_normal_force": rng.integers(1, 4, m).astype(float),
             "max_abs_joint_torque": rng.integers(1, 4, m).astype(float),
+            "min_normal_force": rng.integers(0, 4, m).astype(float),
             "mean_inverse_mu": rng.integers(1, 5, m) / 2.0,
         }
         src = np.array([p[0] for p in pairs])
@@ -186,7 +192,9 @@ def independent_grid_graph(
         return analyse(scene, th, sheet=sheet, mu=mu, joint_velocity=w)
 
     edges: dict[tuple[int, int], int] = {}
-    cols: dict[str, list[float]] = {k: [] for k in ("length", "mu", "margin", "force", "torque")}
+    cols: dict[str, list[float]] = {
+        k: [] for k in ("length", "mu", "margin", "force", "torque", "grip")
+    }
     cols["inv"] = []
     for c in cells:
         for di, dj in MOVES[connectivity]:
@@ -208,6 +216,7 @@ def independent_grid_graph(
             cols["mu"].append(min(float(ra.mu_max), float(rb.mu_max)))
             cols["margin"].append(min(float(ra.velocity_margin_deg), float(rb.velocity_margin_deg)))
             cols["force"].append(max(ra.normal_forces.max(), rb.normal_forces.max()))
+            cols["grip"].append(min(ra.normal_forces.min(), rb.normal_forces.min()))
             cols["torque"].append(
                 max(np.abs(ra.joint_torques).max(), np.abs(rb.joint_torques).max())
             )
@@ -249,6 +258,7 @@ def test_plans_are_optimal_against_brute_force_on_a_small_grid(
         ("margin", "margin", 1),
         ("force", "force", -1),
         ("torque", "torque", -1),
+        ("grip", "grip", 1),
     ):
         best = sign * widest(n, src, dst, sign * v[key], s)[g]
         refs[objective] = best
@@ -259,7 +269,7 @@ def test_plans_are_optimal_against_brute_force_on_a_small_grid(
         if objective in lex:
             assert p.length_deg == pytest.approx(lex[objective], rel=1e-12), objective
         # the optimised value is also what the path's waypoints say
-        field = planning.OBJECTIVE_FIELDS[objective]
+        field = planning.objective(objective).summary
         assert getattr(p, field) == p.objective_value
     # the bottleneck objectives are not all the same path as the shortest one
     assert paths["margin"].length_deg > paths["length"].length_deg
@@ -409,7 +419,7 @@ def test_plan_json_document(scene: Scene, small_maps: MapSet) -> None:
     }
     assert w["pose"][2] == pytest.approx(p.pose[3, 2])  # phi in degrees
     assert abs(w["pose"][2]) < 180
-    assert planning._json_float(float("inf")) is None
+    assert planning.json_float(float("inf")) is None
 
 
 # ----------------------------------------------------------------------------
@@ -509,14 +519,14 @@ def test_different_components_is_no_path(scene: Scene) -> None:
 def _with_invalid(monkeypatch: pytest.MonkeyPatch, bad: Any) -> None:
     """Make the planner's dense check see extra invalid configurations (a thin sliver the
     grid does not resolve) where ``bad(theta_deg) `` is True."""
-    real = planning.grasp_labels
+    real = NumpyEngine.labels
 
-    def fake(scene: Scene, theta: Any, **kw: Any) -> NDArray[np.int8]:
-        lab = np.array(real(scene, theta, **kw))
+    def fake(self: NumpyEngine, theta: Any, sheet: Any) -> NDArray[np.int8]:
+        lab = np.array(real(self, theta, sheet))
         lab[bad(np.degrees(theta))] = 3
         return lab
 
-    monkeypatch.setattr(planning, "grasp_labels", fake)
+    monkeypatch.setattr(NumpyEngine, "labels", fake)
 
 
 def test_a_segment_crossing_an_invalid_sliver_is_removed_and_replanned(
@@ -662,32 +672,19 @@ def test_route_graph_rejects_bad_input() -> None:
 # ----------------------------------------------------------------------------
 
 
-def _problem(scene: Scene, maps: MapSet, **kw: Any) -> planning._Problem:
+def _problem(scene: Scene, maps: MapSet, **kw: Any) -> planning.Planner:
     """The planning problem of START -> GOAL with plan_path's defaults."""
-    args: dict[str, Any] = {
-        "start_deg": START,
-        "goal_deg": GOAL,
-        "sheet": None,
-        "grid": None,
-        "mu": 0.0,
-        "constraints": {},
-        "samples_per_step": planning.DEFAULT_SAMPLES_PER_STEP,
-        "direction": "move",
-        "tol": planning.DEFAULT_TOLERANCES,
-        "max_replans": planning.MAX_REPLANS,
-        "smooth": True,
-        "connectivity": planning.DEFAULT_CONNECTIVITY,
-        "workers": None,
-        "backend": "auto",
-    }
-    args.update(kw)
-    return planning._Problem(scene, maps, **args)
+    return planning.Planner(scene, maps, planning.PlanRequest(START, GOAL, **kw))
 
 
-def _same_paths(a: planning.Path, b: planning.Path) -> None:
+def _same_paths(a: planning.Plan, b: planning.Plan) -> None:
     for f in fields(a):
         x, y = getattr(a, f.name), getattr(b, f.name)
-        if isinstance(x, np.ndarray):
+        if isinstance(x, Mapping):
+            assert set(x) == set(y), f.name
+            for k in x:
+                np.testing.assert_array_equal(x[k], y[k], err_msg=f"{f.name} {k}")
+        elif isinstance(x, np.ndarray):
             np.testing.assert_array_equal(x, y, err_msg=f.name)
         else:
             assert x == y or (x != x and y != y), f.name
@@ -724,19 +721,21 @@ def test_compiled_engine_plans_as_the_numpy_engine(
 def test_backend_auto_and_the_fallback_without_numba(
     scene: Scene, small_maps: MapSet, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    import dexplan.maps as maps_mod
+    import dexplan.engine as engine_mod
 
     kw: dict[str, Any] = {"start_deg": START, "goal_deg": GOAL, "objective": "margin", "mu": 0.1}
     numpy_plan = plan_path(scene, small_maps, backend="numpy", **kw)
     _same_paths(plan_path(scene, small_maps, **kw), numpy_plan)  # small maps: NumPy
     if importlib.util.find_spec("numba") is not None:
-        monkeypatch.setattr(maps_mod, "AUTO_COMPILED_MIN_POINTS", 100)
+        monkeypatch.setattr(engine_mod, "AUTO_COMPILED_MIN_POINTS", 100)
         _same_paths(
             plan_path(scene, small_maps, **kw),
             plan_path(scene, small_maps, backend="compiled", **kw),
         )
-    monkeypatch.setattr(maps_mod, "AUTO_COMPILED_MIN_POINTS", 1)
-    monkeypatch.setattr(maps_mod, "_kernel_module", lambda: None)
+    monkeypatch.setattr(engine_mod, "AUTO_COMPILED_MIN_POINTS", 1)
+    monkeypatch.setattr(
+        engine_mod.CompiledEngine, "unavailable_reason", classmethod(lambda cls: "it needs numba")
+    )
     _same_paths(plan_path(scene, small_maps, **kw), numpy_plan)  # no numba: NumPy
     with pytest.raises(ConfigurationError, match="numba"):
         plan_path(scene, small_maps, backend="compiled", **kw)
@@ -744,35 +743,38 @@ def test_backend_auto_and_the_fallback_without_numba(
         plan_path(scene, small_maps, backend="fast", **kw)
 
 
-def sequential_shortcut(pr: planning._Problem, objective: str, th: Any, bound: float) -> Any:
+def sequential_shortcut(pr: planning.Planner, name: str, th: Any, bound: float) -> Any:
     """The straightening pass as defined: every piece of the gallop and the bisection tested
     on its own, when the search reaches it. Returns (path, number of those tests)."""
+    objective = planning.objective(name)
+    checker = pr.checker
     k = th.shape[0]
     cost = np.zeros(k)
-    if objective == "mean-mu":
-        cost[1:] = np.cumsum(pr._segment_costs(th))
+    if objective.integrand is not None:
+        cost[1:] = np.cumsum(checker.segment_costs(objective, th))
     calls = 0
 
     def ok(i: int, j: int) -> bool:
         nonlocal calls
         calls += 1
-        one = pr._pieces_ok(
+        one = checker.pieces_ok(
             objective, th[i : i + 1], th[j : j + 1], bound, cost[j : j + 1] - cost[i]
         )
         return bool(one[0])
 
     if ok(0, k - 1):
-        return pr._piece(th[0], th[-1]), calls
-    look = min(planning.SHORTCUT_LOOKAHEAD, k - 1)
+        return checker.piece(th[0], th[-1]), calls
+    look = min(smoothing.SHORTCUT_LOOKAHEAD, k - 1)
     reach = np.ones(k, dtype=np.int64)
     if look >= 2:
         ii = np.concatenate([np.arange(k - m) for m in range(2, look + 1)])
         jj = np.concatenate([np.arange(m, k) for m in range(2, look + 1)])
         length = np.hypot(*(th[jj] - th[ii]).T)
         n = max(
-            1, math.ceil(float(length.max()) / pr.step.min() * (1 - planning.SHORTCUT_ROUNDING))
+            1,
+            math.ceil(float(length.max()) / checker.step.min() * (1 - SHORTCUT_ROUNDING)),
         )
-        good = pr._pieces_ok(
+        good = checker.pieces_ok(
             objective, th[ii], th[jj], bound, cost[jj] - cost[ii], substeps=np.full(ii.size, n)
         )
         np.maximum.at(reach, ii[good], (jj - ii)[good])
@@ -794,7 +796,7 @@ def sequential_shortcut(pr: planning._Problem, objective: str, th: Any, bound: f
                         lo = mid
                     else:
                         hi = mid - 1
-        pieces.append(th[i + 1 : i + 2] if lo == i + 1 else pr._piece(th[i], th[lo])[1:])
+        pieces.append(th[i + 1 : i + 2] if lo == i + 1 else checker.piece(th[i], th[lo])[1:])
         i = lo
     return np.concatenate(pieces, axis=0), calls
 
@@ -805,17 +807,19 @@ def test_batched_straightening_takes_the_steps_of_one_piece_at_a_time(
 ) -> None:
     """However many pieces the pass tests ahead in one call, it shortens the path exactly
     as testing each piece alone, when the search reaches it, does."""
-    monkeypatch.setattr(planning, "SHORTCUT_PREFETCH_DEPTH", depth)
-    monkeypatch.setattr(planning, "SHORTCUT_PREFETCH_STEPS", steps)
+    monkeypatch.setattr(smoothing, "SHORTCUT_PREFETCH_DEPTH", depth)
+    monkeypatch.setattr(smoothing, "SHORTCUT_PREFETCH_STEPS", steps)
     pr = _problem(scene, maps101, mu=0.1, constraints={"min_mu": 0.02})
     searched = 0
     for objective in OBJECTIVES:
         pr.solve("mu")  # builds the graph
-        route = planning._best_route(pr.adj, objective, pr.s_node, pr.g_node, allowed=pr.allowed)
-        th = pr._theta_deg(route.nodes)
-        for _ in range(planning.SHORTCUT_PASSES):
+        gg = pr.graph
+        route = solve_route(gg.adj, objective, gg.s_node, gg.g_node, pr.allowed)
+        th = gg.theta_deg(pr.grid, route.nodes)
+        for _ in range(smoothing.SHORTCUT_PASSES):
             ref, calls = sequential_shortcut(pr, objective, th, route.value)
-            np.testing.assert_array_equal(pr._shortcut(objective, th, route.value), ref)
+            got = smoothing.shortcut(pr.checker, planning.objective(objective), th, route.value)
+            np.testing.assert_array_equal(got, ref)
             searched += calls
             th = ref
     assert searched > 30  # the searches really galloped and bisected
@@ -827,32 +831,36 @@ def test_a_batch_of_pieces_answers_as_each_piece_alone(scene: Scene, maps101: Ma
     a = rng.uniform([100.0, 70.0], [135.0, 115.0], (60, 2))
     b = a + rng.uniform(-6.0, 6.0, (60, 2))
     old_cost = rng.uniform(0.0, 60.0, 60)
-    for objective, bound in (("mean-mu", 0.0), ("mu", 0.1), ("margin", 1.0), ("force", 12.0)):
-        batch = pr._pieces_ok(objective, a, b, bound, old_cost)
+    for name, bound in (
+        ("mean-mu", 0.0), ("mu", 0.1), ("margin", 1.0), ("force", 12.0), ("grip", 0.5)
+    ):  # fmt: skip
+        objective = planning.objective(name)
+        ok = pr.checker.pieces_ok
+        batch = ok(objective, a, b, bound, old_cost)
         alone = [
-            pr._pieces_ok(objective, a[p : p + 1], b[p : p + 1], bound, old_cost[p : p + 1])[0]
+            ok(objective, a[p : p + 1], b[p : p + 1], bound, old_cost[p : p + 1])[0]
             for p in range(60)
         ]
-        np.testing.assert_array_equal(batch, alone, err_msg=objective)
-        assert 0 < batch.sum() < 60, objective  # both answers occur
+        np.testing.assert_array_equal(batch, alone, err_msg=name)
+        assert 0 < batch.sum() < 60, name  # both answers occur
 
 
-def test_sheet_cache_is_shared_renewed_after_changes_and_dropped(scene: Scene) -> None:
-    import gc
-
+def test_the_valid_region_is_kept_on_the_read_only_maps(scene: Scene) -> None:
+    """What the planner derives from the labels alone lives on the map set (computed once,
+    shared by every plan on it): the map arrays are read-only, so it cannot go stale."""
     ms = compute_maps(scene, grid=41, workers=1)
-    label = ms.sheets["+"].label
-    first = planning._sheet_cache(label)
-    assert planning._sheet_cache(label) is first  # shared by the plans on these maps
-    np.testing.assert_array_equal(first.valid, label == VALID)
-    i, j = first.cells[0]
-    label[i, j] = 1  # changed in place: a new cache that sees the change
-    again = planning._sheet_cache(label)
-    assert again is not first and not again.valid[i, j]
-    n = len(planning._SHEET_CACHES)
-    del ms, label, first, again
-    gc.collect()
-    assert len(planning._SHEET_CACHES) < n
+    sm = ms.sheets["+"]
+    assert sm.region is sm.region  # shared by the plans on these maps
+    np.testing.assert_array_equal(sm.region.valid, sm.label == VALID)
+    with pytest.raises(ValueError, match="read-only"):
+        sm.label[0, 0] = 1
+    plan_path(scene, ms, start_deg=START, goal_deg=GOAL, smooth=False)
+    first = sm.region.padded_ids(2), sm.region.component_of_cell
+    plan_path(scene, ms, start_deg=START, goal_deg=(125.0, 100.0), smooth=False)
+    again = sm.region.padded_ids(2), sm.region.component_of_cell
+    assert again[0] is first[0] and again[1] is first[1]  # built once, then reused
+    changed = replace(ms, sheets={**ms.sheets, "+": replace(sm, label=np.full_like(sm.label, 3))})
+    assert not changed.sheets["+"].region.valid.any()  # a changed copy has its own region
 
 
 def test_route_graph_sorted_input_keeps_the_callers_arrays(scene: Scene) -> None:
@@ -878,7 +886,7 @@ def test_reachability_on_every_edge_equals_the_masked_subgraph() -> None:
         if pairs.size == 0:
             continue
         g = route_graph(n, pairs[:, 0], pairs[:, 1], length=np.ones(len(pairs)))
-        adj = planning._Adjacency(g)
+        adj = planning.Adjacency(g)
         mask = rng.random(g.n_edges) < 0.6
         sub = breadth_first_order(
             adj.csr(mask, g.length), 0, directed=True, return_predecessors=False

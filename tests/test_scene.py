@@ -59,7 +59,7 @@ def test_round_trip_through_toml_is_exact() -> None:
         )
         np.testing.assert_array_equal(a.joint, b.joint)
     assert t.contacts == s.contacts
-    assert t.analysis == s.window
+    assert t.window == s.window
 
 
 def test_optional_tables_take_documented_defaults() -> None:

@@ -34,9 +34,9 @@ __all__ = ["COMMANDS", "SUBCOMMANDS", "build_parser", "main"]
 #: anything else build the whole parser.
 COMMANDS = {
     "scene": "dexplan.cli.scene_cmd",
-    "point": "dexplan.cli.analysis",
-    "map": "dexplan.cli.analysis",
-    "draw": "dexplan.cli.analysis",
+    "point": "dexplan.cli.point",
+    "map": "dexplan.cli.map_cmd",
+    "draw": "dexplan.cli.draw",
     "plan": "dexplan.cli.plan",
     "explore": "dexplan.cli.explore",
     "animate": "dexplan.cli.explore",

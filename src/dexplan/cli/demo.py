@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from dexplan.cli._common import info, progress_callback
-from dexplan.cli.analysis import write_map_outputs
+from dexplan.cli.map_cmd import write_map_outputs
 from dexplan.mechanics import LABEL_NAMES, analyse
 from dexplan.model import default_scene
 

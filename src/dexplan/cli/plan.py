@@ -25,11 +25,18 @@ from dexplan.cli._common import (
     scene_from_args,
     write_json,
 )
+from dexplan.cli.map_cmd import safe_name
+from dexplan.engine import BACKENDS
 from dexplan.errors import ConfigurationError
 from dexplan.maps import MapSet
-from dexplan.planning import DIRECTION_MODES, OBJECTIVES
-from dexplan.planning import Plan
 from dexplan.model import Scene
+from dexplan.planning import (
+    CONSTRAINTS,
+    DIRECTION_MODES,
+    OBJECTIVES,
+    PATH_QUANTITIES,
+    Plan,
+)
 
 __all__ = [
     "DEFAULT_SPEED_DEG_S",
@@ -59,26 +66,28 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
         help="an optimal joint trajectory between two grasps inside the valid region",
         description=(
             "Plan a joint trajectory from --start to --goal (degrees) through the valid region "
-            "of one sheet, optimal on the grid for the objective: length (shortest), mu "
-            "(largest smallest mu_max), mean-mu (smallest integral of 1/mu_max), margin "
-            "(largest smallest velocity margin), force (smallest largest normal force) or "
-            "torque (smallest largest |joint torque|). mu_max, margins and friction forces "
-            "are evaluated for each move's own joint-velocity direction. The path is checked "
-            "densely with the closed-form engine. Writes plan.json, trajectory.csv and "
-            "figures into DIR."
+            "of one sheet, optimal on the grid for the objective: "
+            + "; ".join(f"{o.name}: {o.description}" for o in OBJECTIVES.values())
+            + ". mu_max, margins and friction forces are evaluated for each move's own "
+            "joint-velocity direction. The path is checked densely with the closed-form "
+            "engine. Writes plan.json, trajectory.csv and figures into DIR."
         ),
     )
     add_scene_argument(p)
     add_start_goal_arguments(p)
     p.add_argument(
-        "--objective", choices=OBJECTIVES, default="length", help="what to optimise (length)"
+        "--objective", choices=tuple(OBJECTIVES), default="length", help="what to optimise (length)"
     )
-    p.add_argument("--min-mu", type=float, default=None, help="keep mu_max >= X everywhere")
-    p.add_argument(
-        "--min-margin", type=float, default=None, help="keep the velocity margin >= X deg"
-    )
-    p.add_argument("--max-force", type=float, default=None, help="keep every normal force <= X")
-    p.add_argument("--max-torque", type=float, default=None, help="keep every |joint torque| <= X")
+    for c in CONSTRAINTS.values():
+        unit = f" {c.quantity.unit}" if c.quantity.unit else ""
+        p.add_argument(
+            c.option,
+            dest=c.name,
+            type=float,
+            default=None,
+            metavar="X",
+            help=f"keep the {c.what} {c.relation} X{unit} everywhere along the path",
+        )
     p.add_argument("--grid", type=int, default=None, help="points per axis (default: scene's)")
     p.add_argument(
         "--maps", default=None, metavar="FILE", help="use a maps.npz of 'dexplan map' instead"
@@ -117,9 +126,15 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
         help=f"joint-space speed for the time column of the CSV (default {DEFAULT_SPEED_DEG_S:g})",
     )
     p.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default="auto",
+        help="engine of the maps and the plan (default auto: compiled for large grids)",
+    )
+    p.add_argument(
         "--compare",
         nargs="+",
-        choices=OBJECTIVES,
+        choices=tuple(OBJECTIVES),
         default=None,
         metavar="O",
         help="also plan with these objectives; draw all paths with a table of their measures",
@@ -135,20 +150,14 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
 # ----------------------------------------------------------------------------
 
 
-def plan_document(
-    primary: Plan, others: Sequence[Plan] = (), *, speed: float
-) -> dict[str, Any]:
-    """The plan.json document: the primary path (as :meth:`Path.to_dict`), the speed and
+def plan_document(primary: Plan, others: Sequence[Plan] = (), *, speed: float) -> dict[str, Any]:
+    """The plan.json document: the primary path (as :meth:`Plan.to_dict`), the speed and
     duration of the trajectory, and the other planned paths under ``"compared"``."""
     doc = primary.to_dict()
     doc["speed_deg_per_s"] = float(speed)
     doc["duration_s"] = primary.length_deg / float(speed)
     doc["compared"] = [p.to_dict() for p in others]
     return doc
-
-
-def _safe(name: str) -> str:
-    return "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in name)
 
 
 def trajectory_csv(scene: Scene, path: Plan, *, speed: float) -> str:
@@ -164,11 +173,11 @@ def trajectory_csv(scene: Scene, path: Plan, *, speed: float) -> str:
     time = np.concatenate([[0.0], np.cumsum(seg)]) / speed
     head = ["index", "time_s", "theta1_deg", "theta2_deg", "x", "y", "phi_deg"]
     head += [
-        f"normal_force_{i + 1}_vertex{c.vertex + 1}_{_safe(c.link)}"
+        f"normal_force_{i + 1}_vertex{c.vertex + 1}_{safe_name(c.link)}"
         for i, c in enumerate(scene.contacts)
     ]
     head += ["mu_max", "velocity_margin_deg"]
-    head += [f"torque_{_safe(f.name)}" for f in scene.fingers]
+    head += [f"torque_{safe_name(f.name)}" for f in scene.fingers]
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(head)
@@ -216,7 +225,7 @@ def write_plan_outputs(
     written.append("trajectory.csv")
     if comparison:
         for p in others:
-            name = f"trajectory_{_safe(p.objective)}.csv"
+            name = f"trajectory_{safe_name(p.objective)}.csv"
             write_text_atomic(out / name, trajectory_csv(scene, p, speed=speed))
             written.append(name)
     if not figures:
@@ -238,14 +247,14 @@ def write_plan_outputs(
     for i, c in enumerate(scene.contacts):
         figs.append(
             (
-                f"paths_contact_force_{_safe(c.link)}.png",
+                f"paths_contact_force_{safe_name(c.link)}.png",
                 lambda i=i: pplot.plot_paths_on_quantity(maps, shown, "normal_force", index=i),
             )
         )
     for j, f in enumerate(scene.fingers):
         figs.append(
             (
-                f"paths_joint_torque_{_safe(f.name)}.png",
+                f"paths_joint_torque_{safe_name(f.name)}.png",
                 lambda j=j: pplot.plot_paths_on_quantity(maps, shown, "joint_torque", index=j),
             )
         )
@@ -265,24 +274,26 @@ def _fmt(x: float, nd: int = 4) -> str:
 
 
 def _summary_lines(paths: Mapping[str, Plan], primary: str) -> list[str]:
+    """The table of planned paths: one row per objective, a column per path quantity."""
     main = paths[primary]
+    columns = list(PATH_QUANTITIES.values())
+    heads = [f"{'objective':<9}", f"{'waypoints':>9}", f"{'length':>9}", f"{'mean mu_max':>11}"]
+    heads += [f"{q.heading:>11}" for q in columns]
+    heads.append(f"{'verified':>9}")
     lines = [
         f"  sheet {main.sheet}: start cell ({main.theta_deg[0, 0]:.6g}, "
         f"{main.theta_deg[0, 1]:.6g}), goal cell ({main.theta_deg[-1, 0]:.6g}, "
         f"{main.theta_deg[-1, 1]:.6g}) deg, mu = {main.mu:g}, mechanics per "
         f"{'move direction' if main.direction_mode == 'move' else 'nominal direction'}",
-        f"  {'objective':<9} {'waypoints':>9} {'length':>9} {'min mu_max':>11} "
-        f"{'mean mu_max':>11} {'min margin':>10} {'max c_n':>9} {'max |tau|':>9} "
-        f"{'verified':>9}",
+        "  " + " ".join(heads),
     ]
     for o, p in paths.items():
         star = "*" if o == primary else " "
-        lines.append(
-            f"{star} {o:<9} {p.n_waypoints:>9d} {_fmt(p.length_deg):>9} "
-            f"{_fmt(p.min_mu_max):>11} {_fmt(p.mean_mu_max):>11} "
-            f"{_fmt(p.min_velocity_margin_deg, 3):>10} {_fmt(p.max_normal_force):>9} "
-            f"{_fmt(p.max_abs_joint_torque):>9} {p.verified_samples:>9d}"
-        )
+        cells = [f"{o:<9}", f"{p.n_waypoints:>9d}", f"{_fmt(p.length_deg):>9}"]
+        cells.append(f"{_fmt(p.mean_mu_max):>11}")
+        cells += [f"{_fmt(p.summary[q.summary]):>11}" for q in columns]
+        cells.append(f"{p.verified_samples:>9d}")
+        lines.append(f"{star} " + " ".join(cells))
     return lines
 
 
@@ -313,7 +324,9 @@ def run_plan(args: argparse.Namespace) -> int:
     else:
         cb, close = progress_callback(args, "plan map")
         try:
-            maps = compute_maps(scene, grid=args.grid, mu=args.mu, progress=cb)
+            maps = compute_maps(
+                scene, grid=args.grid, mu=args.mu, progress=cb, backend=args.backend
+            )
         finally:
             close()
     primary = args.objective
@@ -327,13 +340,11 @@ def run_plan(args: argparse.Namespace) -> int:
         sheet=args.sheet,
         grid=args.grid if args.maps is not None else None,
         mu=args.mu,
-        min_mu=args.min_mu,
-        min_margin=args.min_margin,
-        max_force=args.max_force,
-        max_torque=args.max_torque,
         direction=args.direction,
         smooth=not args.no_smooth,
         connectivity=args.connectivity,
+        backend=args.backend,
+        **{name: getattr(args, name) for name in CONSTRAINTS},
     )
     out = Path(args.out)
     doc, files = write_plan_outputs(

@@ -113,6 +113,9 @@ W_AL0, W_AL1, W_AL2 = 21, 22, 23  # alpha_i coefficients
 W_CN, W_CT = 24, 25  # forces at mu
 N_WORK = 26
 
+#: Joints of a map: the map kernel's loops over joints run over this constant.
+_MAP_JOINTS = 2
+
 # Constants exactly as the NumPy path forms them (np.degrees multiplies by 180/pi;
 # the cubic uses 2.0 * np.pi / 3.0 and 4.0 * np.pi / 3.0).
 _RAD2DEG = 180.0 / math.pi
@@ -261,7 +264,7 @@ def _quadratic_mu(c0: float, c1: float, c2: float) -> float:
 
 @_jit
 def _polish(r: float, a: float, b: float, c: float) -> float:
-    """Two guarded Newton steps on v^3 + a v^2 + b v + c, as mechanics.friction._real_cubic_roots."""
+    """Two guarded Newton steps on v^3 + a v^2 + b v + c (as mechanics.friction does)."""
     for _ in range(2):
         f = ((r + a) * r + b) * r + c
         df = (3.0 * r + 2.0 * a) * r + b
@@ -350,22 +353,23 @@ def _frames(cos_t: Any, sin_t: Any, sc: Any, ws: Any) -> Any:
         i1 = (i + 1) % 3
         i2 = (i + 2) % 3
         ws[W_LAM, i] = ws[W_NX, i1] * ws[W_NY, i2] - ws[W_NX, i2] * ws[W_NY, i1]
-    lam = ws[W_LAM]
-    big_a = (lam[0] * ws[W_A, 0] + lam[1] * ws[W_A, 1]) + lam[2] * ws[W_A, 2]
-    big_b = (lam[0] * ws[W_B, 0] + lam[1] * ws[W_B, 1]) + lam[2] * ws[W_B, 2]
-    big_c = (lam[0] * ws[W_D, 0] + lam[1] * ws[W_D, 1]) + lam[2] * ws[W_D, 2]
+    l0, l1, l2 = ws[W_LAM, 0], ws[W_LAM, 1], ws[W_LAM, 2]
+    big_a = (l0 * ws[W_A, 0] + l1 * ws[W_A, 1]) + l2 * ws[W_A, 2]
+    big_b = (l0 * ws[W_B, 0] + l1 * ws[W_B, 1]) + l2 * ws[W_B, 2]
+    big_c = (l0 * ws[W_D, 0] + l1 * ws[W_D, 1]) + l2 * ws[W_D, 2]
     rho2 = big_a * big_a + big_b * big_b
-    lam2 = (lam[0] * lam[0] + lam[1] * lam[1]) + lam[2] * lam[2]
+    lam2 = (l0 * l0 + l1 * l1) + l2 * l2
     solvable = (rho2 - big_c * big_c >= 0.0) and (lam2 > params[P_PARALLEL_TOL2]) and (rho2 > 0.0)
     if not solvable:
         return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     ratio = _clip(big_c / math.sqrt(rho2), -1.0, 1.0)
     at = math.atan2(big_b, big_a)
     ac = math.acos(ratio)
-    nx, ny = ws[W_NX], ws[W_NY]
-    sxx = (nx[0] * nx[0] + nx[1] * nx[1]) + nx[2] * nx[2]
-    syy = (ny[0] * ny[0] + ny[1] * ny[1]) + ny[2] * ny[2]
-    sxy = (nx[0] * ny[0] + nx[1] * ny[1]) + nx[2] * ny[2]
+    x0, x1, x2 = ws[W_NX, 0], ws[W_NX, 1], ws[W_NX, 2]
+    y0, y1, y2 = ws[W_NY, 0], ws[W_NY, 1], ws[W_NY, 2]
+    sxx = (x0 * x0 + x1 * x1) + x2 * x2
+    syy = (y0 * y0 + y1 * y1) + y2 * y2
+    sxy = (x0 * y0 + x1 * y1) + x2 * y2
     return True, at, ac, sxx, syy, sxy, lam2
 
 
@@ -429,8 +433,8 @@ def _statics(
         length = contact[i, C_LENGTH]
         if f_next < -slack or f_prev < -slack or extent < -slack or extent > length + slack:
             geom_bad = True
-    mn = ws[W_MN]
-    det = (ws[W_LAM, 0] * mn[0] + ws[W_LAM, 1] * mn[1]) + ws[W_LAM, 2] * mn[2]
+    m0, m1, m2 = ws[W_MN, 0], ws[W_MN, 1], ws[W_MN, 2]
+    det = (ws[W_LAM, 0] * m0 + ws[W_LAM, 1] * m1) + ws[W_LAM, 2] * m2
 
     # --- dual columns, frictionless forces, label
     unstable = False
@@ -447,8 +451,7 @@ def _statics(
     if geom_bad:
         lab = 1
     elif abs(det) <= det_tol * (
-        (math.sqrt(1.0 + mn[0] * mn[0]) * math.sqrt(1.0 + mn[1] * mn[1]))
-        * math.sqrt(1.0 + mn[2] * mn[2])
+        (math.sqrt(1.0 + m0 * m0) * math.sqrt(1.0 + m1 * m1)) * math.sqrt(1.0 + m2 * m2)
     ):  # the product of W_n's column norms
         lab = 2
     elif unstable:
@@ -459,11 +462,11 @@ def _statics(
 
 
 @_jit_stage
-def _sliding(x: float, y: float, det: float, sc: Any, ws: Any, kmat: Any) -> None:
+def _sliding(x: float, y: float, det: float, sc: Any, ws: Any, kmat: Any, nj: int) -> None:
     """The sliding-velocity matrix K (mechanics.sliding.sliding_matrix) into ``kmat``
-    (3, n_joints). Needs the rows :func:`_statics` fills."""
+    (3, n_joints), ``nj`` = n_joints (a constant in the map kernel, so that the compiler
+    unrolls these loops). Needs the rows :func:`_statics` fills."""
     _contact, cjoint, joint, _params = sc
-    nj = kmat.shape[1]
     for r in range(3):
         for j in range(nj):
             kmat[r, j] = 0.0
@@ -477,19 +480,19 @@ def _sliding(x: float, y: float, det: float, sc: Any, ws: Any, kmat: Any) -> Non
         jt = ws[W_NX, i] * vx + ws[W_NY, i] * vy
         for r in range(3):
             gki = (
-                ((-ws[W_NY, r]) * ws[W_DX, i] + ws[W_NX, r] * ws[W_DY, i]) + ws[W_MT, r] * ws[W_DM, i]
+                ((-ws[W_NY, r]) * ws[W_DX, i] + ws[W_NX, r] * ws[W_DY, i])
+                + ws[W_MT, r] * ws[W_DM, i]
             ) / det
             kmat[r, j] += gki * jn
         kmat[i, j] -= jt
 
 
 @_jit_stage
-def _motion(w: Any, params: Any, ws: Any, kmat: Any) -> Any:
+def _motion(w: Any, params: Any, ws: Any, kmat: Any, nj: int) -> Any:
     """xi = K w for the unit direction ``w`` (n_joints,), its sign pattern (0 where a
     contact rolls) and the velocity margin: fills rows xi, sg; returns ``(rolling,
     margin_deg)``."""
     roll_tol = params[P_ROLL_TOL]
-    nj = kmat.shape[1]
     rolling = False
     low = 0.0  # min_i |xi_i| / |K_i|; asin is monotonic, so asin(min) = min(asin)
     for r in range(3):
@@ -513,22 +516,16 @@ def _motion(w: Any, params: Any, ws: Any, kmat: Any) -> Any:
 
 
 @_jit_stage
-def _beta(ws: Any, c0: int, c1: int, c2: int) -> float:
-    """det of the three columns: contact k's is W_n's (row n*) if its flag ck is 0, the
-    friction column e_k (row e*) if 1."""
-    r0x, r0y, r0m = (W_NX, W_NY, W_MN) if c0 == 0 else (W_EX, W_EY, W_EM)
-    r1x, r1y, r1m = (W_NX, W_NY, W_MN) if c1 == 0 else (W_EX, W_EY, W_EM)
-    r2x, r2y, r2m = (W_NX, W_NY, W_MN) if c2 == 0 else (W_EX, W_EY, W_EM)
-    return _det3(
-        ws[r0x, 0], ws[r0y, 0], ws[r0m, 0],
-        ws[r1x, 1], ws[r1y, 1], ws[r1m, 1],
-        ws[r2x, 2], ws[r2y, 2], ws[r2m, 2],
-    )  # fmt: skip
-
-
-@_jit_stage
 def _friction(
-    rolling: bool, x: float, y: float, cos_t: Any, sin_t: Any, sc: Any, ws: Any, tau: Any
+    rolling: bool,
+    x: float,
+    y: float,
+    cos_t: Any,
+    sin_t: Any,
+    sc: Any,
+    ws: Any,
+    tau: Any,
+    nj: int,
 ) -> float:
     """mu_max, then the forces at mu (rows cn, ct) and the joint torques (``tau``) for the
     sign pattern in row sg (mechanics.friction and mechanics.statics); returns mu_max."""
@@ -537,16 +534,58 @@ def _friction(
     mu = params[P_MU]
     mgx, mgy, mgm = -params[P_GEXT_X], -params[P_GEXT_Y], -params[P_GEXT_M]
 
+    # the friction ratios, read once (contact may alias ws for the compiler: reading them
+    # between the stores below would reload them every time)
+    ratio = (contact[0, C_RATIO], contact[1, C_RATIO], contact[2, C_RATIO])
     # --- friction polynomials beta(s) (cubic) and alpha_i(s) (quadratics)
     for i in range(3):
-        ns = -(ws[W_SG, i] * contact[i, C_RATIO])
+        ns = -(ws[W_SG, i] * ratio[i])
         ws[W_EX, i] = ns * (-ws[W_NY, i])
         ws[W_EY, i] = ns * ws[W_NX, i]
         ws[W_EM, i] = ns * ws[W_MT, i]
-    b0 = _beta(ws, 0, 0, 0)
-    b1 = (_beta(ws, 1, 0, 0) + _beta(ws, 0, 1, 0)) + _beta(ws, 0, 0, 1)
-    b2 = (_beta(ws, 0, 1, 1) + _beta(ws, 1, 0, 1)) + _beta(ws, 1, 1, 0)
-    b3 = _beta(ws, 1, 1, 1)
+    # beta's coefficients: det with each column W_n's (n) or the friction column (e)
+    b0 = _det3(
+        ws[W_NX, 0], ws[W_NY, 0], ws[W_MN, 0],
+        ws[W_NX, 1], ws[W_NY, 1], ws[W_MN, 1],
+        ws[W_NX, 2], ws[W_NY, 2], ws[W_MN, 2],
+    )  # fmt: skip
+    b1 = (
+        _det3(
+            ws[W_EX, 0], ws[W_EY, 0], ws[W_EM, 0],
+            ws[W_NX, 1], ws[W_NY, 1], ws[W_MN, 1],
+            ws[W_NX, 2], ws[W_NY, 2], ws[W_MN, 2],
+        )
+        + _det3(
+            ws[W_NX, 0], ws[W_NY, 0], ws[W_MN, 0],
+            ws[W_EX, 1], ws[W_EY, 1], ws[W_EM, 1],
+            ws[W_NX, 2], ws[W_NY, 2], ws[W_MN, 2],
+        )
+    ) + _det3(
+        ws[W_NX, 0], ws[W_NY, 0], ws[W_MN, 0],
+        ws[W_NX, 1], ws[W_NY, 1], ws[W_MN, 1],
+        ws[W_EX, 2], ws[W_EY, 2], ws[W_EM, 2],
+    )  # fmt: skip
+    b2 = (
+        _det3(
+            ws[W_NX, 0], ws[W_NY, 0], ws[W_MN, 0],
+            ws[W_EX, 1], ws[W_EY, 1], ws[W_EM, 1],
+            ws[W_EX, 2], ws[W_EY, 2], ws[W_EM, 2],
+        )
+        + _det3(
+            ws[W_EX, 0], ws[W_EY, 0], ws[W_EM, 0],
+            ws[W_NX, 1], ws[W_NY, 1], ws[W_MN, 1],
+            ws[W_EX, 2], ws[W_EY, 2], ws[W_EM, 2],
+        )
+    ) + _det3(
+        ws[W_EX, 0], ws[W_EY, 0], ws[W_EM, 0],
+        ws[W_EX, 1], ws[W_EY, 1], ws[W_EM, 1],
+        ws[W_NX, 2], ws[W_NY, 2], ws[W_MN, 2],
+    )  # fmt: skip
+    b3 = _det3(
+        ws[W_EX, 0], ws[W_EY, 0], ws[W_EM, 0],
+        ws[W_EX, 1], ws[W_EY, 1], ws[W_EM, 1],
+        ws[W_EX, 2], ws[W_EY, 2], ws[W_EM, 2],
+    )  # fmt: skip
     degenerate = b0 == 0
     for i in range(3):
         j = (i + 1) % 3
@@ -586,8 +625,8 @@ def _friction(
         for i in range(3):
             ws[W_CN, i] = ((ws[W_AL2, i] * mu + ws[W_AL1, i]) * mu + ws[W_AL0, i]) / beta
     for i in range(3):
-        ws[W_CT, i] = (-(mu * contact[i, C_RATIO]) * ws[W_SG, i]) * ws[W_CN, i]
-    for j in range(tau.shape[0]):
+        ws[W_CT, i] = (-(mu * ratio[i]) * ws[W_SG, i]) * ws[W_CN, i]
+    for j in range(nj):
         t = joint[j, J_WEIGHT] * (cos_t[j] * gvy - sin_t[j] * gvx)
         for i in range(3):
             if cjoint[i] == j:
@@ -601,7 +640,7 @@ def _friction(
 
 
 @_jit_stage
-def _store_no_pose(sh: int, k: int, out: Any) -> None:
+def _store_no_pose(sh: int, k: int, out: Any, nj: int) -> None:
     """Write point ``k`` of sheet ``sh`` of the :data:`FIELDS` arrays (the tuple ``out``)
     where there is no pose: label 1, NaN everywhere else."""
     label, pose, det_wn, cn0_out, cn_out, ct_out, xi_out, mu_max, margin_out, tau_out = out
@@ -616,7 +655,7 @@ def _store_no_pose(sh: int, k: int, out: Any) -> None:
         cn_out[sh, k, i] = nan
         ct_out[sh, k, i] = nan
         xi_out[sh, k, i] = nan
-    for j in range(tau_out.shape[2]):
+    for j in range(nj):
         tau_out[sh, k, j] = nan
 
 
@@ -634,6 +673,7 @@ def _store(
     ws: Any,
     tau: Any,
     out: Any,
+    nj: int,
 ) -> None:
     """Write point ``k`` of sheet ``sh`` of the :data:`FIELDS` arrays (the tuple ``out``):
     the stages' results, the rows cn0, cn, ct, xi of ``ws`` and ``tau``."""
@@ -650,7 +690,7 @@ def _store(
         cn_out[sh, k, i] = ws[W_CN, i]
         ct_out[sh, k, i] = ws[W_CT, i]
         xi_out[sh, k, i] = ws[W_XI, i]
-    for j in range(tau.shape[0]):
+    for j in range(nj):
         tau_out[sh, k, j] = tau[j]
 
 
@@ -683,8 +723,8 @@ def map_chunk(
     cos_t = np.empty(2)
     sin_t = np.empty(2)
     ws = np.empty((N_WORK, 3))
-    kmat = np.empty((3, 2))
-    tau = np.empty(2)
+    kmat = np.empty((3, _MAP_JOINTS))
+    tau = np.empty(_MAP_JOINTS)
     for k in range(start, stop):
         k1_ = k // n2
         k2_ = k % n2
@@ -695,13 +735,13 @@ def map_chunk(
         solvable, at, ac, sxx, syy, sxy, lam2 = _frames(cos_t, sin_t, sc, ws)
         for sh in range(2):
             if not solvable:
-                _store_no_pose(sh, k, out)
+                _store_no_pose(sh, k, out, _MAP_JOINTS)
                 continue
             lab, x, y, phi, det = _statics(sh, at, ac, sxx, syy, sxy, lam2, sc, ws)
-            _sliding(x, y, det, sc, ws, kmat)
-            rolling, margin = _motion(w, sc[3], ws, kmat)
-            mm = _friction(rolling, x, y, cos_t, sin_t, sc, ws, tau)
-            _store(sh, k, lab, x, y, phi * _RAD2DEG, det, mm, margin, ws, tau, out)
+            _sliding(x, y, det, sc, ws, kmat, _MAP_JOINTS)
+            rolling, margin = _motion(w, sc[3], ws, kmat, _MAP_JOINTS)
+            mm = _friction(rolling, x, y, cos_t, sin_t, sc, ws, tau, _MAP_JOINTS)
+            _store(sh, k, lab, x, y, phi * _RAD2DEG, det, mm, margin, ws, tau, out, _MAP_JOINTS)
 
 
 @_jit
@@ -726,13 +766,13 @@ def points_chunk(
         st_k = sin_t[k]
         solvable, at, ac, sxx, syy, sxy, lam2 = _frames(ct_k, st_k, sc, ws)
         if not solvable:
-            _store_no_pose(0, k, out)
+            _store_no_pose(0, k, out, nj)
             continue
         lab, x, y, phi, det = _statics(sheet, at, ac, sxx, syy, sxy, lam2, sc, ws)
-        _sliding(x, y, det, sc, ws, kmat)
-        rolling, margin = _motion(w[k], sc[3], ws, kmat)
-        mm = _friction(rolling, x, y, ct_k, st_k, sc, ws, tau)
-        _store(0, k, lab, x, y, phi, det, mm, margin, ws, tau, out)
+        _sliding(x, y, det, sc, ws, kmat, nj)
+        rolling, margin = _motion(w[k], sc[3], ws, kmat, nj)
+        mm = _friction(rolling, x, y, ct_k, st_k, sc, ws, tau, nj)
+        _store(0, k, lab, x, y, phi, det, mm, margin, ws, tau, out, nj)
 
 
 @_jit
@@ -801,7 +841,7 @@ def directions_chunk(
                     tau_out[k, d, j] = nan
             continue
         _lab, x, y, _phi, det = _statics(sheet, at, ac, sxx, syy, sxy, lam2, sc, ws)
-        _sliding(x, y, det, sc, ws, kmat)
+        _sliding(x, y, det, sc, ws, kmat, nj)
         k_finite = True
         for r in range(3):
             kk = 0.0
@@ -812,7 +852,7 @@ def directions_chunk(
         for c in range(8):
             first[c] = -1
         for d in range(m):
-            rolling, margin = _motion(raw[d], sc[3], ws, kmat)
+            rolling, margin = _motion(raw[d], sc[3], ws, kmat, nj)
             margin_out[k, d] = margin if k_finite else nan
             code = -1
             if not rolling:
@@ -830,8 +870,8 @@ def directions_chunk(
             if code >= 0:
                 first[code] = d
             source_out[k, d] = d
-            rolling_u, _margin_u = _motion(unit[d], sc[3], ws, kmat)
-            mu_max[k, d] = _friction(rolling_u, x, y, ct_k, st_k, sc, ws, tau)
+            rolling_u, _margin_u = _motion(unit[d], sc[3], ws, kmat, nj)
+            mu_max[k, d] = _friction(rolling_u, x, y, ct_k, st_k, sc, ws, tau, nj)
             for i in range(3):
                 cn_out[k, d, i] = ws[W_CN, i]
             for j in range(nj):

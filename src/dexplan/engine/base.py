@@ -155,7 +155,7 @@ class MapBlock:
     """The output arrays of a map over a regular grid of two joint angles.
 
     ``arrays`` maps each quantity name to an array with a leading sheet axis (index
-    ``Sheet.index``) and then the flat grid index ``i * n2 + j`` (the pose's phi in
+    ``Sheet.ordinal``) and then the flat grid index ``i * n2 + j`` (the pose's phi in
     degrees); ``theta1``, ``theta2`` are the grid axes in radians.
     """
 

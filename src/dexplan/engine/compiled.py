@@ -82,30 +82,36 @@ class CompiledEngine(Engine):
     def labels(self, theta: Array, sheet: Sheet) -> NDArray[np.int8]:
         cos_t, sin_t, n = _trig(theta, self.scene.n_joints)
         label = np.empty(n, dtype=np.int8)
-        self.kernel.labels_chunk(0, n, sheet.index, cos_t, sin_t, self.packed, label)
+        self.kernel.labels_chunk(0, n, sheet.ordinal, cos_t, sin_t, self.packed, label)
         return label.reshape(np.shape(theta)[:-1])
 
     def _outputs(self, n: int) -> tuple[NDArray[Any], ...]:
         nc, nj = self.scene.n_contacts, self.scene.n_joints
         return tuple(
-            np.empty(
-                (1, n, *q.trailing_shape(nc, nj)), dtype=np.int8 if q.integer else np.float64
-            )
+            np.empty((1, n, *q.trailing_shape(nc, nj)), dtype=np.int8 if q.integer else np.float64)
             for q in QUANTITIES
         )
 
     def analyse(self, theta: Array, w: Array | None, sheet: Sheet) -> PointValues:
+        return self.analyse_unit(theta, unit_joint_velocity(self.scene, w), sheet)
+
+    def analyse_unit(self, theta: Array, unit: Array, sheet: Sheet) -> PointValues:
+        """:meth:`analyse` for directions that are unit vectors already (not normalised
+        again: a map's joint velocity gives the map kernel's numbers bit for bit)."""
         nj = self.scene.n_joints
         t = np.asarray(theta, dtype=np.float64)
-        u = unit_joint_velocity(self.scene, w)
+        u = np.asarray(unit, dtype=np.float64)
         shape = np.broadcast_shapes(t.shape, u.shape)
         cos_t, sin_t, n = _trig(np.broadcast_to(t, shape), nj)
         ww = np.ascontiguousarray(np.broadcast_to(u, shape).reshape(-1, nj))
         out = self._outputs(n)
-        self.kernel.points_chunk(0, n, sheet.index, cos_t, sin_t, ww, self.packed, out)
+        self.kernel.points_chunk(0, n, sheet.ordinal, cos_t, sin_t, ww, self.packed, out)
         batch = shape[:-1]
         return PointValues(
-            **{q.name: a[0].reshape(batch + a.shape[2:]) for q, a in zip(QUANTITIES, out, strict=True)}
+            **{
+                q.name: a[0].reshape(batch + a.shape[2:])
+                for q, a in zip(QUANTITIES, out, strict=True)
+            }
         )
 
     def prepare_map(self, block: MapBlock) -> None:
@@ -140,7 +146,7 @@ class CompiledEngine(Engine):
             b = min(a + chunk, n)
             cos_t, sin_t, _ = _trig(theta[a:b], nj)
             self.kernel.directions_chunk(
-                0, b - a, sheet.index, cos_t, sin_t, raw, unit, self.packed,
+                0, b - a, sheet.ordinal, cos_t, sin_t, raw, unit, self.packed,
                 out.margin[a:b], out.source[a:b], out.mu_max[a:b], out.normal_forces[a:b],
                 out.joint_torques[a:b],
             )  # fmt: skip

@@ -89,7 +89,7 @@ class NumpyEngine(Engine):
             r = analyse_geometry(
                 self.scene, g, friction=self.friction, w=block.joint_velocity, tol=self.tol
             )
-            s = sheet.index
+            s = sheet.ordinal
             for q in QUANTITIES:
                 block.arrays[q.name][s, start:stop] = getattr(r, q.name)
             block.arrays["pose"][s, start:stop, 2] = np.degrees(r.pose[:, 2])

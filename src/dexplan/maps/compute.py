@@ -121,7 +121,7 @@ def compute_maps(
     engine = make_engine(backend, scene, npoints=npts, friction=friction, tol=tol)
     fdt = resolve_dtype(dtype, npts)
 
-    # Every map of both sheets: leading axis the sheet (Sheet.index), then the flat grid
+    # Every map of both sheets: leading axis the sheet (Sheet.ordinal), then the flat grid
     # index; each SheetMaps field is a contiguous view of one sheet's slab.
     arrays: dict[str, NDArray[Any]] = {
         q.name: np.empty((2, npts, *q.trailing_shape(nc, nj)), dtype=np.int8 if q.integer else fdt)
@@ -138,9 +138,9 @@ def compute_maps(
         sizes=[min(a + step, npts) - a for a in starts],
         progress=progress,
     )
-    sheets = {
+    sheets: dict[str, SheetMaps] = {
         sheet: SheetMaps(
-            **{k: v[sheet.index].reshape((n1, n2, *v.shape[2:])) for k, v in arrays.items()}
+            **{k: v[sheet.ordinal].reshape((n1, n2, *v.shape[2:])) for k, v in arrays.items()}
         )
         for sheet in SHEETS
     }

@@ -119,7 +119,7 @@ class MapSet:
     contact_links: tuple[str, ...]
     contact_vertices: tuple[int, ...]
     finger_names: tuple[str, ...]
-    sheets: dict[Sheet, SheetMaps]
+    sheets: dict[str, SheetMaps]
 
     def __post_init__(self) -> None:
         for name in ("theta1_deg", "theta2_deg", "friction", "joint_velocity"):
@@ -165,8 +165,9 @@ class MapSet:
             "finger_names": np.asarray(self.finger_names),
         }
         for sheet, maps in self.sheets.items():
+            key = Sheet(sheet).file_key
             for name, arr in maps.as_dict().items():
-                out[f"{name}_{sheet.file_key}"] = arr
+                out[f"{name}_{key}"] = arr
         return out
 
     def save(self, path: str | Path, *, compress: bool = False) -> None:
@@ -182,14 +183,12 @@ class MapSet:
 def load_maps(path: str | Path) -> MapSet:
     """Read a ``maps.npz`` written by :meth:`MapSet.save`."""
     with np.load(path, allow_pickle=False) as z:
-        sheets = {
+        sheets: dict[str, SheetMaps] = {
             sheet: SheetMaps(**{q.name: z[f"{q.name}_{sheet.file_key}"] for q in QUANTITIES})
             for sheet in SHEETS
         }
         links = tuple(str(s) for s in z["contact_links"])
-        friction = (
-            z["friction"] if "friction" in z.files else np.full(len(links), float(z["mu"]))
-        )
+        friction = z["friction"] if "friction" in z.files else np.full(len(links), float(z["mu"]))
         return MapSet(
             scene_name=str(z["scene_name"]),
             theta1_deg=z["theta1_deg"],
@@ -201,4 +200,3 @@ def load_maps(path: str | Path) -> MapSet:
             finger_names=tuple(str(s) for s in z["finger_names"]),
             sheets=sheets,
         )
-

@@ -17,8 +17,8 @@ Examples
 >>> r = ValidRegion(lab)
 >>> r.cells.shape, r.n_components, int(r.component_of_cell.max())
 ((23, 2), 1, 1)
->>> holes(r)
-(1, {1: [2]})
+>>> holes(r)  # one hole of one cell, in component 1
+(1, {1: [1]})
 """
 
 from __future__ import annotations

@@ -99,9 +99,7 @@ class Quantity:
 
     def trailing_shape(self, n_contacts: int, n_joints: int) -> tuple[int, ...]:
         """The per-point shape of this field for a scene's contact and joint counts."""
-        return {"point": (), "contact": (n_contacts,), "joint": (n_joints,), "pose": (3,)}[
-            self.per
-        ]
+        return {"point": (), "contact": (n_contacts,), "joint": (n_joints,), "pose": (3,)}[self.per]
 
 
 #: The per-point fields, in storage order. The pose's phi is radians in a GraspAnalysis
@@ -268,9 +266,7 @@ def analyse(
     if batch != t.shape[:-1]:
         t = np.broadcast_to(t, (*batch, t.shape[-1]))
     g = sheet_geometry(scene, t, sheet=sheet)
-    return analyse_geometry(
-        scene, g, friction=as_friction(mu, scene.n_contacts), w=w, tol=tol
-    )
+    return analyse_geometry(scene, g, friction=as_friction(mu, scene.n_contacts), w=w, tol=tol)
 
 
 def mu_max(

@@ -114,8 +114,7 @@ def as_friction(mu: float | Sequence[float] | ArrayLike | Friction, n_contacts: 
         a = np.full(n_contacts, check_mu(float(a)))
     elif a.shape != (n_contacts,):
         raise ConfigurationError(
-            f"friction mu must be one coefficient or one per contact ({n_contacts}), "
-            f"got {a.size}"
+            f"friction mu must be one coefficient or one per contact ({n_contacts}), got {a.size}"
         )
     else:
         a = np.array([check_mu(float(x)) for x in a])

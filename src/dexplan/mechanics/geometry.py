@@ -3,8 +3,8 @@ checks and the one rigid transform of object points.
 
 Examples
 --------
->>> Sheet("+") is Sheet.POS, Sheet.NEG.index, f"{Sheet.NEG}"
-(True, 1, '-')
+>>> Sheet("+") is Sheet.POS, Sheet.NEG.ordinal, f"{Sheet.NEG}", [Sheet.POS]
+(True, 1, '-', ['+'])
 >>> import numpy as np
 >>> x, y = world_points(1.0, 2.0, np.cos(np.pi / 2), np.sin(np.pi / 2), 1.0, 0.0)
 >>> float(x.round(12)), float(y)
@@ -38,7 +38,7 @@ class Sheet(StrEnum):
     """The two pose sheets, told apart by the sign of det W_n (docs/mechanics.md, pose).
 
     A ``Sheet`` is its text form, ``"+"`` or ``"-"`` (it compares, hashes and prints as
-    that string), so either may be passed wherever a sheet is asked for. ``index`` is its
+    that string), so either may be passed wherever a sheet is asked for. ``ordinal`` is its
     position (0 for "+", 1 for "-") in arrays with a sheet axis, ``file_key`` its suffix in
     ``maps.npz`` keys (``label_pos``, ``label_neg``).
     """
@@ -46,8 +46,12 @@ class Sheet(StrEnum):
     POS = "+"
     NEG = "-"
 
+    def __repr__(self) -> str:
+        # the one text form everywhere, reprs of containers included
+        return repr(self.value)
+
     @property
-    def index(self) -> int:
+    def ordinal(self) -> int:
         """0 for sheet "+", 1 for sheet "-"."""
         return 0 if self is Sheet.POS else 1
 
@@ -62,7 +66,7 @@ class Sheet(StrEnum):
         return 1.0 if self is Sheet.POS else -1.0
 
 
-#: Both sheets, in index order.
+#: Both sheets, in ordinal order.
 SHEETS: tuple[Sheet, Sheet] = (Sheet.POS, Sheet.NEG)
 
 

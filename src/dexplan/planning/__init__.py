@@ -61,7 +61,13 @@ from dexplan.planning.graph import (
     route_graph,
     route_value,
 )
-from dexplan.planning.grid_graph import DEFAULT_CONNECTIVITY, KNIGHT_MOVES, MOVES, MOVES_8, GridGraph
+from dexplan.planning.grid_graph import (
+    DEFAULT_CONNECTIVITY,
+    KNIGHT_MOVES,
+    MOVES,
+    MOVES_8,
+    GridGraph,
+)
 from dexplan.planning.measures import (
     DIRECTION_MODES,
     DirectionMode,
@@ -85,7 +91,7 @@ from dexplan.planning.objectives import (
     register_constraint,
     register_objective,
 )
-from dexplan.planning.planner import MAX_REPLANS, PlanRequest, Planner, plan_path, plan_paths
+from dexplan.planning.planner import MAX_REPLANS, Planner, PlanRequest, plan_path, plan_paths
 from dexplan.planning.result import Plan, json_float, summary_keys
 from dexplan.planning.verification import DEFAULT_SAMPLES_PER_STEP, PathChecker
 

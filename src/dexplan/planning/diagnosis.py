@@ -54,8 +54,7 @@ def invalid_end(
     """The error for an end (``name``: "start" or "goal") that is not a valid grasp on
     any of ``sheets``."""
     reasons = "; ".join(
-        f"sheet '{s}': {why_invalid(engine.scene, theta, sheet=s, tol=engine.tol)}"
-        for s in sheets
+        f"sheet '{s}': {why_invalid(engine.scene, theta, sheet=s, tol=engine.tol)}" for s in sheets
     )
     return PlanningError(
         f"{name} {fmt_deg(theta)} is not a valid grasp ({reasons}); "

@@ -36,8 +36,8 @@ __all__ = [
     "Route",
     "RouteGraph",
     "best_bottleneck",
-    "nan_edge_value",
     "best_route",
+    "nan_edge_value",
     "reachable",
     "route_graph",
     "route_value",
@@ -87,7 +87,7 @@ class RouteGraph:
     def __getattr__(self, name: str) -> Array:
         values = self.__dict__.get("values", {})
         if name in values:
-            return values[name]  # type: ignore[no-any-return]
+            return values[name]
         raise AttributeError(name)
 
     @property
@@ -176,8 +176,12 @@ def route_graph(
         raise ConfigurationError("parallel edges are not allowed in a route graph")
     cols = {name: col(values.get(name)) for name in known}
     if order is None:  # sorted already: copy once, so that the graph owns its arrays
-        return sorted_graph(n, s.copy(), d.copy(), length_a.copy(), {k: v.copy() for k, v in cols.items()})
-    return sorted_graph(n, s[order], d[order], length_a[order], {k: v[order] for k, v in cols.items()})
+        return sorted_graph(
+            n, s.copy(), d.copy(), length_a.copy(), {k: v.copy() for k, v in cols.items()}
+        )
+    return sorted_graph(
+        n, s[order], d[order], length_a[order], {k: v[order] for k, v in cols.items()}
+    )
 
 
 @dataclass(frozen=True)

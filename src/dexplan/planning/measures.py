@@ -135,9 +135,7 @@ def measure_path(engine: Engine, th_deg: Array, *, sheet: Sheet, direction: str)
     arr, lea = engine.analyse_both(theta, np.asarray(w_in), np.asarray(w_out), sheet)
     idx = np.arange(k)
     fsel = (lea.normal_forces.max(-1) > arr.normal_forces.max(-1)).astype(np.int64)
-    tsel = (np.abs(lea.joint_torques).max(-1) > np.abs(arr.joint_torques).max(-1)).astype(
-        np.int64
-    )
+    tsel = (np.abs(lea.joint_torques).max(-1) > np.abs(arr.joint_torques).max(-1)).astype(np.int64)
     normal = np.stack([arr.normal_forces, lea.normal_forces])[fsel, idx]
     tangential = np.stack([arr.tangential_forces, lea.tangential_forces])[fsel, idx]
     torques = np.stack([arr.joint_torques, lea.joint_torques])[tsel, idx]

@@ -111,6 +111,7 @@ class PathQuantity:
     unit: str
     of: Callable[[Any], Array]
     summary: str
+    heading: str
     directional: bool = False
 
     def worse(self, a: Array, b: Array) -> Array:
@@ -203,7 +204,7 @@ class Constraint:
 
     @property
     def relation(self) -> str:
-        """">=" or "<=": how the path's values relate to the limit."""
+        """ ">=" or "<=": how the path's values relate to the limit."""
         return ">=" if self.quantity.sign > 0 else "<="
 
     def holds(self, values: Array, limit: float) -> NDArray[np.bool_]:
@@ -270,7 +271,9 @@ def path_quantity(name: str) -> PathQuantity:
     """The path quantity called ``name``."""
     q = PATH_QUANTITIES.get(name)
     if q is None:
-        raise ConfigurationError(f"unknown path quantity {name!r} (known: {_known(PATH_QUANTITIES)})")
+        raise ConfigurationError(
+            f"unknown path quantity {name!r} (known: {_known(PATH_QUANTITIES)})"
+        )
     return q
 
 
@@ -279,7 +282,7 @@ def path_quantity(name: str) -> PathQuantity:
 # ----------------------------------------------------------------------------
 
 MU_MAX = register_path_quantity(
-    PathQuantity("mu_max", +1, "mu_max", "", lambda f: f.mu_max, summary="min_mu_max")
+    PathQuantity("mu_max", +1, "mu_max", "", lambda f: f.mu_max, "min_mu_max", "min mu_max")
 )
 MARGIN = register_path_quantity(
     PathQuantity(
@@ -289,6 +292,7 @@ MARGIN = register_path_quantity(
         "deg",
         lambda f: f.velocity_margin_deg,
         summary="min_velocity_margin_deg",
+        heading="min margin",
         directional=True,
     )
 )
@@ -300,6 +304,7 @@ MAX_FORCE = register_path_quantity(
         "N",
         lambda f: f.normal_forces.max(-1),
         summary="max_normal_force",
+        heading="max c_n",
     )
 )
 MAX_TORQUE = register_path_quantity(
@@ -310,6 +315,7 @@ MAX_TORQUE = register_path_quantity(
         "N m",
         lambda f: np.abs(f.joint_torques).max(-1),
         summary="max_abs_joint_torque",
+        heading="max |tau|",
     )
 )
 
@@ -386,6 +392,7 @@ register_objective(
             "N",
             lambda f: f.normal_forces.min(-1),
             summary="min_normal_force",
+            heading="min c_n",
         ),
     )
 )
@@ -394,10 +401,13 @@ register_constraint(Constraint("min_mu", MU_MAX, "--min-mu", "smallest mu_max"))
 register_constraint(
     Constraint("min_margin", MARGIN, "--min-margin", "smallest velocity margin (deg)")
 )
-register_constraint(Constraint("max_force", MAX_FORCE, "--max-force", "largest normal contact force"))
+register_constraint(
+    Constraint("max_force", MAX_FORCE, "--max-force", "largest normal contact force")
+)
 register_constraint(
     Constraint("max_torque", MAX_TORQUE, "--max-torque", "largest absolute joint torque")
 )
+
 
 def integrands() -> dict[str, Integrand]:
     """The integrands of the registered sum objectives, by edge-value name."""

@@ -262,7 +262,9 @@ class Planner:
         if np.array_equal(a, b):
             return None
         # cheap tests and constraints first; the dense check is the path's verification
-        if not self.checker.pieces_ok(obj, a[None], b[None], math.inf, np.zeros(1), labels=False)[0]:
+        if not self.checker.pieces_ok(obj, a[None], b[None], math.inf, np.zeros(1), labels=False)[
+            0
+        ]:
             return None
         th = self.checker.piece(a, b)
         samples, bad_pt, bad_seg = self.checker.verify(th)

@@ -8,7 +8,7 @@ Examples
 >>> scene = default_scene()
 >>> p = plan_path(scene, compute_maps(scene, grid=61), start_deg=(105, 75),
 ...               goal_deg=(130, 110), objective="grip")
->>> p.objective_value == p.min_normal_force == p.values["min_normal_force"].min()
+>>> bool(p.objective_value == p.min_normal_force == p.values["min_normal_force"].min())
 True
 >>> "min_normal_force" in p.to_dict()
 True

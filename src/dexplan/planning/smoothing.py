@@ -87,7 +87,6 @@ class _Reach:
         self.i = 0
         self.known: dict[int, bool] = {}
 
-
     def steps(self, j: int) -> float:
         """Length of the piece to waypoint ``j`` in grid steps."""
         return float(np.hypot(*(self.th[j] - self.th[self.i]))) / self.h
@@ -267,7 +266,9 @@ def refine(checker: PathChecker, obj: Objective, th: Array) -> tuple[Array, Path
             if not score[c] > cur + gain:
                 break
             first, span, new = cands[c]
-            if not checker.pieces_ok(obj, new[:-1], new[1:], sign * float(score[c]), np.zeros(2)).all():
+            if not checker.pieces_ok(
+                obj, new[:-1], new[1:], sign * float(score[c]), np.zeros(2)
+            ).all():
                 continue
             rest = slice(first + span, None)
             corners = np.concatenate([corners[:first], new, corners[rest]])

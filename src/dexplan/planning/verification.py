@@ -258,9 +258,7 @@ class PathChecker:
         r = self._analyse(pts, d_move[piece])
         good = (r.label == VALID) & self.on_valid_cells(pts) & ~empty[piece]
         good &= self.meets_constraints(r)
-        v = np.where(
-            good, np.nan_to_num(q.sign * quantity_values(q, r), nan=-np.inf), -np.inf
-        )
+        v = np.where(good, np.nan_to_num(q.sign * quantity_values(q, r), nan=-np.inf), -np.inf)
         order = np.lexsort((v, piece))  # per piece, its smallest value first
         lowest = order[first]
         return np.asarray(v[lowest]), np.asarray(t[lowest])

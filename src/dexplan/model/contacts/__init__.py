@@ -75,10 +75,13 @@ class ContactModel(ABC):
 
     Attributes
     ----------
+    vertex : int
+        The object vertex the contact involves (0-based; 1-based in files and output).
     link : str
         The link touched: ``"palm"`` or a finger's name.
     """
 
+    vertex: int
     link: str
 
     #: The ``type`` of the contact in scene files.
