@@ -304,7 +304,7 @@ def test_point_loads_neither_the_planner_nor_the_maps() -> None:
             "import dexplan.cli",
             "with contextlib.redirect_stdout(io.StringIO()):",
             "    rc = dexplan.cli.main(['point', '--theta', '105', '75'])",
-            "heavy = ('dexplan.planning', 'dexplan.maps', 'dexplan.verify', 'matplotlib')",
+            "heavy = ('dexplan.planning', 'dexplan.maps', 'dexplan.sim', 'matplotlib')",
             "print(rc, [m for m in heavy if m in sys.modules])",
         ]
     )

@@ -1,4 +1,4 @@
-"""The MuJoCo check of dexplan's predictions (dexplan.verify, its CLI and figure).
+"""The MuJoCo check of dexplan's predictions (dexplan.sim, its CLI and figure).
 
 Fast tests (a short settle and one short slide below and one above mu_max on the
 default scene, plus the model geometry on scenes with other finger/contact orders and
@@ -17,11 +17,11 @@ import numpy as np
 import pytest
 
 from conftest import load_example
-from dexplan import verify
+from dexplan import sim
 from dexplan.errors import ConfigurationError, DexplanError
-from dexplan.mechanics import sheet_geometry
-from dexplan.mechanics import analyse
+from dexplan.mechanics import analyse, sheet_geometry
 from dexplan.model import default_scene
+from dexplan.sim import experiments
 
 DEFAULT_THETA = np.radians([105.0, 75.0])
 # MECHANICS section 11, theta = (105, 75), sheet "+"
@@ -45,18 +45,18 @@ def _example(name: str):
 
 def test_missing_mujoco_names_the_extra(monkeypatch):
     monkeypatch.setitem(sys.modules, "mujoco", None)  # makes "import mujoco" fail
-    assert not verify.mujoco_available()
+    assert not sim.mujoco_available()
     with pytest.raises(ConfigurationError, match=r"pip install 'dexplan\[sim\]'"):
-        verify.require_mujoco()
+        sim.require_mujoco()
     with pytest.raises(ConfigurationError, match="MuJoCo"):
-        verify.settle(default_scene(), DEFAULT_THETA, sheet="+")
+        sim.settle(default_scene(), DEFAULT_THETA, sheet="+")
 
 
 def test_mujoco_is_imported_lazily():
     import subprocess
 
     code = (
-        "import sys, dexplan.verify, dexplan.plotting.verify, dexplan.cli.verify; "
+        "import sys, dexplan.sim, dexplan.plotting.verify, dexplan.cli.verify; "
         "print('mujoco' in sys.modules)"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
@@ -65,7 +65,7 @@ def test_mujoco_is_imported_lazily():
 
 def test_segments_merge_collinear_moves_and_drop_repeats():
     pts = np.array([[0.0, 0.0], [1.0, 1.0], [1.0, 1.0], [2.0, 2.0], [2.0, 3.0], [2.0, 5.0]])
-    segs = verify._segments(pts)
+    segs = experiments._segments(pts)
     assert [(a.tolist(), b.tolist()) for a, b in segs] == [
         ([0.0, 0.0], [2.0, 2.0]),
         ([2.0, 2.0], [2.0, 5.0]),
@@ -74,22 +74,22 @@ def test_segments_merge_collinear_moves_and_drop_repeats():
 
 def test_legs_split_the_friction_ramp_across_segments():
     pts = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 2.0]])
-    legs = verify._legs(pts, lead=1.5)
+    legs = experiments._legs(pts, lead=1.5)
     assert [leg.ramp for leg in legs] == [(0.0, 2.0 / 3.0), (2.0 / 3.0, 1.0), None]
     assert [leg.new_direction for leg in legs] == [True, True, False]
     assert legs[1].end.tolist() == [1.0, 0.5]
     # the ramp profile: no friction at first, then a smoothstep to 1
-    assert verify._ramp(0.0) == 0.0
-    assert verify._ramp(verify.FRICTIONLESS_LEAD) == 0.0
-    assert verify._ramp(1.0) == 1.0
-    assert 0.0 < verify._ramp(0.6) < 1.0
+    assert experiments._ramp(0.0) == 0.0
+    assert experiments._ramp(sim.FRICTIONLESS_LEAD) == 0.0
+    assert experiments._ramp(1.0) == 1.0
+    assert 0.0 < experiments._ramp(0.6) < 1.0
 
 
 def test_bound_kind_tells_a_vanishing_force_from_a_pole():
     scene = default_scene()
     w = np.array([1.0, 1.0]) / math.sqrt(2.0)
     mm = float(analyse(scene, DEFAULT_THETA, sheet="+").mu_max)
-    kind, contact, bias = verify._bound_kind(scene, DEFAULT_THETA, "+", w, mm, 5e-4, 0.6)
+    kind, contact, bias = experiments._bound_kind(scene, DEFAULT_THETA, "+", w, mm, 5e-4, 0.6)
     # MECHANICS section 11: finger2's force (contact 3) is the one that vanishes
     assert (kind, contact) == ("zero", 2)
     assert 0 < bias < 1e-4
@@ -97,11 +97,11 @@ def test_bound_kind_tells_a_vanishing_force_from_a_pole():
     th = np.radians([119.358974, 100.384615])
     mm2 = float(analyse(ex2, th, sheet="+").mu_max)
     w2 = np.array([2.0, 1.0]) / math.sqrt(5.0)
-    assert verify._bound_kind(ex2, th, "+", w2, mm2, 5e-4, 0.6)[:2] == ("pole", None)
+    assert experiments._bound_kind(ex2, th, "+", w2, mm2, 5e-4, 0.6)[:2] == ("pole", None)
 
 
 def test_bracket_verdicts_from_the_tested_values():
-    b = verify.MuBracket(
+    b = sim.MuBracket(
         scene_name="s",
         sheet="+",
         theta=DEFAULT_THETA,
@@ -120,10 +120,10 @@ def test_bracket_verdicts_from_the_tested_values():
     )
     assert b.converged and b.consistent and b.agrees
     assert b.estimate == pytest.approx(0.49475)
-    far = verify.MuBracket(**{**b.__dict__, "mu_max_range": np.array([0.4960, 0.4970])})
+    far = sim.MuBracket(**{**b.__dict__, "mu_max_range": np.array([0.4960, 0.4970])})
     assert far.consistent and not far.agrees
     # a mu below the bracket that did not slide: the switch is not clean
-    messy = verify.MuBracket(**{**b.__dict__, "sliding_fraction": np.array([0.2, 0, 0.9, 0.1])})
+    messy = sim.MuBracket(**{**b.__dict__, "sliding_fraction": np.array([0.2, 0, 0.9, 0.1])})
     assert not messy.consistent and not messy.agrees
     doc = json.loads(json.dumps(b.to_dict()))
     assert doc["vanishing_contact"] == 3 and doc["agrees"] is True
@@ -133,7 +133,7 @@ def test_plot_bracket_without_simulation():
     pytest.importorskip("matplotlib")
     from dexplan.plotting.verify import plot_bracket
 
-    b = verify.MuBracket(
+    b = sim.MuBracket(
         scene_name="s",
         sheet="+",
         theta=DEFAULT_THETA,
@@ -172,7 +172,7 @@ def test_model_places_the_object_and_links_as_dexplan(mujoco, name, theta_deg, s
     scene = default_scene() if name == "default" else _example(name)
     theta = np.radians(theta_deg)
     g = sheet_geometry(scene, theta, sheet=sheet)
-    model = mujoco.MjModel.from_xml_string(verify.model_xml(scene, theta, sheet=sheet))
+    model = mujoco.MjModel.from_xml_string(sim.model_xml(scene, theta, sheet=sheet))
     data = mujoco.MjData(model)
     for j, f in enumerate(scene.fingers):
         data.qpos[model.joint(f.name).qposadr[0]] = theta[j]
@@ -200,9 +200,9 @@ def test_model_places_the_object_and_links_as_dexplan(mujoco, name, theta_deg, s
 
 def test_invalid_start_is_rejected(mujoco):
     with pytest.raises(ConfigurationError, match="not a valid grasp on sheet '-'"):
-        verify.settle(default_scene(), DEFAULT_THETA, sheet="-")
+        sim.settle(default_scene(), DEFAULT_THETA, sheet="-")
     with pytest.raises(ConfigurationError, match="theta must be 2 finite joint angles"):
-        verify.settle(default_scene(), [1.0, 2.0, 3.0], sheet="+")
+        sim.settle(default_scene(), [1.0, 2.0, 3.0], sheet="+")
 
 
 # ----------------------------------------------------------------------------
@@ -211,7 +211,7 @@ def test_invalid_start_is_rejected(mujoco):
 
 
 def test_frictionless_settle_reproduces_normal_forces(mujoco):
-    st = verify.settle(default_scene(), DEFAULT_THETA, sheet="+")
+    st = sim.settle(default_scene(), DEFAULT_THETA, sheet="+")
     np.testing.assert_allclose(st.predicted_normal_forces, [1.0471, 10.3520, 1.0471], atol=1e-4)
     # soft contacts shift the pose by ~1e-5; the forces agree to ~6e-4 relative ...
     assert st.max_relative_error < 1e-3
@@ -230,15 +230,13 @@ def test_settle_on_other_scenes(mujoco):
         ("example2", (35.897436, 48.717949), "+"),
         ("example3", (99.487179, 52.692308), "-"),
     ):
-        st = verify.settle(_example(name), np.radians(theta_deg), sheet=sheet)
+        st = sim.settle(_example(name), np.radians(theta_deg), sheet=sheet)
         assert st.max_relative_error < 1e-3, (name, st.relative_error)
         np.testing.assert_allclose(st.normal_forces, st.normal_forces_at_pose, rtol=1e-5)
 
 
 def test_slide_below_mu_max_keeps_all_contacts_sliding(mujoco):
-    m = verify.slide(
-        default_scene(), DEFAULT_THETA, sheet="+", mu=0.45, distance=math.radians(0.15)
-    )
+    m = sim.slide(default_scene(), DEFAULT_THETA, sheet="+", mu=0.45, distance=math.radians(0.15))
     sel = m.judged
     assert sel.sum() >= 30
     assert m.keeps_mode and m.first_mismatch is None
@@ -260,9 +258,7 @@ def test_slide_below_mu_max_keeps_all_contacts_sliding(mujoco):
 
 
 def test_slide_above_mu_max_leaves_all_sliding(mujoco):
-    m = verify.slide(
-        default_scene(), DEFAULT_THETA, sheet="+", mu=0.55, distance=math.radians(0.15)
-    )
+    m = sim.slide(default_scene(), DEFAULT_THETA, sheet="+", mu=0.55, distance=math.radians(0.15))
     sel = m.judged
     assert sel.sum() >= 30
     assert not m.predicted_sliding[sel].any()  # mu > mu_max: no all-sliding mode
@@ -278,7 +274,7 @@ def test_plot_motion(mujoco):
     pytest.importorskip("matplotlib")
     from dexplan.plotting.verify import plot_motion
 
-    m = verify.slide(
+    m = sim.slide(
         default_scene(),
         DEFAULT_THETA,
         sheet="+",
@@ -337,10 +333,10 @@ def test_cli_usage_errors(capsys):
 
 @pytest.mark.slow
 def test_bracket_default_scene(mujoco):
-    b = verify.bracket_mu_max(default_scene(), DEFAULT_THETA, sheet="+")
+    b = sim.bracket_mu_max(default_scene(), DEFAULT_THETA, sheet="+")
     assert b.kind == "zero" and b.vanishing_contact == 2
     assert b.converged and b.consistent and b.agrees
-    assert b.high - b.low <= verify.BRACKET_TOL * (1 + 1e-9)
+    assert b.high - b.low <= sim.BRACKET_TOL * (1 + 1e-9)
     assert abs(b.estimate - MU_MAX) < 3e-4
     assert b.mu_max_range[0] <= b.mu_max <= b.mu_max_range[1]
 
@@ -354,7 +350,7 @@ def test_bracket_default_scene(mujoco):
     ],
 )
 def test_bracket_example_scenes(mujoco, name, theta_deg, sheet):
-    b = verify.bracket_mu_max(_example(name), np.radians(theta_deg), sheet=sheet)
+    b = sim.bracket_mu_max(_example(name), np.radians(theta_deg), sheet=sheet)
     assert b.kind == "zero"
     assert b.agrees, b.to_dict()
 
@@ -368,7 +364,7 @@ def test_replay_short_plan(mujoco, tmp_path, capsys):
     path = plan_path(scene, start_deg=(105, 75), goal_deg=(112, 84), objective="length", grid=101)
     mu = 0.034  # 0.8 x the path's smallest mu_max
     assert path.min_mu_max > mu / 0.8 - 1e-3
-    m = verify.replay_path(scene, path, mu=mu)
+    m = sim.replay_path(scene, path, mu=mu)
     assert m.keeps_mode, m.first_mismatch
     assert m.mode_summary == ("slide-", "slide+", "slide-")
     assert m.judged.sum() > 0.8 * m.n_samples

@@ -37,7 +37,7 @@ MAX_JSON_SAMPLES: Final = 1000
 def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentParser]) -> None:
     """Add ``dexplan verify``."""
     from dexplan.planning import OBJECTIVES
-    from dexplan.verify import BRACKET_SPEED, BRACKET_TOL, DEFAULT_SLIDE_DEG, DEFAULT_SPEED
+    from dexplan.sim import BRACKET_SPEED, BRACKET_TOL, DEFAULT_SLIDE_DEG, DEFAULT_SPEED
 
     p = sub.add_parser(
         "verify",
@@ -281,13 +281,13 @@ def _motion_table(m: Any, title: str) -> list[str]:
 
 def _verify_margin() -> float:
     """The velocity margin (degrees) below which samples are not judged."""
-    from dexplan.verify import DEFAULT_MODE_TOLERANCES
+    from dexplan.sim import DEFAULT_MODE_TOLERANCES
 
     return float(DEFAULT_MODE_TOLERANCES.margin_deg)
 
 
 def _mode_name(code: Any) -> str:
-    from dexplan.verify import MODE_NAMES
+    from dexplan.sim import MODE_NAMES
 
     return MODE_NAMES[int(code)]
 
@@ -333,7 +333,7 @@ def _bracket_table(b: Any) -> list[str]:
 
 def run_verify(args: argparse.Namespace) -> int:
     """Run ``dexplan verify``."""
-    from dexplan import verify
+    from dexplan import sim
 
     scene = scene_from_args(args)
     if args.theta is None and args.plan is None and args.start is None:
@@ -354,9 +354,9 @@ def run_verify(args: argparse.Namespace) -> int:
         raise ConfigurationError(f"--speed must be a positive number of deg/s, got {args.speed!r}")
     if not (math.isfinite(args.degrees) and args.degrees > 0):
         raise ConfigurationError(f"--degrees must be positive, got {args.degrees!r}")
-    verify.require_mujoco()  # the clear "pip install 'dexplan[sim]'" message, before any work
+    sim.require_mujoco()  # the clear "pip install 'dexplan[sim]'" message, before any work
     speed = math.radians(args.speed)
-    lead = 0.0 if args.from_rest else math.radians(verify.RAMP_DEG)
+    lead = 0.0 if args.from_rest else math.radians(sim.RAMP_DEG)
     quiet = args.quiet or args.json
 
     def note(text: str) -> None:
@@ -370,11 +370,11 @@ def run_verify(args: argparse.Namespace) -> int:
         theta_deg = (args.theta[0], args.theta[1])
         sheet = _pick_sheet(scene, theta_deg, args.sheet)
         theta = np.radians(np.asarray(theta_deg, dtype=np.float64))
-        settle = verify.settle(scene, theta, sheet=sheet)
+        settle = sim.settle(scene, theta, sheet=sheet)
         for mu in args.mu:
             note(f"sliding at mu = {mu:g} for {args.degrees:g} deg at {args.speed:.3g} deg/s ...")
             slides.append(
-                verify.slide(
+                sim.slide(
                     scene,
                     theta,
                     sheet=sheet,
@@ -387,7 +387,7 @@ def run_verify(args: argparse.Namespace) -> int:
             )
         if args.bracket:
             note("bracketing mu_max ...")
-            bracket = verify.bracket_mu_max(
+            bracket = sim.bracket_mu_max(
                 scene, theta, sheet=sheet, joint_velocity=args.velocity, tol=args.tol
             )
     if replaying:
@@ -410,7 +410,7 @@ def run_verify(args: argparse.Namespace) -> int:
         for mu in args.mu:
             note(f"replaying the plan at mu = {mu:g}, {args.speed:.3g} deg/s ...")
             replays.append(
-                verify.replay_path(scene, path, mu=mu, sheet=plan_sheet, speed=speed, lead=lead)
+                sim.replay_path(scene, path, mu=mu, sheet=plan_sheet, speed=speed, lead=lead)
             )
     doc = verify_document(scene, settle=settle, slides=slides, bracket=bracket, replays=replays)
     if args.out is not None:

@@ -1,4 +1,4 @@
-"""Figures of the physics-engine check (:mod:`dexplan.verify`): simulated against
+"""Figures of the physics-engine check (:mod:`dexplan.sim`): simulated against
 predicted contact forces and sliding velocities along a motion, and a mu bracket.
 
 Both functions return a :class:`~matplotlib.figure.Figure` (object-oriented API, no
@@ -17,7 +17,7 @@ from matplotlib.lines import Line2D
 from numpy.typing import NDArray
 
 from dexplan.plotting._common import FONT_LABEL, FONT_LEGEND, FONT_TEXT, FONT_TITLE, new_figure
-from dexplan.verify import Motion, MuBracket
+from dexplan.sim import Motion, MuBracket
 
 __all__ = ["CONTACT_COLOURS", "plot_bracket", "plot_motion"]
 
