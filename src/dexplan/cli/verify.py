@@ -12,7 +12,7 @@ import json
 import math
 import sys
 from pathlib import Path
-from typing import Any, Final
+from typing import TYPE_CHECKING, Any, Final
 
 import numpy as np
 
@@ -26,6 +26,9 @@ from dexplan.cli._common import (
 )
 from dexplan.errors import ConfigurationError
 from dexplan.model import Scene
+
+if TYPE_CHECKING:  # the package itself is imported only when a check runs
+    from dexplan.sim import Motion, MuBracket, Settle
 
 __all__ = ["MAX_JSON_SAMPLES", "register", "run_verify", "verify_document"]
 
@@ -125,7 +128,7 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
         p, required=False, help_prefix="plan from --start to --goal and replay it: "
     )
     p.add_argument(
-        "--objective", choices=OBJECTIVES, default="mu", help="objective of the plan (mu)"
+        "--objective", choices=tuple(OBJECTIVES), default="mu", help="objective of the plan (mu)"
     )
     p.add_argument("--grid", type=int, default=None, help="grid of the plan (default: scene's)")
     p.add_argument("--json", action="store_true", help="print the JSON document")
@@ -185,10 +188,10 @@ def _every(n: int) -> int:
 def verify_document(
     scene: Scene,
     *,
-    settle: Any = None,
-    slides: list[Any] | None = None,
-    bracket: Any = None,
-    replays: list[Any] | None = None,
+    settle: Settle | None = None,
+    slides: list[Motion] | None = None,
+    bracket: MuBracket | None = None,
+    replays: list[Motion] | None = None,
 ) -> dict[str, Any]:
     """The ``dexplan verify --json`` document (also written as ``verify.json``)."""
     slides = slides or []
@@ -201,7 +204,7 @@ def verify_document(
     return {
         "scene": scene.name,
         "fingers": [f.name for f in scene.fingers],
-        "contacts": [{"vertex": c.vertex + 1, "link": c.link} for c in scene.contacts],
+        "contacts": [c.to_table() for c in scene.contacts],
         "agrees": all(checks),
         "settle": None if settle is None else settle.to_dict(),
         "slides": [m.to_dict(every=_every(m.n_samples)) for m in slides],
@@ -214,7 +217,7 @@ def _f(x: float, nd: int = 4) -> str:
     return "-" if not math.isfinite(x) else f"{x:.{nd}f}"
 
 
-def _settle_table(st: Any, labels: list[str]) -> list[str]:
+def _settle_table(st: Settle, labels: list[str]) -> list[str]:
     lines = [
         f"frictionless settle at theta = ({np.degrees(st.theta[0]):g}, "
         f"{np.degrees(st.theta[1]):g}) deg, sheet {st.sheet}: largest relative normal-force "
@@ -229,7 +232,7 @@ def _settle_table(st: Any, labels: list[str]) -> list[str]:
     return lines
 
 
-def _motion_table(m: Any, title: str) -> list[str]:
+def _motion_table(m: Motion, title: str) -> list[str]:
     err, rel = m.force_errors()
     ratio = m.sliding_friction_ratio()
     verdict = "agrees" if m.keeps_mode else "DISAGREES"
@@ -292,7 +295,7 @@ def _mode_name(code: Any) -> str:
     return MODE_NAMES[int(code)]
 
 
-def _bracket_table(b: Any) -> list[str]:
+def _bracket_table(b: MuBracket) -> list[str]:
     t1, t2 = np.degrees(b.theta)
     lines = [
         f"mu bracket at theta = ({t1:g}, {t2:g}) deg, sheet {b.sheet}, "
@@ -363,9 +366,10 @@ def run_verify(args: argparse.Namespace) -> int:
         if not quiet:
             print(text, file=sys.stderr, flush=True)
 
-    settle = bracket = None
-    slides: list[Any] = []
-    replays: list[Any] = []
+    settle: Settle | None = None
+    bracket: MuBracket | None = None
+    slides: list[Motion] = []
+    replays: list[Motion] = []
     if args.theta is not None:
         theta_deg = (args.theta[0], args.theta[1])
         sheet = _pick_sheet(scene, theta_deg, args.sheet)
@@ -418,7 +422,7 @@ def run_verify(args: argparse.Namespace) -> int:
     if args.json:
         print(json_text(doc), end="")
     else:
-        labels = [f"vertex {c.vertex + 1} on {c.link}" for c in scene.contacts]
+        labels = [c.describe() for c in scene.contacts]
         lines = [f"scene {scene.name!r}: MuJoCo check of dexplan's predictions"]
         if settle is not None:
             lines += ["", *_settle_table(settle, labels)]
@@ -436,7 +440,11 @@ def run_verify(args: argparse.Namespace) -> int:
 
 
 def _write_outputs(
-    out: Path, doc: dict[str, Any], slides: list[Any], bracket: Any, replays: list[Any]
+    out: Path,
+    doc: dict[str, Any],
+    slides: list[Motion],
+    bracket: MuBracket | None,
+    replays: list[Motion],
 ) -> None:
     from dexplan import plotting
     from dexplan.plotting import verify as vplot
