@@ -12,7 +12,7 @@ import json
 import math
 import sys
 from pathlib import Path
-from typing import Any, Final
+from typing import TYPE_CHECKING, Any, Final
 
 import numpy as np
 
@@ -27,6 +27,9 @@ from dexplan.cli._common import (
 from dexplan.errors import ConfigurationError
 from dexplan.model import Scene
 
+if TYPE_CHECKING:  # the package itself is imported only when a check runs
+    from dexplan.sim import Motion, MuBracket, Settle
+
 __all__ = ["MAX_JSON_SAMPLES", "register", "run_verify", "verify_document"]
 
 #: Per-sample arrays of a motion in the JSON document are thinned to at most this many
@@ -37,7 +40,7 @@ MAX_JSON_SAMPLES: Final = 1000
 def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentParser]) -> None:
     """Add ``dexplan verify``."""
     from dexplan.planning import OBJECTIVES
-    from dexplan.verify import BRACKET_SPEED, BRACKET_TOL, DEFAULT_SLIDE_DEG, DEFAULT_SPEED
+    from dexplan.sim import BRACKET_SPEED, BRACKET_TOL, DEFAULT_SLIDE_DEG, DEFAULT_SPEED
 
     p = sub.add_parser(
         "verify",
@@ -125,7 +128,7 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
         p, required=False, help_prefix="plan from --start to --goal and replay it: "
     )
     p.add_argument(
-        "--objective", choices=OBJECTIVES, default="mu", help="objective of the plan (mu)"
+        "--objective", choices=tuple(OBJECTIVES), default="mu", help="objective of the plan (mu)"
     )
     p.add_argument("--grid", type=int, default=None, help="grid of the plan (default: scene's)")
     p.add_argument("--json", action="store_true", help="print the JSON document")
@@ -185,10 +188,10 @@ def _every(n: int) -> int:
 def verify_document(
     scene: Scene,
     *,
-    settle: Any = None,
-    slides: list[Any] | None = None,
-    bracket: Any = None,
-    replays: list[Any] | None = None,
+    settle: Settle | None = None,
+    slides: list[Motion] | None = None,
+    bracket: MuBracket | None = None,
+    replays: list[Motion] | None = None,
 ) -> dict[str, Any]:
     """The ``dexplan verify --json`` document (also written as ``verify.json``)."""
     slides = slides or []
@@ -201,7 +204,7 @@ def verify_document(
     return {
         "scene": scene.name,
         "fingers": [f.name for f in scene.fingers],
-        "contacts": [{"vertex": c.vertex + 1, "link": c.link} for c in scene.contacts],
+        "contacts": [c.to_table() for c in scene.contacts],
         "agrees": all(checks),
         "settle": None if settle is None else settle.to_dict(),
         "slides": [m.to_dict(every=_every(m.n_samples)) for m in slides],
@@ -214,7 +217,7 @@ def _f(x: float, nd: int = 4) -> str:
     return "-" if not math.isfinite(x) else f"{x:.{nd}f}"
 
 
-def _settle_table(st: Any, labels: list[str]) -> list[str]:
+def _settle_table(st: Settle, labels: list[str]) -> list[str]:
     lines = [
         f"frictionless settle at theta = ({np.degrees(st.theta[0]):g}, "
         f"{np.degrees(st.theta[1]):g}) deg, sheet {st.sheet}: largest relative normal-force "
@@ -229,7 +232,7 @@ def _settle_table(st: Any, labels: list[str]) -> list[str]:
     return lines
 
 
-def _motion_table(m: Any, title: str) -> list[str]:
+def _motion_table(m: Motion, title: str) -> list[str]:
     err, rel = m.force_errors()
     ratio = m.sliding_friction_ratio()
     verdict = "agrees" if m.keeps_mode else "DISAGREES"
@@ -281,18 +284,18 @@ def _motion_table(m: Any, title: str) -> list[str]:
 
 def _verify_margin() -> float:
     """The velocity margin (degrees) below which samples are not judged."""
-    from dexplan.verify import DEFAULT_MODE_TOLERANCES
+    from dexplan.sim import DEFAULT_MODE_TOLERANCES
 
     return float(DEFAULT_MODE_TOLERANCES.margin_deg)
 
 
 def _mode_name(code: Any) -> str:
-    from dexplan.verify import MODE_NAMES
+    from dexplan.sim import MODE_NAMES
 
     return MODE_NAMES[int(code)]
 
 
-def _bracket_table(b: Any) -> list[str]:
+def _bracket_table(b: MuBracket) -> list[str]:
     t1, t2 = np.degrees(b.theta)
     lines = [
         f"mu bracket at theta = ({t1:g}, {t2:g}) deg, sheet {b.sheet}, "
@@ -333,7 +336,7 @@ def _bracket_table(b: Any) -> list[str]:
 
 def run_verify(args: argparse.Namespace) -> int:
     """Run ``dexplan verify``."""
-    from dexplan import verify
+    from dexplan import sim
 
     scene = scene_from_args(args)
     if args.theta is None and args.plan is None and args.start is None:
@@ -354,27 +357,28 @@ def run_verify(args: argparse.Namespace) -> int:
         raise ConfigurationError(f"--speed must be a positive number of deg/s, got {args.speed!r}")
     if not (math.isfinite(args.degrees) and args.degrees > 0):
         raise ConfigurationError(f"--degrees must be positive, got {args.degrees!r}")
-    verify.require_mujoco()  # the clear "pip install 'dexplan[sim]'" message, before any work
+    sim.require_mujoco()  # the clear "pip install 'dexplan[sim]'" message, before any work
     speed = math.radians(args.speed)
-    lead = 0.0 if args.from_rest else math.radians(verify.RAMP_DEG)
+    lead = 0.0 if args.from_rest else math.radians(sim.RAMP_DEG)
     quiet = args.quiet or args.json
 
     def note(text: str) -> None:
         if not quiet:
             print(text, file=sys.stderr, flush=True)
 
-    settle = bracket = None
-    slides: list[Any] = []
-    replays: list[Any] = []
+    settle: Settle | None = None
+    bracket: MuBracket | None = None
+    slides: list[Motion] = []
+    replays: list[Motion] = []
     if args.theta is not None:
         theta_deg = (args.theta[0], args.theta[1])
         sheet = _pick_sheet(scene, theta_deg, args.sheet)
         theta = np.radians(np.asarray(theta_deg, dtype=np.float64))
-        settle = verify.settle(scene, theta, sheet=sheet)
+        settle = sim.settle(scene, theta, sheet=sheet)
         for mu in args.mu:
             note(f"sliding at mu = {mu:g} for {args.degrees:g} deg at {args.speed:.3g} deg/s ...")
             slides.append(
-                verify.slide(
+                sim.slide(
                     scene,
                     theta,
                     sheet=sheet,
@@ -387,7 +391,7 @@ def run_verify(args: argparse.Namespace) -> int:
             )
         if args.bracket:
             note("bracketing mu_max ...")
-            bracket = verify.bracket_mu_max(
+            bracket = sim.bracket_mu_max(
                 scene, theta, sheet=sheet, joint_velocity=args.velocity, tol=args.tol
             )
     if replaying:
@@ -410,7 +414,7 @@ def run_verify(args: argparse.Namespace) -> int:
         for mu in args.mu:
             note(f"replaying the plan at mu = {mu:g}, {args.speed:.3g} deg/s ...")
             replays.append(
-                verify.replay_path(scene, path, mu=mu, sheet=plan_sheet, speed=speed, lead=lead)
+                sim.replay_path(scene, path, mu=mu, sheet=plan_sheet, speed=speed, lead=lead)
             )
     doc = verify_document(scene, settle=settle, slides=slides, bracket=bracket, replays=replays)
     if args.out is not None:
@@ -418,7 +422,7 @@ def run_verify(args: argparse.Namespace) -> int:
     if args.json:
         print(json_text(doc), end="")
     else:
-        labels = [f"vertex {c.vertex + 1} on {c.link}" for c in scene.contacts]
+        labels = [c.describe() for c in scene.contacts]
         lines = [f"scene {scene.name!r}: MuJoCo check of dexplan's predictions"]
         if settle is not None:
             lines += ["", *_settle_table(settle, labels)]
@@ -436,7 +440,11 @@ def run_verify(args: argparse.Namespace) -> int:
 
 
 def _write_outputs(
-    out: Path, doc: dict[str, Any], slides: list[Any], bracket: Any, replays: list[Any]
+    out: Path,
+    doc: dict[str, Any],
+    slides: list[Motion],
+    bracket: MuBracket | None,
+    replays: list[Motion],
 ) -> None:
     from dexplan import plotting
     from dexplan.plotting import verify as vplot
