@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from matplotlib.axes import Axes
 from matplotlib.collections import LineCollection
 from matplotlib.contour import ContourSet
 from matplotlib.figure import Figure
@@ -18,7 +19,9 @@ from matplotlib.patches import Polygon
 
 from dexplan.errors import ConfigurationError
 from dexplan.maps import MapSet, compute_maps, region_summary
-from dexplan.mechanics import analyse
+from dexplan.mechanics import analyse, world_points
+from dexplan.model import default_scene, load_scene
+from dexplan.planning import Plan, plan_path
 from dexplan.plotting import (
     QUANTITIES,
     draw_configuration,
@@ -28,10 +31,11 @@ from dexplan.plotting import (
     save_figure,
 )
 from dexplan.plotting._common import cell_outline
+from dexplan.plotting.animate import animation_frame
 from dexplan.plotting.maps import fold_field
-from dexplan.model import default_scene, load_scene
+from dexplan.plotting.scene_artist import SceneArtist, contact_vertices, place_scene
 
-SCENES = Path("/work/shared/scenes")
+SCENES = Path(__file__).parents[1] / "examples"
 GRID = 31
 
 
@@ -375,7 +379,12 @@ def test_plot_quantity_rejects_bad_arguments(
 
 
 def _object_polygons(fig: Figure) -> list[Polygon]:
-    return [p for p in fig.axes[0].patches if isinstance(p, Polygon) and p.get_hatch() is None]
+    """The object polygons shown (the scene artist keeps a hidden one without a pose)."""
+    return [
+        p
+        for p in fig.axes[0].patches
+        if isinstance(p, Polygon) and p.get_hatch() is None and p.get_visible()
+    ]
 
 
 def test_draw_configuration_valid() -> None:
@@ -474,3 +483,108 @@ def test_zoom_frames_the_valid_region(maps: MapSet) -> None:
         assert y0 < t2[idx[:, 1].min()] and t2[idx[:, 1].max()] < y1
         assert x0 >= 57.5 and x1 <= 162.5 and y0 >= 37.5 and y1 <= 142.5
         assert (x1 - x0) < 100 or (y1 - y0) < 100  # smaller than the window
+
+
+# ----------------------------------------------------------------------------
+# the scene artist: one drawer for fig. 1, the hand strip and the animation
+# ----------------------------------------------------------------------------
+
+
+def _shown_polygons(ax: Axes) -> list[Polygon]:
+    return [
+        p
+        for p in ax.patches
+        if isinstance(p, Polygon) and p.get_hatch() is None and p.get_visible()
+    ]
+
+
+@pytest.fixture(scope="module")
+def mu_plan() -> Plan:
+    scene = default_scene()
+    return plan_path(
+        scene,
+        compute_maps(scene, grid=41),
+        start_deg=(105, 75),
+        goal_deg=(130, 110),
+        objective="mu",
+    )
+
+
+def test_place_scene_uses_the_one_rigid_transform() -> None:
+    scene = default_scene()
+    theta = np.radians([[105.0, 75.0], [100.0, 80.0]])
+    a = analyse(scene, theta, sheet="+")
+    p = place_scene(scene, theta, a.pose, a.normal_forces, a.tangential_forces)
+    assert p.batch_shape == (2,) and p.vertices.shape == (2, 5, 2)
+    off = scene.object.offsets
+    phi = a.pose[:, 2:3]
+    x, y = world_points(
+        a.pose[:, :1], a.pose[:, 1:2], np.cos(phi), np.sin(phi), off[:, 0], off[:, 1]
+    )
+    np.testing.assert_array_equal(p.vertices, np.stack([x, y], axis=-1))
+    np.testing.assert_array_equal(p.contacts, a.contact_points)
+    np.testing.assert_array_equal(p.vertices[:, [0, 4, 2]], p.contacts)  # vertices 1, 5, 3
+    assert contact_vertices(scene) == (0, 4, 2)
+    joints = np.array([f.joint for f in scene.fingers])
+    lengths = np.array([f.length for f in scene.fingers])
+    np.testing.assert_allclose(
+        p.tips, joints + lengths[:, None] * np.stack([np.cos(theta), np.sin(theta)], -1)
+    )
+    one = place_scene(scene, theta[1], a.pose[1], a.normal_forces[1], a.tangential_forces[1])
+    np.testing.assert_array_equal(p[1].vertices, one.vertices)
+    np.testing.assert_array_equal(p[1].forces, one.forces)
+    # no pose: NaN object, the hand still placed
+    bare = place_scene(scene, theta[0])
+    assert not bool(bare.has_pose) and np.all(np.isnan(bare.vertices))
+    np.testing.assert_array_equal(bare.tips, p.tips[0])
+
+
+def test_scene_artist_moves_its_artists_in_place() -> None:
+    scene = default_scene()
+    fig = Figure()
+    ax = fig.subplots()
+    ax.set_xlim(-4, 4)
+    ax.set_ylim(-2, 7)
+    artist = SceneArtist(ax, scene, size=6.0, force_per_unit=5.0, arrow_cap=1.0)
+    n_patches, n_lines, n_texts = len(ax.patches), len(ax.lines), len(ax.texts)
+    a = analyse(scene, np.radians([105.0, 75.0]), sheet="+")
+    p = place_scene(scene, a.theta, a.pose, a.normal_forces, a.tangential_forces)
+    moved = artist.update(p)
+    assert artist.body in moved and artist.body.get_visible()
+    np.testing.assert_allclose(artist.body.get_xy()[:5], p.vertices)
+    for line, tip in zip(artist.fingers, p.tips, strict=True):
+        np.testing.assert_allclose(np.asarray(line.get_xydata())[1], tip)
+    # c_n,2 = 10.35 N at 5 N per unit is 2.07 units: shortened to the cap and dashed
+    palm_arrow = artist.force_arrows[1]
+    assert palm_arrow.get_visible() and palm_arrow.get_linestyle() == "--"
+    assert all(a.get_visible() for a in artist.normal_arrows)
+    # a configuration without a pose: the object and every arrow hidden, nothing added
+    b = analyse(scene, np.radians([60.0, 140.0]), sheet="+")
+    bare = place_scene(scene, b.theta, b.pose)
+    artist.update(bare)
+    assert not artist.body.get_visible() and not artist.weight_arrow.get_visible()
+    assert not any(a.get_visible() for a in [*artist.force_arrows, *artist.vertex_texts])
+    for line, tip in zip(artist.fingers, bare.tips, strict=True):
+        np.testing.assert_allclose(np.asarray(line.get_xydata())[1], tip)
+    assert (len(ax.patches), len(ax.lines), len(ax.texts)) == (n_patches, n_lines, n_texts)
+    _drawn(fig)
+
+
+def test_draw_configuration_and_an_animation_frame_place_the_same_object(mu_plan: Plan) -> None:
+    scene = default_scene()
+    for k in (0, mu_plan.n_waypoints // 2, mu_plan.n_waypoints - 1):
+        frame = _drawn(animation_frame(scene, mu_plan, k))
+        hand_ax = frame.axes[0]
+        (moving,) = _shown_polygons(hand_ax)
+        a = analyse(scene, np.radians(mu_plan.theta_deg[k]), sheet=mu_plan.sheet)
+        still = _drawn(draw_configuration(scene, a))
+        (drawn,) = _shown_polygons(still.axes[0])
+        np.testing.assert_allclose(moving.get_xy(), drawn.get_xy(), atol=1e-9)
+        np.testing.assert_allclose(drawn.get_xy()[[0, 4, 2]], a.contact_points, atol=1e-12)
+        # the same artists: the fingers end at the same tips in both
+        tips = [np.asarray(ln.get_xydata())[-1] for ln in hand_ax.lines[1:3]]
+        want = [np.asarray(ln.get_xydata())[-1] for ln in still.axes[0].lines[1:3]]
+        np.testing.assert_allclose(tips, want, atol=1e-12)
+        assert f"waypoint {k + 1:>2}/{mu_plan.n_waypoints}" in hand_ax.get_title(loc="left")
+    with pytest.raises(ConfigurationError, match="waypoint"):
+        animation_frame(scene, mu_plan, mu_plan.n_waypoints)

@@ -1,6 +1,6 @@
 """Animations of a plan: the hand executing a planned path, as a GIF (or an MP4 with ffmpeg).
 
-Each frame shows, at one waypoint of a :class:`~dexplan.planning.Path`, the hand and
+Each frame shows, at one waypoint of a :class:`~dexplan.planning.Plan`, the hand and
 the object with the contact forces on the object as arrows scaled by magnitude (one
 scale for the whole animation, named in the frame) and the object's weight, the
 current mu_max, velocity margin, normal forces and joint torques as text, and the
@@ -27,14 +27,14 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import BoundaryNorm, ListedColormap
 from matplotlib.figure import Figure
-from matplotlib.lines import Line2D
-from matplotlib.patches import Circle, FancyArrowPatch, Patch, Polygon
+from matplotlib.patches import Patch
 from numpy.typing import NDArray
 
 from dexplan._io import atomic_path
 from dexplan.errors import ConfigurationError
-from dexplan.mechanics import contact_frames, contact_points
 from dexplan.maps import MapSet
+from dexplan.mechanics import check_sheet
+from dexplan.model import Scene
 from dexplan.planning import Plan
 from dexplan.plotting._common import (
     FONT_LABEL,
@@ -47,7 +47,14 @@ from dexplan.plotting._common import (
     nice_step,
     show_grid,
 )
-from dexplan.model import Scene
+from dexplan.plotting.scene_artist import (
+    ANIMATION_STYLE,
+    COLOURS,
+    Placement,
+    SceneArtist,
+    arrow_tails,
+    place_scene,
+)
 
 __all__ = [
     "ANIMATION_FORMATS",
@@ -56,6 +63,7 @@ __all__ = [
     "MAX_FRAMES",
     "AnimationFile",
     "animation_format",
+    "animation_frame",
     "frame_indices",
     "save_animation",
 ]
@@ -71,11 +79,6 @@ DEFAULT_FPS: Final = 12
 DEFAULT_DPI: Final = 100.0
 #: File formats by suffix.
 ANIMATION_FORMATS: Final = {".gif": "gif", ".mp4": "mp4"}
-
-HAND_COLOUR: Final = "#3a3a3a"
-OBJECT_FACE: Final = "#f6dfb0"
-FORCE_COLOUR: Final = "#d55e00"
-WEIGHT_COLOUR: Final = "#009e73"
 
 #: The force scale: this percentile along the path of the largest contact force (or
 #: the weight, if larger) is drawn FORCE_ARROW_FRACTION of the drawing's size.
@@ -166,118 +169,59 @@ def animation_format(out: str | Path) -> str:
 
 @dataclass(frozen=True)
 class _Frames:
-    """Everything drawn, per waypoint (k rows)."""
+    """Everything drawn, per waypoint (k configurations), and the fixed view."""
 
-    theta: Array  # (k, 2) radians
-    tips: Array  # (k, nj, 2)
-    world: Array  # (k, nv, 2)
-    com: Array  # (k, 2)
-    cpts: Array  # (k, nc, 2)
-    forces: Array  # (k, nc, 2) the force on the object at each contact
-    weight: Array  # (2,)
+    placement: Placement  # batch shape (k,)
     force_per_unit: float
     cap: float
-    labels: Array  # (k, nv, 2) where the vertex numbers go
     xlim: tuple[float, float]
     ylim: tuple[float, float]
     size: float
 
 
 def _frames(scene: Scene, path: Plan) -> _Frames:
-    theta = np.radians(np.asarray(path.theta_deg, dtype=np.float64))
+    """The placement of every waypoint, one force scale for the whole path (the
+    :data:`FORCE_PERCENTILE` of its largest contact force, or the weight if larger, drawn
+    :data:`FORCE_ARROW_FRACTION` of the drawing's size) and limits holding every frame."""
     pose_deg = np.asarray(path.pose, dtype=np.float64)
     pose = np.concatenate([pose_deg[:, :2], np.radians(pose_deg[:, 2:3])], axis=-1)
-    joints = np.array([f.joint for f in scene.fingers])
-    lengths = np.array([f.length for f in scene.fingers])
-    tips = joints + lengths[:, None] * np.stack([np.cos(theta), np.sin(theta)], axis=-1)
-    off = scene.object.offsets
-    c, s = np.cos(pose[:, 2:3]), np.sin(pose[:, 2:3])
-    world = np.stack(
-        [
-            pose[:, 0:1] + c * off[:, 0] - s * off[:, 1],
-            pose[:, 1:2] + s * off[:, 0] + c * off[:, 1],
-        ],
-        axis=-1,
+    p = place_scene(
+        scene,
+        np.radians(np.asarray(path.theta_deg, dtype=np.float64)),
+        pose,
+        path.normal_forces,
+        path.tangential_forces,
     )
-    cpts = contact_points(scene, pose)
-    n = contact_frames(scene, theta).normal
-    t = np.stack([-n[..., 1], n[..., 0]], axis=-1)
-    cn = np.asarray(path.normal_forces, dtype=np.float64)
-    ct = np.asarray(path.tangential_forces, dtype=np.float64)
-    forces = cn[..., None] * n + ct[..., None] * t
-    weight = scene.object.mass * scene.gravity.vector
-
     palm = scene.palm
     pts = np.concatenate(
         [
             np.array([palm.start, palm.end]),
-            joints,
-            tips.reshape(-1, 2),
-            world.reshape(-1, 2),
+            np.array([f.joint for f in scene.fingers]),
+            p.tips.reshape(-1, 2),
+            p.vertices.reshape(-1, 2),
         ]
     )
+    pts = pts[np.all(np.isfinite(pts), axis=1)]
     size = float(np.ptp(pts, axis=0).max()) or 1.0
-    mags = np.hypot(forces[..., 0], forces[..., 1]).max(axis=-1)
-    typical = max(float(np.hypot(*weight)), float(np.percentile(mags, FORCE_PERCENTILE)))
+    mags = np.hypot(p.forces[..., 0], p.forces[..., 1]).max(axis=-1)
+    mags = mags[np.isfinite(mags)]
+    weight = float(np.hypot(*p.weight))
+    typical = max(weight, float(np.percentile(mags, FORCE_PERCENTILE)) if mags.size else 0.0)
     force_per_unit = nice_step(typical / (FORCE_ARROW_FRACTION * size)) if typical > 0 else 1.0
     cap = ARROW_CAP_FRACTION * size
-    labels = _vertex_label_positions(scene, world, pose[:, :2], n, forces, size)
-    tails = np.concatenate(
-        [
-            (cpts - _capped(forces / force_per_unit, cap)).reshape(-1, 2),
-            pose[:, :2] - _capped(np.broadcast_to(weight / force_per_unit, (len(pose), 2)), cap),
-        ]
-    )
-    allp = np.concatenate([pts, tails])
+    tails, weight_tails = arrow_tails(p, force_per_unit, cap)
+    allp = np.concatenate([pts, tails.reshape(-1, 2), weight_tails])
     allp = allp[np.all(np.isfinite(allp), axis=1)]
     lo, hi = allp.min(axis=0), allp.max(axis=0)
     pad = VIEW_PAD * float((hi - lo).max())
     return _Frames(
-        theta=theta,
-        tips=tips,
-        world=world,
-        com=pose[:, :2],
-        cpts=cpts,
-        forces=forces,
-        weight=weight,
+        placement=p,
         force_per_unit=force_per_unit,
         cap=cap,
-        labels=labels,
         xlim=(float(lo[0] - pad), float(hi[0] + pad)),
         ylim=(float(lo[1] - pad), float(hi[1] + pad)),
         size=size,
     )
-
-
-def _vertex_label_positions(
-    scene: Scene, world: Array, com: Array, normals: Array, forces: Array, size: float
-) -> Array:
-    """Where the vertex numbers go (k, nv, 2): outward from the centre of mass, except at
-    the contacts, where they sit beside the link on its far side from the object, on
-    the side away from the incoming force arrow."""
-    out = world - com[:, None, :]
-    out = (
-        world
-        + 0.055 * size * out / np.maximum(np.hypot(out[..., 0], out[..., 1]), 1e-12)[..., None]
-    )
-    for i, c in enumerate(scene.contacts):
-        v = world[:, c.vertex]
-        n = normals[:, i]
-        u = np.stack([n[:, 1], -n[:, 0]], axis=-1)  # along the link
-        along = (forces[:, i] * u).sum(-1)
-        flat = np.abs(along) <= 1e-9 * (np.hypot(forces[:, i, 0], forces[:, i, 1]) + 1.0)
-        along = np.where(flat, ((v - com) * u).sum(-1), along)
-        side = np.where(along >= 0, 1.0, -1.0)[:, None]
-        d = 0.75 * side * u - 0.65 * n
-        out[:, c.vertex] = v + 0.07 * size * d / np.hypot(d[:, 0], d[:, 1])[:, None]
-    return out
-
-
-def _capped(vec: Array, cap: float) -> Array:
-    """Vectors (..., 2) shortened to length ``cap`` where longer."""
-    length = np.hypot(vec[..., 0], vec[..., 1])[..., None]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return np.where(length > cap, vec * cap / np.where(length > 0, length, 1.0), vec)
 
 
 def _fmt(x: float) -> str:
@@ -310,96 +254,28 @@ class _Animator:
         fig.set_layout_engine("none")
 
     def _hand(self, ax: Axes) -> None:
-        scene, fr = self.scene, self.fr
-        palm = scene.palm
+        fr = self.fr
         ax.set_xlim(*fr.xlim)
         ax.set_ylim(*fr.ylim)
         ax.set_aspect("equal", adjustable="box")
         ax.tick_params(labelsize=FONT_TEXT - 1)
         ax.set_xlabel("x", fontsize=FONT_TEXT)
         ax.set_ylabel("y", fontsize=FONT_TEXT)
-        palm_n = palm.side_sign * np.array([-palm.direction[1], palm.direction[0]])
-        back = -0.04 * fr.size * palm_n
-        ax.add_patch(
-            Polygon(
-                np.array([palm.start, palm.end, palm.end + back, palm.start + back]),
-                closed=True,
-                facecolor="none",
-                edgecolor="0.45",
-                hatch="///",
-                lw=0.0,
-                zorder=1,
-            )
+        self.artist = SceneArtist(
+            ax,
+            self.scene,
+            size=fr.size,
+            force_per_unit=fr.force_per_unit,
+            style=ANIMATION_STYLE,
+            arrow_cap=fr.cap,
         )
-        ax.plot(*np.array([palm.start, palm.end]).T, color=HAND_COLOUR, lw=6, zorder=2)
-        self.fingers = [
-            ax.plot([], [], color=HAND_COLOUR, lw=4, solid_capstyle="round", zorder=2)[0]
-            for _ in scene.fingers
-        ]
-        for f in scene.fingers:
-            ax.add_patch(
-                Circle(
-                    tuple(f.joint),
-                    0.02 * fr.size,
-                    facecolor="white",
-                    edgecolor=HAND_COLOUR,
-                    lw=1.6,
-                    zorder=5,
-                )
-            )
-        self.body = Polygon(
-            fr.world[0], closed=True, facecolor=OBJECT_FACE, edgecolor="black", lw=1.4, zorder=3
-        )
-        ax.add_patch(self.body)
-        self.vertex_text = [
-            ax.text(
-                0,
-                0,
-                str(k + 1),
-                fontsize=FONT_TEXT - 1,
-                fontweight="bold",
-                ha="center",
-                va="center",
-                zorder=7,
-                bbox={
-                    "boxstyle": "round,pad=0.1",
-                    "facecolor": "white",
-                    "edgecolor": "none",
-                    "alpha": 0.8,
-                },
-            )
-            for k in range(scene.object.n_vertices)
-        ]
-        (self.com,) = ax.plot(
-            [], [], marker="o", ms=7, mfc="white", mec="black", mew=1.3, ls="none", zorder=5.5
-        )
-        (self.contacts,) = ax.plot([], [], marker="o", ms=4, color="black", ls="none", zorder=7)
-        style: dict[str, Any] = {
-            "arrowstyle": "-|>",
-            "mutation_scale": 13,
-            "shrinkA": 0.0,
-            "shrinkB": 0.0,
-        }
-        self.arrows = [
-            FancyArrowPatch((0, 0), (0, 0), color=FORCE_COLOUR, lw=2.2, zorder=6, **style)
-            for _ in scene.contacts
-        ]
-        self.weight_arrow = FancyArrowPatch(
-            (0, 0), (0, 0), color=WEIGHT_COLOUR, lw=2.2, zorder=6, **style
-        )
-        for a in [*self.arrows, self.weight_arrow]:
-            ax.add_patch(a)
         self.info = ax.set_title(" \n ", fontsize=FONT_TEXT, family="monospace", loc="left")
         ax.legend(
             handles=[
-                Line2D(
-                    [],
-                    [],
-                    color=FORCE_COLOUR,
-                    lw=2.2,
-                    label=f"contact force on the object (1 unit = {self.fr.force_per_unit:g} N)",
+                self.artist.force_handle(
+                    f"contact force on the object (1 unit = {fr.force_per_unit:g} N)"
                 ),
-                Line2D([], [], color=WEIGHT_COLOUR, lw=2.2, label="weight (same scale)"),
+                self.artist.weight_handle("weight (same scale)"),
             ],
             loc="upper center",
             bbox_to_anchor=(0.5, -0.13),
@@ -411,7 +287,7 @@ class _Animator:
     def _joint_space(self, ax: Axes, maps: MapSet | None) -> None:
         th = np.asarray(self.path.theta_deg, dtype=np.float64)
         if maps is not None:
-            sm = maps.sheets[self.path.sheet]
+            sm = maps.sheets[check_sheet(self.path.sheet)]
             codes = sorted(LABEL_COLOURS)
             show_grid(
                 ax,
@@ -467,7 +343,15 @@ class _Animator:
                 zorder=7,
             )
         (self.here,) = ax.plot(
-            [], [], marker="o", ms=11, mfc=FORCE_COLOUR, mec="black", mew=1.5, ls="none", zorder=8
+            [],
+            [],
+            marker="o",
+            ms=11,
+            mfc=COLOURS["force"],
+            mec="black",
+            mew=1.5,
+            ls="none",
+            zorder=8,
         )
         ax.set_title(
             f"joint space, sheet {self.path.sheet}" + (": labels" if maps is not None else ""),
@@ -476,19 +360,8 @@ class _Animator:
 
     def show(self, k: int) -> None:
         """Move every artist to waypoint ``k``."""
-        fr, scene, path = self.fr, self.scene, self.path
-        for j, f in enumerate(scene.fingers):
-            self.fingers[j].set_data([f.joint[0], fr.tips[k, j, 0]], [f.joint[1], fr.tips[k, j, 1]])
-        world = fr.world[k]
-        com = fr.com[k]
-        self.body.set_xy(world)
-        for v, t in enumerate(self.vertex_text):
-            t.set_position(tuple(fr.labels[k, v]))
-        self.com.set_data([com[0]], [com[1]])
-        self.contacts.set_data(fr.cpts[k, :, 0], fr.cpts[k, :, 1])
-        for i, a in enumerate(self.arrows):
-            self._arrow(a, fr.cpts[k, i], fr.forces[k, i])
-        self._arrow(self.weight_arrow, com, fr.weight)
+        path = self.path
+        self.artist.update(self.fr.placement[k])
         th = path.theta_deg[k]
         self.here.set_data([th[0]], [th[1]])
         cn = ", ".join(f"{float(c):.3g}" for c in path.normal_forces[k])
@@ -501,14 +374,29 @@ class _Animator:
             f"c_n = ({cn}) N\nτ = ({tau}) N m"
         )
 
-    def _arrow(self, arrow: FancyArrowPatch, head: Array, force: Array) -> None:
-        vec = _capped(np.asarray(force) / self.fr.force_per_unit, self.fr.cap)
-        ok = bool(np.all(np.isfinite(vec))) and float(np.hypot(*vec)) > 1e-9 * self.fr.size
-        arrow.set_visible(ok)
-        if ok:
-            arrow.set_positions(tuple(head - vec), tuple(head))
-            shortened = float(np.hypot(*(np.asarray(force) / self.fr.force_per_unit))) > self.fr.cap
-            arrow.set_linestyle("--" if shortened else "-")
+
+def animation_frame(
+    scene: Scene,
+    path: Plan,
+    waypoint: int,
+    *,
+    maps: MapSet | None = None,
+    dpi: float = DEFAULT_DPI,
+) -> Figure:
+    """One frame of :func:`save_animation` as a figure: the hand at waypoint ``waypoint``
+    (0-based) of ``path``, drawn exactly as in the animation.
+
+    Raises
+    ------
+    ConfigurationError
+        If ``waypoint`` is not a waypoint of the path.
+    """
+    k = int(waypoint)
+    if not 0 <= k < path.n_waypoints:
+        raise ConfigurationError(f"waypoint must be in 0..{path.n_waypoints - 1}, got {waypoint!r}")
+    anim = _Animator(scene, path, maps, dpi=dpi)
+    anim.show(k)
+    return anim.fig
 
 
 def save_animation(
