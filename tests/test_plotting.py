@@ -21,7 +21,7 @@ from dexplan.errors import ConfigurationError
 from dexplan.maps import MapSet, compute_maps, region_summary
 from dexplan.mechanics import analyse, world_points
 from dexplan.model import default_scene, load_scene
-from dexplan.planning import Plan, plan_path
+from dexplan.planning import OBJECTIVES, PATH_QUANTITIES, Plan, plan_path, plan_paths
 from dexplan.plotting import (
     QUANTITIES,
     draw_configuration,
@@ -33,6 +33,8 @@ from dexplan.plotting import (
 from dexplan.plotting._common import cell_outline
 from dexplan.plotting.animate import animation_frame
 from dexplan.plotting.maps import fold_field
+from dexplan.plotting.objectives import path_label, path_styles, quantity_heading, table_rows
+from dexplan.plotting.plan import plot_path_comparison
 from dexplan.plotting.scene_artist import SceneArtist, contact_vertices, place_scene
 
 SCENES = Path(__file__).parents[1] / "examples"
@@ -588,3 +590,61 @@ def test_draw_configuration_and_an_animation_frame_place_the_same_object(mu_plan
         assert f"waypoint {k + 1:>2}/{mu_plan.n_waypoints}" in hand_ax.get_title(loc="left")
     with pytest.raises(ConfigurationError, match="waypoint"):
         animation_frame(scene, mu_plan, mu_plan.n_waypoints)
+
+
+# ----------------------------------------------------------------------------
+# objectives in the path figures: every registered objective, no table of names
+# ----------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def every_plan() -> dict[str, Plan]:
+    scene = default_scene()
+    return plan_paths(
+        scene,
+        compute_maps(scene, grid=41),
+        start_deg=(105, 75),
+        goal_deg=(130, 110),
+        objectives=tuple(OBJECTIVES),
+    )
+
+
+def test_path_labels_and_styles_come_from_the_registry(every_plan: dict[str, Plan]) -> None:
+    grip = every_plan["grip"]
+    assert path_label(grip, short=True) == (
+        f"grip: smallest normal contact force {grip.min_normal_force:.4g} N"
+    )
+    assert path_label(grip) == (
+        f"grip ({OBJECTIVES['grip'].title}): smallest normal contact force "
+        f"{grip.min_normal_force:.4g} N"
+    )
+    margin = every_plan["margin"]
+    assert path_label(margin, short=True).endswith(f"{margin.min_velocity_margin_deg:.4g} deg")
+    assert path_label(every_plan["length"], short=True).startswith("length: length ")
+    styles = path_styles(list(every_plan.values()))
+    assert len({(s.colour, str(s.dash)) for s in styles}) == len(OBJECTIVES)
+    # a second path of one objective is told apart from the first
+    twice = path_styles([every_plan["mu"], every_plan["mu"]])
+    assert twice[0] != twice[1]
+
+
+def test_comparison_table_has_a_row_per_path_quantity(every_plan: dict[str, Plan]) -> None:
+    fig = _drawn(plot_path_comparison(compute_maps(default_scene(), grid=41), every_plan))
+    cells = fig.axes[1].tables[0].get_celld()
+    heads = [cells[(0, c)].get_text().get_text() for c in range(len(every_plan))]
+    assert heads == list(OBJECTIVES)
+    rows = {cells[(r, -1)].get_text().get_text(): r for r in range(1, 1 + len(table_rows()))}
+    for q in PATH_QUANTITIES.values():
+        r = rows[quantity_heading(q)]
+        vals = [getattr(p, q.summary) for p in every_plan.values()]
+        best = max(vals) if q.sign > 0 else min(vals)
+        for c, v in enumerate(vals):
+            assert cells[(r, c)].get_text().get_text() == f"{v:.4g}"
+            weight = cells[(r, c)].get_text().get_fontweight()
+            assert (weight == "bold") == (v == best)
+    assert "smallest normal contact force (N)" in rows
+    # the objective optimised is the best of its own row
+    c = list(every_plan).index("grip")
+    assert (
+        cells[(rows["smallest normal contact force (N)"], c)].get_text().get_fontweight() == "bold"
+    )

@@ -22,9 +22,10 @@ from matplotlib.lines import Line2D
 from numpy.typing import NDArray
 
 from dexplan.errors import ConfigurationError
-from dexplan.maps import MapSet
-from dexplan.mechanics import analyse
-from dexplan.planning import Plan
+from dexplan.maps import MapSet, SheetMaps
+from dexplan.mechanics import analyse, check_sheet
+from dexplan.model import Scene
+from dexplan.planning import OBJECTIVES, PATH_QUANTITIES, Plan
 from dexplan.plotting._common import (
     FONT_LABEL,
     FONT_LEGEND,
@@ -40,7 +41,17 @@ from dexplan.plotting._common import (
 )
 from dexplan.plotting.hand import draw_configuration
 from dexplan.plotting.maps import plot_labels, plot_quantity, plot_valid_region
-from dexplan.model import Scene
+from dexplan.plotting.objectives import (
+    PATH_COLOURS,
+    format_measure,
+    objective_title,
+    path_label,
+    path_measure,
+    path_styles,
+    table_rows,
+    worst_name,
+)
+from dexplan.plotting.scene_artist import COLOURS
 
 __all__ = [
     "PATH_COLOURS",
@@ -55,42 +66,15 @@ __all__ = [
 
 Array = NDArray[np.float64]
 
-#: Path colours and the colour of the stroke under each: white on black and black on
-#: white read on the pale label colours, the vermillion valid region and the viridis /
-#: red-blue quantity maps alike (the paper's two paths); further paths get Okabe-Ito
-#: colours on black. The line styles alternate as well.
-PATH_COLOURS: Final = ("#ffffff", "#000000", "#56b4e9", "#cc79a7", "#009e73", "#e69f00")
-PATH_STROKES: Final = ("#000000", "#ffffff", "#000000", "#000000", "#000000", "#000000")
-PATH_STYLES: Final = ("solid", (0, (4, 1.5)), (0, (1, 1.2)), "dashdot", (0, (8, 2, 2, 2)), "solid")
 #: Width of the coloured line and of the black stroke under it (points).
 PATH_WIDTH: Final = 2.4
 STROKE_WIDTH: Final = 4.6
 #: Room around the paths and the valid region when a figure zooms in (fraction of span).
 ZOOM_PAD: Final = 0.12
 
-OBJECTIVE_NAMES: Final = {
-    "length": "shortest",
-    "mu": "max. smallest mu_max",
-    "mean-mu": "min. integral of 1/mu_max",
-    "margin": "max. smallest velocity margin",
-    "force": "min. largest normal force",
-    "torque": "min. largest |joint torque|",
-}
 
-
-def path_label(path: Plan, *, short: bool = False) -> str:
-    """A legend entry for a path: its objective (named in full unless ``short``) and the
-    measure it optimises."""
-    name = OBJECTIVE_NAMES.get(path.objective, path.objective)
-    value = {
-        "length": f"length {path.length_deg:.4g} deg",
-        "mu": f"smallest mu_max {path.min_mu_max:.4g}",
-        "mean-mu": f"mean mu_max {path.mean_mu_max:.4g}",
-        "margin": f"smallest margin {path.min_velocity_margin_deg:.4g} deg",
-        "force": f"largest c_n {path.max_normal_force:.4g}",
-        "torque": f"largest |tau| {path.max_abs_joint_torque:.4g}",
-    }.get(path.objective, "")
-    return f"{path.objective}: {value}" if short else f"{path.objective} ({name}): {value}"
+def _sheet_maps(maps: MapSet, path: Plan) -> SheetMaps:
+    return maps.sheets[check_sheet(path.sheet)]
 
 
 def _check_paths(paths: Sequence[Plan]) -> list[Plan]:
@@ -116,27 +100,24 @@ def draw_paths(
     Returns the legend handles (one per path, labelled ``labels`` or by
     :func:`path_label`, then I and G); with ``legend`` an axes legend with them is added
     in the corner with the fewest valid cells of ``maps`` (if given) and path points
-    (call it after setting the axes limits).
+    (call it after setting the axes limits). Each path is styled by its objective
+    (:func:`dexplan.plotting.objectives.path_styles`).
     """
     ps = _check_paths(paths)
     names = [path_label(p) for p in ps] if labels is None else list(labels)
     if len(names) != len(ps):
         raise ConfigurationError(f"labels must have one entry per path ({len(ps)})")
     handles: list[Line2D] = []
-    for k, p in enumerate(ps):
-        colour = PATH_COLOURS[k % len(PATH_COLOURS)]
-        style = PATH_STYLES[k % len(PATH_STYLES)]
+    for k, (p, style) in enumerate(zip(ps, path_styles(ps), strict=True)):
         stroke = [
-            patheffects.Stroke(
-                linewidth=STROKE_WIDTH, foreground=PATH_STROKES[k % len(PATH_STROKES)]
-            ),
+            patheffects.Stroke(linewidth=STROKE_WIDTH, foreground=style.stroke),
             patheffects.Normal(),
         ]
         (line,) = ax.plot(
             p.theta_deg[:, 0],
             p.theta_deg[:, 1],
-            color=colour,
-            ls=style,
+            color=style.colour,
+            ls=style.dash,
             lw=PATH_WIDTH,
             solid_capstyle="round",
             zorder=8 + k,
@@ -144,12 +125,28 @@ def draw_paths(
         )
         line.set_path_effects(stroke)
         handles.append(line)
-    first = ps[0]
-    for where, marker, name in ((first.theta_deg[0], "o", "I"), (first.theta_deg[-1], "*", "G")):
+    handles.extend(_start_and_goal(ax, ps[0]))
+    if legend:
+        ax.legend(
+            handles=handles,
+            loc=_free_corner(ax, ps, maps),
+            fontsize=FONT_LEGEND,
+            framealpha=0.92,
+            edgecolor="0.3",
+        )
+    return handles
+
+
+def _start_and_goal(ax: Axes, path: Plan) -> list[Line2D]:
+    """Mark the path's start I and goal G; return their legend entries."""
+    th = path.theta_deg
+    handles = []
+    for where, marker, name, what in ((th[0], "o", "I", "start"), (th[-1], "*", "G", "goal")):
+        start = name == "I"
         ax.plot(
             *where,
             marker=marker,
-            ms=13 if marker == "*" else 10,
+            ms=10 if start else 13,
             mfc="white",
             mec="black",
             mew=1.6,
@@ -159,46 +156,26 @@ def draw_paths(
         ax.annotate(
             name,
             xy=(float(where[0]), float(where[1])),
-            xytext=(9, -9) if name == "I" else (-9, 9),
+            xytext=(9, -9) if start else (-9, 9),
             textcoords="offset points",
-            ha="left" if name == "I" else "right",
-            va="top" if name == "I" else "bottom",
+            ha="left" if start else "right",
+            va="top" if start else "bottom",
             fontsize=FONT_LABEL + 1,
             fontweight="bold",
             bbox={"boxstyle": "round,pad=0.15", "facecolor": "white", "edgecolor": "black"},
             zorder=21,
         )
-    handles.append(
-        Line2D(
-            [],
-            [],
-            marker="o",
-            ms=9,
-            mfc="white",
-            mec="black",
-            ls="none",
-            label=f"I: start ({first.theta_deg[0, 0]:.4g}, {first.theta_deg[0, 1]:.4g})",
-        )
-    )
-    handles.append(
-        Line2D(
-            [],
-            [],
-            marker="*",
-            ms=12,
-            mfc="white",
-            mec="black",
-            ls="none",
-            label=f"G: goal ({first.theta_deg[-1, 0]:.4g}, {first.theta_deg[-1, 1]:.4g})",
-        )
-    )
-    if legend:
-        ax.legend(
-            handles=handles,
-            loc=_free_corner(ax, ps, maps),
-            fontsize=FONT_LEGEND,
-            framealpha=0.92,
-            edgecolor="0.3",
+        handles.append(
+            Line2D(
+                [],
+                [],
+                marker=marker,
+                ms=9 if start else 12,
+                mfc="white",
+                mec="black",
+                ls="none",
+                label=f"{name}: {what} ({where[0]:.4g}, {where[1]:.4g})",
+            )
         )
     return handles
 
@@ -211,7 +188,7 @@ def _free_corner(ax: Axes, paths: Sequence[Plan], maps: MapSet | None) -> Corner
     (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
     pts = [np.concatenate([p.theta_deg for p in paths])]
     if maps is not None:
-        i, j = np.nonzero(maps.sheets[paths[0].sheet].valid)
+        i, j = np.nonzero(_sheet_maps(maps, paths[0]).valid)
         pts.append(np.stack([maps.theta1_deg[i], maps.theta2_deg[j]], axis=-1))
     weights = [np.full(pts[0].shape[0], 50.0)] + [np.ones(q.shape[0]) for q in pts[1:]]
     allp, w = np.concatenate(pts), np.concatenate(weights)
@@ -230,7 +207,7 @@ def _free_corner(ax: Axes, paths: Sequence[Plan], maps: MapSet | None) -> Corner
 
 def _zoom(ax: Axes, maps: MapSet, paths: Sequence[Plan]) -> None:
     """Zoom onto the valid region of the paths' sheet and the paths, keeping the aspect."""
-    sm = maps.sheets[paths[0].sheet]
+    sm = _sheet_maps(maps, paths[0])
     i, j = np.nonzero(sm.valid)
     pts = [np.concatenate([p.theta_deg for p in paths])]
     if i.size:
@@ -339,11 +316,11 @@ def plot_paths_on_quantity(
 
 
 def _measure_on_map(path: Plan, quantity: str, index: int | None) -> str:
-    """The path's own extreme of the quantity a map shows (for its legend entry)."""
-    if quantity == "mu_max":
-        return f"on it: smallest mu_max {path.min_mu_max:.4g}"
-    if quantity == "velocity_margin_deg":
-        return f"on it: smallest margin {path.min_velocity_margin_deg:.4g} deg"
+    """The path's own extreme of the quantity a map shows (for its legend entry): a path
+    quantity's worst value, or the range of a contact's force or a joint's torque."""
+    q = PATH_QUANTITIES.get(quantity)
+    if q is not None:
+        return f"on it: {format_measure(worst_name(q), q.unit, float(path.summary[q.summary]))}"
     if quantity == "normal_force":
         i = 0 if index is None else index
         v = path.normal_forces[:, i]
@@ -430,7 +407,13 @@ def plot_hand_strip(scene: Scene, path: Plan, *, frames: int = 5) -> Figure:
             ax.set_ylabel("")
     handles.insert(
         1,
-        Line2D([], [], color="#d55e00", lw=2.6, label="contact force on the object (scale above)"),
+        Line2D(
+            [],
+            [],
+            color=COLOURS["force"],
+            lw=2.6,
+            label="contact force on the object (scale above)",
+        ),
     )
     fig.legend(
         handles=handles,
@@ -439,28 +422,17 @@ def plot_hand_strip(scene: Scene, path: Plan, *, frames: int = 5) -> Figure:
         fontsize=FONT_LEGEND,
         frameon=False,
     )
+    measures = f"length {path.length_deg:.4g} deg, smallest mu_max {path.min_mu_max:.4g}, "
+    measures += f"largest normal force {path.max_normal_force:.4g}"
+    o = OBJECTIVES.get(path.objective)
+    if o is not None and o.summary not in ("length_deg", "min_mu_max", "max_normal_force"):
+        measures = f"{path_measure(path)}; {measures}"  # what this path optimises, first
     fig.suptitle(
-        f"The hand along the {path.objective} path ({OBJECTIVE_NAMES.get(path.objective, '')}): "
-        f"scene {path.scene_name!r}, sheet {path.sheet}, mu = {path.mu:g}\n"
-        f"length {path.length_deg:.4g} deg, smallest mu_max {path.min_mu_max:.4g}, "
-        f"largest normal force {path.max_normal_force:.4g}",
+        f"The hand along the {path.objective} path ({objective_title(path.objective)}): "
+        f"scene {path.scene_name!r}, sheet {path.sheet}, mu = {path.mu:g}\n{measures}",
         fontsize=FONT_TITLE,
     )
     return fig
-
-
-#: Rows of the comparison table: (heading, Plan attribute, format).
-TABLE_ROWS: Final = (
-    ("length (deg)", "length_deg", "{:.4g}"),
-    ("smallest mu_max", "min_mu_max", "{:.4g}"),
-    ("mean mu_max", "mean_mu_max", "{:.4g}"),
-    ("integral of 1/mu_max (deg)", "integral_inverse_mu", "{:.4g}"),
-    ("smallest velocity margin (deg)", "min_velocity_margin_deg", "{:.3g}"),
-    ("largest normal force", "max_normal_force", "{:.4g}"),
-    ("largest |joint torque|", "max_abs_joint_torque", "{:.4g}"),
-    ("waypoints", "n_waypoints", "{:d}"),
-    ("verified samples", "verified_samples", "{:d}"),
-)
 
 
 def _cell(value: float | int, fmt: str) -> str:
@@ -469,19 +441,59 @@ def _cell(value: float | int, fmt: str) -> str:
     return fmt.format(value)
 
 
+def _comparison_table(ax: Axes, paths: Sequence[Plan]) -> None:
+    """The table of measures: one column per path (headed in its colour), one row per
+    measure (:func:`dexplan.plotting.objectives.table_rows`), the best of a row bold."""
+    rows = table_rows()
+    text = []
+    bold: list[list[int]] = []
+    for row in rows:
+        vals = [getattr(p, row.attr) for p in paths]
+        text.append([_cell(v, row.fmt) for v in vals])
+        best = None if row.best is None else row.best(vals)
+        bold.append([] if best is None else [c for c, v in enumerate(vals) if v == best])
+    ax.axis("off")
+    table = ax.table(
+        cellText=text,
+        rowLabels=[r.heading for r in rows],
+        colLabels=[p.objective for p in paths],
+        loc="upper center",
+        cellLoc="center",
+    )
+    table.auto_set_font_size(False)
+    table.set_fontsize(FONT_TEXT)
+    table.scale(1.0, 1.45)
+    for c, style in enumerate(path_styles(paths)):
+        head = table[0, c]
+        head.set_facecolor(style.colour)
+        head.get_text().set_fontweight("bold")
+        head.get_text().set_color(style.stroke)
+    for r, best_cols in enumerate(bold):
+        for b in best_cols:
+            table[r + 1, b].get_text().set_fontweight("bold")
+    ax.set_title("Measures along each path (bold: the best in its row)", fontsize=FONT_LABEL, pad=2)
+
+
+#: Height of the comparison's map panel and of one table row (figure inches).
+_MAP_HEIGHT: Final = 8.6
+_ROW_HEIGHT: Final = 0.36
+
+
 def plot_path_comparison(
     maps: MapSet, paths: Mapping[str, Plan] | Sequence[Plan], *, zoom: bool = True
 ) -> Figure:
     """All paths over the valid region, with a table of their measures below.
 
-    Each column of the table is one path (objective); the best value of each row is
-    bold.
+    Each column of the table is one path (objective); each row a measure: the length,
+    every path quantity of the registry (:data:`dexplan.planning.PATH_QUANTITIES`), the
+    mean mu_max, every path integral and the counts; the best value of each row is bold.
     """
     ps = _check_paths(list(paths.values()) if isinstance(paths, Mapping) else paths)
     n = len(ps)
-    fig = new_figure(max(8.5, 2.0 + 1.9 * n), 12.5)
-    ax_map, ax_tab = fig.subplots(2, 1, height_ratios=[3.0, 1.35])
-    sm = maps.sheets[ps[0].sheet]
+    table_h = _ROW_HEIGHT * (len(table_rows()) + 1)
+    fig = new_figure(max(8.5, 2.0 + 1.9 * n), _MAP_HEIGHT + table_h + 0.5)
+    ax_map, ax_tab = fig.subplots(2, 1, height_ratios=[_MAP_HEIGHT, table_h])
+    sm = _sheet_maps(maps, ps[0])
     category = np.where(sm.valid, 2, np.where(np.isfinite(sm.det_wn), 1, 0))
     show_grid(
         ax_map,
@@ -499,43 +511,5 @@ def plot_path_comparison(
         f"{_subtitle(ps)}",
         fontsize=FONT_TITLE,
     )
-
-    ax_tab.axis("off")
-    cols = [p.objective for p in ps]
-    text = []
-    bold: list[list[int]] = []
-    for _, attr, fmt in TABLE_ROWS:
-        vals = [getattr(p, attr) for p in ps]
-        text.append([_cell(v, fmt) for v in vals])
-        better = {
-            "length_deg": min,
-            "min_mu_max": max,
-            "mean_mu_max": max,
-            "integral_inverse_mu": min,
-            "min_velocity_margin_deg": max,
-            "max_normal_force": min,
-            "max_abs_joint_torque": min,
-        }.get(attr)
-        bold.append([] if better is None else [c for c, v in enumerate(vals) if v == better(vals)])
-    table = ax_tab.table(
-        cellText=text,
-        rowLabels=[r[0] for r in TABLE_ROWS],
-        colLabels=cols,
-        loc="upper center",
-        cellLoc="center",
-    )
-    table.auto_set_font_size(False)
-    table.set_fontsize(FONT_TEXT)
-    table.scale(1.0, 1.45)
-    for c in range(n):
-        head = table[0, c]
-        head.set_facecolor(PATH_COLOURS[c % len(PATH_COLOURS)])
-        head.get_text().set_fontweight("bold")
-        head.get_text().set_color(PATH_STROKES[c % len(PATH_STROKES)])
-    for r, best in enumerate(bold):
-        for b in best:
-            table[r + 1, b].get_text().set_fontweight("bold")
-    ax_tab.set_title(
-        "Measures along each path (bold: the best in its row)", fontsize=FONT_LABEL, pad=2
-    )
+    _comparison_table(ax_tab, ps)
     return fig
