@@ -20,12 +20,11 @@ from PIL import Image
 
 import dexplan.cli as cli
 from dexplan.errors import ConfigurationError
-from dexplan.mechanics import SHEETS
 from dexplan.maps import MapSet, compute_maps
-from dexplan.planning import Plan
-from dexplan.planning import plan_paths
-from dexplan.plotting import animate, explorer
+from dexplan.mechanics import SHEETS
 from dexplan.model import Scene, default_scene, scene_from_dict, scene_from_toml, scene_to_toml
+from dexplan.planning import Plan, plan_paths
+from dexplan.plotting import animate, explorer
 
 START, GOAL = (105.0, 75.0), (130.0, 110.0)
 

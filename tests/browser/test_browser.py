@@ -14,10 +14,9 @@ import pytest
 
 from dexplan.maps import MapSet, compute_maps
 from dexplan.mechanics import VALID, analyse
-from dexplan.planning import Plan
-from dexplan.planning import plan_paths
-from dexplan.plotting.explorer import write_explorer
 from dexplan.model import Scene, default_scene
+from dexplan.planning import Plan, plan_paths
+from dexplan.plotting.explorer import write_explorer
 
 Browser = Any  # conftest.Browser: .page (a Playwright page), .url, .errors(), .shot(name)
 

@@ -1,0 +1,213 @@
+"""The explorer: one self-contained, offline HTML page with the maps, the hand and the plans.
+
+:func:`explorer_html` turns a :class:`~dexplan.maps.MapSet` (and optionally planned
+:class:`~dexplan.planning.Plan` objects) into a single HTML file that embeds
+plotly.js and all of its data, so that it opens from disk with no network at all.
+The page shows
+
+- the label map and every quantity map (mu_max, velocity margin, the normal force of
+  each contact, the torque of each finger) of one sheet, with a sheet switch;
+- a drawing of the hand and the object (palm, fingers, the polygon with numbered
+  vertices, contact force arrows scaled by magnitude, the weight);
+- the planned paths on the map, with a slider and a play button that move the hand
+  along them.
+
+Hovering a map cell shows its values; clicking a cell draws the hand there. The maps
+are shown on a page grid of at most :data:`PAGE_GRID` points per axis (every k-th
+point of the map set's grid, so every value on the page is an exact map value),
+which keeps the file at a few MB; the page's header names the scene, both grids and mu.
+
+The page is three files of this package, read with :mod:`importlib.resources`:
+``page.html`` (the markup, with ``@@NAME@@`` slots), ``style.css`` and ``app.js`` (plain
+JavaScript on plotly.js). Its data is the JSON document of :func:`explorer_data`
+(:mod:`.data` describes its format), embedded in a
+``<script type="application/json" id="dexplan-data">`` element.
+
+Examples
+--------
+>>> from dexplan.model import default_scene
+>>> from dexplan.maps import compute_maps
+>>> scene = default_scene()
+>>> doc = explorer_data(scene, compute_maps(scene, grid=21))
+>>> doc["grid"]["page"], sorted(doc["sheets"])
+([21, 21], ['+', '-'])
+>>> "@@APP@@" in page_template()
+True
+"""
+
+from __future__ import annotations
+
+import html
+import json
+from collections.abc import Sequence
+from functools import cache
+from importlib.resources import files
+from pathlib import Path
+from typing import Any
+
+from dexplan._io import write_text_atomic
+from dexplan.errors import ConfigurationError
+from dexplan.maps import MapSet
+from dexplan.model import Scene
+from dexplan.planning import Plan
+from dexplan.plotting.explorer.data import (
+    ARROW_CAP_FRACTION,
+    ARROW_VIEW_PERCENTILE,
+    BOUNDED_TOP_PERCENTILE,
+    DATA_VERSION,
+    FORCE_ARROW_FRACTION,
+    FORCE_PERCENTILE,
+    HAND_COLOURS,
+    PAGE_GRID,
+    PATH_COLOURS,
+    PATH_STROKES,
+    ROBUST_PERCENTILES,
+    VIEW_PAD,
+    explorer_data,
+    page_indices,
+    path_entry,
+)
+
+__all__ = [
+    "ARROW_CAP_FRACTION",
+    "ARROW_VIEW_PERCENTILE",
+    "BOUNDED_TOP_PERCENTILE",
+    "DATA_VERSION",
+    "FORCE_ARROW_FRACTION",
+    "FORCE_PERCENTILE",
+    "HAND_COLOURS",
+    "PAGE_GRID",
+    "PATH_COLOURS",
+    "PATH_STROKES",
+    "ROBUST_PERCENTILES",
+    "VIEW_PAD",
+    "explorer_data",
+    "explorer_html",
+    "page_indices",
+    "page_template",
+    "path_entry",
+    "write_explorer",
+]
+
+
+@cache
+def _resource(name: str) -> str:
+    """A file of the page (``page.html``, ``style.css``, ``app.js``) as text."""
+    return files(__name__).joinpath(name).read_text(encoding="utf-8")
+
+
+def page_template() -> str:
+    """The page's markup with its slots: ``@@DOC_TITLE@@``, ``@@TITLE@@``, ``@@HEADER@@``,
+    ``@@CSS@@``, ``@@PLOTLY@@``, ``@@DATA@@`` and ``@@APP@@``."""
+    return _resource("page.html")
+
+
+def _plotly_js() -> str:
+    try:
+        from plotly.offline import get_plotlyjs
+    except ImportError:
+        raise ConfigurationError(
+            "the explorer page needs plotly, which is not installed: "
+            "install it with pip install 'dexplan[explore]' (or pip install plotly)"
+        ) from None
+    return str(get_plotlyjs())
+
+
+def _script_json(doc: Any) -> str:
+    """JSON safe inside a <script> element (no '</' can close it early)."""
+    text = json.dumps(doc, separators=(",", ":"), allow_nan=False)
+    return text.replace("</", "<\\/").replace("<!--", "<\\!--")
+
+
+def _header(doc: dict[str, Any]) -> str:
+    """The line under the page's heading: scene, grids, mu, joint velocity, counts."""
+    g = doc["grid"]
+    n1, n2 = g["map"]
+    p1, p2 = g["page"]
+    t1, t2 = g["theta1_deg"], g["theta2_deg"]
+    if (p1, p2) == (n1, n2):
+        grid = f"grid {n1} &times; {n2}"
+    else:
+        grid = (
+            f"page grid {p1} &times; {p2} (every {g['stride'][0]}"
+            f"{'' if g['stride'][0] == g['stride'][1] else ' / ' + str(g['stride'][1])}"
+            f" points of the {n1} &times; {n2} map grid)"
+        )
+    w = doc["joint_velocity"]
+    npaths = len(doc["paths"])
+    valid = ", ".join(f"sheet {s}: {d['n_valid']}" for s, d in doc["sheets"].items())
+    return (
+        f"scene <b>{html.escape(repr(doc['scene']))}</b> &middot; {grid} &middot; "
+        f"&theta;1 {t1[0]:g}&ndash;{t1[-1]:g}&deg;, &theta;2 {t2[0]:g}&ndash;{t2[-1]:g}&deg; "
+        f"&middot; <b>mu = {doc['mu']:g}</b> (forces and torques) &middot; joint velocity "
+        f"({w[0]:.3g}, {w[1]:.3g}) &middot; valid cells on the page: {valid}"
+        + (f" &middot; {npaths} planned path{'s' if npaths != 1 else ''}" if npaths else "")
+    )
+
+
+def explorer_html(
+    scene: Scene,
+    maps: MapSet,
+    paths: Sequence[Plan] = (),
+    *,
+    page_grid: int = PAGE_GRID,
+    sheet: str | None = None,
+    map_key: str = "label",
+    title: str | None = None,
+) -> str:
+    """The explorer page as HTML text: plotly.js, the data and the app, all inline.
+
+    Parameters are those of :func:`explorer_data`; ``title`` is the page's heading
+    (default: "dexplan explorer").
+
+    Returns
+    -------
+    str
+
+    Raises
+    ------
+    ConfigurationError
+        As :func:`explorer_data`, and if plotly is not installed.
+    """
+    doc = explorer_data(scene, maps, paths, page_grid=page_grid, sheet=sheet, map_key=map_key)
+    plotly_js = _plotly_js()
+    head = html.escape(title if title is not None else "dexplan explorer")
+    page = page_template()
+    for key, value in (
+        ("@@TITLE@@", head),
+        ("@@DOC_TITLE@@", html.escape(f"{title or 'dexplan explorer'}: {scene.name}")),
+        ("@@HEADER@@", _header(doc)),
+        ("@@CSS@@", _resource("style.css")),
+    ):
+        page = page.replace(key, value)
+    # the large parts last, so that no replacement scans them
+    before, rest = page.split("@@PLOTLY@@")
+    middle, after = rest.split("@@DATA@@")
+    mid2, end = after.split("@@APP@@")
+    return "".join([before, plotly_js, middle, _script_json(doc), mid2, _resource("app.js"), end])
+
+
+def write_explorer(
+    path: str | Path,
+    scene: Scene,
+    maps: MapSet,
+    paths: Sequence[Plan] = (),
+    *,
+    page_grid: int = PAGE_GRID,
+    sheet: str | None = None,
+    map_key: str = "label",
+    title: str | None = None,
+) -> Path:
+    """Write the explorer page (:func:`explorer_html`) to ``path`` atomically.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path`` as a Path.
+    """
+    text = explorer_html(
+        scene, maps, paths, page_grid=page_grid, sheet=sheet, map_key=map_key, title=title
+    )
+    dest = Path(path)
+    write_text_atomic(dest, text)
+    return dest

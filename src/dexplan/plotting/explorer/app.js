@@ -1,0 +1,523 @@
+(function () {
+  "use strict";
+  const D = JSON.parse(document.getElementById("dexplan-data").textContent);
+  const T1 = D.grid.theta1_deg, T2 = D.grid.theta2_deg;
+  const N1 = T1.length, N2 = T2.length;
+  const G = D.geometry, NC = G.contacts.length, NJ = G.fingers.length;
+  const mapDiv = document.getElementById("map");
+  const handDiv = document.getElementById("hand");
+  const CONFIG = { responsive: true, displaylogo: false, showLink: false, showSendToCloud: false };
+  const DEG = Math.PI / 180;
+
+  // ---- data -------------------------------------------------------------------------
+  function bytes(s) {
+    const bin = atob(s), out = new Uint8Array(bin.length);
+    for (let k = 0; k < bin.length; k++) out[k] = bin.charCodeAt(k);
+    return out;
+  }
+  function floats(s) {  // little-endian float32 (every browser platform is little-endian)
+    const b = bytes(s);
+    return new Float32Array(b.buffer, b.byteOffset, b.byteLength / 4);
+  }
+  const SHEETS = {};
+  for (const name of Object.keys(D.sheets)) {
+    const src = D.sheets[name];
+    const label = bytes(src.label), hasPose = bytes(src.has_pose);
+    const slot = new Int32Array(label.length).fill(-1);
+    let m = 0;
+    for (let c = 0; c < label.length; c++) if (hasPose[c]) slot[c] = m++;
+    const v = {};
+    for (const key of Object.keys(src.values)) {
+      v[key] = src.values[key] === null ? null : floats(src.values[key]);
+    }
+    SHEETS[name] = { label: label, slot: slot, v: v, ranges: src.ranges, z: {}, text: {} };
+  }
+  const MAPS = {};
+  for (const m of D.maps) MAPS[m.key] = m;
+
+  function trimZeros(m) {
+    return m.indexOf(".") < 0 ? m : m.replace(/0+$/, "").replace(/\.$/, "");
+  }
+  function fmt(x, digits) {
+    if (x === null || x === undefined || Number.isNaN(x)) return "\u2013";
+    if (x === Infinity) return "unbounded";
+    if (x === -Infinity) return "-inf";
+    const s = Number(x).toPrecision(digits || 4), e = s.indexOf("e");
+    return e < 0 ? trimZeros(s) : trimZeros(s.slice(0, e)) + s.slice(e);
+  }
+
+  // One configuration: {source, sheet, theta, label, pose|null, cn, ct, mu_max, margin, tau}
+  function cellState(sheet, i, j) {
+    const S = SHEETS[sheet], c = i * N2 + j, p = S.slot[c];
+    const st = { source: "cell", sheet: sheet, i: i, j: j, theta: [T1[i], T2[j]],
+      label: S.label[c], pose: null, cn: [], ct: [], mu_max: NaN, margin: NaN, tau: [] };
+    if (p < 0) return st;
+    const v = S.v;
+    st.pose = [v.pose[3 * p], v.pose[3 * p + 1], v.pose[3 * p + 2]];
+    for (let k = 0; k < NC; k++) {
+      st.cn.push(v.normal_forces[NC * p + k]);
+      st.ct.push(v.tangential_forces === null ? 0 : v.tangential_forces[NC * p + k]);
+    }
+    for (let k = 0; k < NJ; k++) st.tau.push(v.joint_torques[NJ * p + k]);
+    st.mu_max = v.mu_max[p];
+    st.margin = v.velocity_margin_deg[p];
+    return st;
+  }
+  function nullInf(x) { return x === null ? Infinity : x; }
+  function pathState(pi, k) {
+    const P = D.paths[pi];
+    return { source: "path", path: pi, waypoint: k, sheet: P.sheet, theta: P.theta_deg[k],
+      label: 4, pose: P.pose[k], cn: P.normal_forces[k], ct: P.tangential_forces[k],
+      mu_max: nullInf(P.mu_max[k]), margin: P.velocity_margin_deg[k], tau: P.joint_torques[k] };
+  }
+  function cellValue(sheet, key, c) {
+    const S = SHEETS[sheet], m = MAPS[key];
+    if (key === "label") return S.label[c];
+    const p = S.slot[c];
+    if (p < 0) return NaN;
+    const arr = S.v[m.field];
+    const width = m.index === null ? 1 : (m.field === "joint_torques" ? NJ : NC);
+    return arr[width * p + (m.index === null ? 0 : m.index)];
+  }
+
+  // ---- geometry (drawing only: the mechanics come precomputed) ------------------------
+  function J(a) { return [-a[1], a[0]]; }
+  function geometry(st) {
+    const th = st.theta.map(function (t) { return t * DEG; });
+    const dirs = th.map(function (t) { return [Math.cos(t), Math.sin(t)]; });
+    const tips = G.fingers.map(function (f, j) {
+      return [f.joint[0] + f.length * dirs[j][0], f.joint[1] + f.length * dirs[j][1]];
+    });
+    const out = { dirs: dirs, tips: tips, world: null, com: null, contacts: [], normals: [] };
+    if (st.pose === null) return out;
+    const c = Math.cos(st.pose[2] * DEG), s = Math.sin(st.pose[2] * DEG);
+    out.com = [st.pose[0], st.pose[1]];
+    out.world = G.object_offsets.map(function (o) {
+      return [st.pose[0] + c * o[0] - s * o[1], st.pose[1] + s * o[0] + c * o[1]];
+    });
+    const pu = [G.palm.end[0] - G.palm.start[0], G.palm.end[1] - G.palm.start[1]];
+    const pl = Math.hypot(pu[0], pu[1]);
+    for (const ct of G.contacts) {
+      let n;
+      if (ct.finger < 0) {
+        n = J([pu[0] / pl, pu[1] / pl]).map(function (x) { return G.palm.side * x; });
+      } else {
+        n = J(dirs[ct.finger]).map(function (x) { return G.fingers[ct.finger].side * x; });
+      }
+      out.contacts.push(out.world[ct.vertex]);
+      out.normals.push(n);
+    }
+    return out;
+  }
+
+  // ---- the hand drawing ---------------------------------------------------------------
+  const SCALE = 1 / D.force_scale.force_per_unit;   // length per unit force
+  const SIZE = D.view.size;
+  // an arrow is a trace (so that the plot area clips it): a line and an arrow head
+  // turned along it, ending at ``head``; arrows longer than the cap are shortened, dotted
+  function forceArrow(head, f, colour, text) {
+    let fx = SCALE * f[0], fy = SCALE * f[1];
+    const len = Math.hypot(fx, fy);
+    if (!(len > 1e-9 * SIZE)) return [];
+    let capped = false;
+    if (len > D.force_scale.arrow_cap) {
+      fx *= D.force_scale.arrow_cap / len; fy *= D.force_scale.arrow_cap / len; capped = true;
+    }
+    const mag = Math.hypot(f[0], f[1]);
+    return [{ x: [head[0] - fx, head[0]],
+      y: [head[1] - fy, head[1]], mode: "lines+markers", showlegend: false,
+      line: { color: colour, width: 3, dash: capped ? "dot" : "solid" },
+      opacity: 1, marker: { symbol: "arrow", size: [0, 15], angleref: "previous", standoff: 7,
+        color: colour, opacity: 1, line: { width: 0 } },
+      hovertemplate: text + ": |f| = " + fmt(mag) + " N" + (capped ? " (arrow shortened)" : "") +
+        "<extra></extra>", name: text }];
+  }
+  function labelName(code) { return code + " " + D.label_names[String(code)]; }
+  function stateTitle(st) {
+    const th = "\u03b8 = (" + st.theta[0].toFixed(2) + ", " + st.theta[1].toFixed(2) + ")\u00b0";
+    if (st.source === "path") {
+      const P = D.paths[st.path];
+      return th + ", sheet " + st.sheet + ": " + P.objective + " path, waypoint " +
+        (st.waypoint + 1) + " of " + P.n_waypoints;
+    }
+    if (st.pose === null) return th + ": no pose on sheet " + st.sheet;
+    return th + ", sheet " + st.sheet + ": label " + labelName(st.label);
+  }
+  // finger labels: away from the other finger's, but never out of the drawing
+  function tipAnchor(g, j, meanTip) {
+    let a = NJ > 1 ? (g.tips[j][0] < meanTip ? "right" : "left") :
+      (g.dirs[j][0] > 0.35 ? "left" : (g.dirs[j][0] < -0.35 ? "right" : "center"));
+    const x0 = D.view.x[0], x1 = D.view.x[1], edge = 0.2 * (x1 - x0);
+    if (a === "right" && g.tips[j][0] - x0 < edge) a = "left";
+    if (a === "left" && x1 - g.tips[j][0] < edge) a = "right";
+    return a;
+  }
+  // forces and torques are those of the 3S mode at mu: not physical where mu > mu_max
+  function frictionWarning(st) {
+    const mu = st.source === "path" ? D.paths[st.path].mu : D.mu;
+    if (!(mu > 0 && st.pose !== null && st.mu_max < mu)) return "";
+    return "<br><span style='font-size:12px;color:#b00000'>mu = " + fmt(mu) + " > mu_max = " +
+      fmt(st.mu_max, 3) + " here: forces beyond the friction bound</span>";
+  }
+  function drawHand(st) {
+    const g = geometry(st), C = D.colours, traces = [], ann = [];
+    const palm = G.palm;
+    traces.push({ x: [palm.start[0], palm.end[0]], y: [palm.start[1], palm.end[1]], mode: "lines",
+      line: { color: C.hand, width: 9 }, name: "palm", hoverinfo: "name", showlegend: false });
+    const meanTip = g.tips.reduce(function (a, p) { return a + p[0]; }, 0) / NJ;
+    G.fingers.forEach(function (f, j) {
+      traces.push({ x: [f.joint[0], g.tips[j][0]], y: [f.joint[1], g.tips[j][1]], mode: "lines",
+        line: { color: C.hand, width: 6 }, name: f.name, showlegend: false,
+        hovertemplate: f.name + ": \u03b8" + (j + 1) + " = " + st.theta[j].toFixed(2) +
+          "\u00b0<extra></extra>" });
+      ann.push({ x: g.tips[j][0], y: g.tips[j][1], text: f.name + "<br>\u03b8" + (j + 1) + " = " +
+        st.theta[j].toFixed(1) + "\u00b0", showarrow: false, font: { size: 12 },
+        xanchor: tipAnchor(g, j, meanTip),
+        yanchor: g.dirs[j][1] > 0.35 ? "bottom" : (g.dirs[j][1] < -0.35 ? "top" : "middle") });
+    });
+    traces.push({ x: G.fingers.map(function (f) { return f.joint[0]; }),
+      y: G.fingers.map(function (f) { return f.joint[1]; }), mode: "markers",
+      marker: { size: 12, color: "white", line: { color: C.hand, width: 2.5 } },
+      name: "joints", hoverinfo: "name", showlegend: false });
+    {  // the palm's name near its start, on its back (away from the object)
+      const pu = [palm.end[0] - palm.start[0], palm.end[1] - palm.start[1]];
+      const pl = Math.hypot(pu[0], pu[1]), back = [palm.side * pu[1] / pl, -palm.side * pu[0] / pl];
+      ann.push({ x: palm.start[0] + 0.15 * pu[0] + 0.1 * SIZE * back[0],
+        y: palm.start[1] + 0.15 * pu[1] + 0.1 * SIZE * back[1], text: "palm", showarrow: false,
+        font: { size: 12 } });
+    }
+    if (g.world !== null) {
+      const xs = g.world.map(function (p) { return p[0]; });
+      const ys = g.world.map(function (p) { return p[1]; });
+      traces.push({ x: xs.concat([xs[0]]), y: ys.concat([ys[0]]), mode: "lines", fill: "toself",
+        fillcolor: C.object, line: { color: "black", width: 2 }, name: "object",
+        hoverinfo: "skip", showlegend: false });
+      traces.push({ x: [g.com[0]], y: [g.com[1]], mode: "markers",
+        marker: { size: 11, color: "white", symbol: "circle-cross",
+          line: { color: "black", width: 2 } },
+        name: "centre of mass", showlegend: false,
+        hovertemplate: "centre of mass (" + fmt(g.com[0]) + ", " + fmt(g.com[1]) + "), \u03c6 = " +
+          fmt(st.pose[2]) + "\u00b0<extra></extra>" });
+      const contactText = G.contacts.map(function (ct, k) {
+        return "contact " + (k + 1) + ": " + ct.name + "<br>c_n = " + fmt(st.cn[k]) + " N, c_t = " +
+          fmt(st.ct[k]) + " N";
+      });
+      traces.push({ x: g.contacts.map(function (p) { return p[0]; }),
+        y: g.contacts.map(function (p) { return p[1]; }), mode: "markers",
+        marker: { size: 8, color: "black" }, name: "contacts", showlegend: false,
+        text: contactText, hovertemplate: "%{text}<extra></extra>" });
+      // vertex numbers: outward from the centre of mass; beside the link at contacts
+      const pos = g.world.map(function (p) {
+        const d = [p[0] - g.com[0], p[1] - g.com[1]], l = Math.hypot(d[0], d[1]) || 1;
+        return [p[0] + 0.06 * SIZE * d[0] / l, p[1] + 0.06 * SIZE * d[1] / l];
+      });
+      G.contacts.forEach(function (ct, k) {
+        const v = g.world[ct.vertex], n = g.normals[k], u = [n[1], -n[0]];
+        const f = [st.cn[k] * n[0] - st.ct[k] * n[1], st.cn[k] * n[1] + st.ct[k] * n[0]];
+        let along = f[0] * u[0] + f[1] * u[1];
+        if (Math.abs(along) <= 1e-9 * (Math.hypot(f[0], f[1]) + 1)) {
+          along = (v[0] - g.com[0]) * u[0] + (v[1] - g.com[1]) * u[1];
+        }
+        const side = along >= 0 ? 1 : -1;
+        const d = [0.75 * side * u[0] - 0.65 * n[0], 0.75 * side * u[1] - 0.65 * n[1]];
+        const l = Math.hypot(d[0], d[1]);
+        pos[ct.vertex] = [v[0] + 0.07 * SIZE * d[0] / l, v[1] + 0.07 * SIZE * d[1] / l];
+      });
+      pos.forEach(function (p, k) {
+        ann.push({ x: p[0], y: p[1], text: "<b>" + (k + 1) + "</b>", showarrow: false,
+          font: { size: 13 }, bgcolor: "rgba(255,255,255,0.8)" });
+      });
+      G.contacts.forEach(function (ct, k) {
+        const n = g.normals[k], t = J(n);
+        const f = [st.cn[k] * n[0] + st.ct[k] * t[0], st.cn[k] * n[1] + st.ct[k] * t[1]];
+        forceArrow(g.contacts[k], f, C.force, "force at contact " + (k + 1)).forEach(function (a) {
+          traces.push(a);
+        });
+      });
+      forceArrow(g.com, G.weight, C.weight, "weight").forEach(function (a) { traces.push(a); });
+    }
+    // legend entries (empty traces) for the arrows
+    traces.push({ x: [null], y: [null], mode: "lines", line: { color: C.force, width: 3 },
+      name: "contact force on the object", showlegend: g.world !== null });
+    traces.push({ x: [null], y: [null], mode: "lines", line: { color: C.weight, width: 3 },
+      name: "weight", showlegend: g.world !== null });
+    const layout = {
+      title: { text: stateTitle(st) + "<br><span style='font-size:12px'>arrows: 1 length unit = " +
+        fmt(D.force_scale.force_per_unit) + " N" +
+        (st.source === "path" ? ", forces of the path (direction of motion)" : "") +
+        "</span>" + frictionWarning(st), font: { size: 14 } },
+      margin: { l: 50, r: 20, t: 80, b: 45 },
+      xaxis: { range: D.view.x, constrain: "domain", zeroline: false, title: { text: "x" } },
+      yaxis: { range: D.view.y, scaleanchor: "x", scaleratio: 1, constrain: "domain",
+        zeroline: false, title: { text: "y" } },
+      annotations: ann, hovermode: "closest", dragmode: "pan",
+      legend: { orientation: "h", x: 0, y: -0.08, font: { size: 12 } },
+      plot_bgcolor: "white", uirevision: "hand"
+    };
+    Plotly.react(handDiv, traces, layout, CONFIG);
+    handDiv.dataset.theta = st.theta[0].toFixed(3) + "," + st.theta[1].toFixed(3);
+    handDiv.dataset.sheet = st.sheet;
+    handDiv.dataset.label = String(st.label);
+    handDiv.dataset.source = st.source;
+    handDiv.dataset.hasPose = st.pose === null ? "0" : "1";
+  }
+
+  // ---- readout ------------------------------------------------------------------------
+  const ROWS = [["source", ""], ["\u03b8 (deg)", ""], ["sheet", ""], ["label", ""],
+    ["object x", ""], ["object y", ""], ["object \u03c6 (\u00b0)", ""], ["mu_max", ""],
+    ["velocity margin (\u00b0)", ""]];
+  G.contacts.forEach(function (ct, k) {
+    ROWS.push(["c_n," + (k + 1) + " " + ct.name + " (N)", ""]);
+  });
+  G.contacts.forEach(function (ct, k) { ROWS.push(["c_t," + (k + 1) + " (N)", ""]); });
+  G.fingers.forEach(function (f, j) {
+    ROWS.push(["\u03c4_" + (j + 1) + " " + f.name + " (N m)", ""]);
+  });
+  const tbody = document.querySelector("#readout tbody");
+  ROWS.forEach(function (r) {
+    const tr = document.createElement("tr");
+    tr.innerHTML = "<td></td><td></td><td></td>";
+    tr.children[0].textContent = r[0];
+    tbody.appendChild(tr);
+  });
+  function readout(st, column) {
+    const vals = [
+      st.source === "path" ? D.paths[st.path].objective + " path, waypoint " + (st.waypoint + 1) :
+        "cell (" + (st.i + 1) + ", " + (st.j + 1) + ")",
+      st.theta[0].toFixed(2) + ", " + st.theta[1].toFixed(2), st.sheet, labelName(st.label),
+      st.pose === null ? "no pose" : fmt(st.pose[0]), st.pose === null ? "\u2013" : fmt(st.pose[1]),
+      st.pose === null ? "\u2013" : fmt(st.pose[2]),
+      fmt(st.mu_max), fmt(st.margin)];
+    for (let k = 0; k < NC; k++) vals.push(st.pose === null ? "\u2013" : fmt(st.cn[k]));
+    for (let k = 0; k < NC; k++) vals.push(st.pose === null ? "\u2013" : fmt(st.ct[k]));
+    for (let k = 0; k < NJ; k++) vals.push(st.pose === null ? "\u2013" : fmt(st.tau[k]));
+    vals.forEach(function (v, r) { tbody.children[r].children[column].textContent = v; });
+  }
+
+  // ---- the map ------------------------------------------------------------------------
+  let currentSheet = D.initial_sheet, currentMap = D.initial_map, drawn = null;
+  let currentPath = 0, playing = null;
+
+  function zFor(sheet, key) {
+    const S = SHEETS[sheet];
+    if (S.z[key]) return S.z[key];
+    const z = [], text = [], inf = [];
+    const m = MAPS[key];
+    let anyInf = false;
+    for (let j = 0; j < N2; j++) {
+      const row = new Array(N1), trow = new Array(N1), irow = new Array(N1);
+      for (let i = 0; i < N1; i++) {
+        const c = i * N2 + j, lab = S.label[c];
+        let t = "label " + labelName(lab);
+        if (key === "label") {
+          row[i] = lab;
+        } else {
+          const v = cellValue(sheet, key, c);
+          const shown = lab === 4 && Number.isFinite(v);
+          row[i] = shown ? v : null;
+          irow[i] = lab === 4 && v === Infinity ? 1 : null;
+          if (irow[i] !== null) anyInf = true;
+          t += "<br>" + m.short + " = " + fmt(v) + (m.unit ? " " + m.unit : "");
+        }
+        trow[i] = t;
+      }
+      z.push(row); text.push(trow); inf.push(irow);
+    }
+    S.z[key] = { z: z, text: text, inf: anyInf ? inf : null };
+    return S.z[key];
+  }
+  function pathTraces() {
+    const out = [];
+    D.paths.forEach(function (P, pi) {
+      if (P.sheet !== currentSheet) return;
+      const xs = P.theta_deg.map(function (t) { return t[0]; });
+      const ys = P.theta_deg.map(function (t) { return t[1]; });
+      const colour = D.path_colours[pi % D.path_colours.length];
+      out.push({ x: xs, y: ys, mode: "lines", hoverinfo: "skip", showlegend: false, meta: pi,
+        line: { color: D.path_strokes[pi % D.path_strokes.length], width: 6.5 } });
+      out.push({ x: xs, y: ys, mode: "lines", line: { color: colour, width: 3 }, name: P.label,
+        meta: pi, customdata: P.mu_max.map(function (m, k) {
+          return "waypoint " + (k + 1) + " of " + P.n_waypoints + "<br>mu_max along it = " +
+            fmt(nullInf(m));
+        }),
+        hovertemplate: P.objective + " path, %{customdata}<br>\u03b8 = (%{x:.2f}, %{y:.2f})\u00b0" +
+          "<extra></extra>" });
+      out.push({ x: [xs[0], xs[xs.length - 1]], y: [ys[0], ys[ys.length - 1]],
+        mode: "markers+text", marker: { size: [11, 15], symbol: ["circle", "star"],
+          color: "white", line: { color: "black", width: 2 } },
+        text: ["I", "G"], textposition: ["bottom right", "top left"],
+        textfont: { size: 14, color: "black" },
+        hoverinfo: "skip", showlegend: false, meta: pi });
+    });
+    return out;
+  }
+  function markerShapes() {
+    if (drawn === null || drawn.sheet !== currentSheet) return [];
+    const base = { type: "circle", xref: "x", yref: "y", xsizemode: "pixel", ysizemode: "pixel",
+      xanchor: drawn.theta[0], yanchor: drawn.theta[1] };
+    const ring = { x0: -9, x1: 9, y0: -9, y1: 9 };
+    return [Object.assign({}, base, ring, { line: { color: "white", width: 5 } }),
+      Object.assign({}, base, ring, { line: { color: "black", width: 2.5 } })];
+  }
+  const HOVER = "\u03b8 = (%{x:.2f}, %{y:.2f})\u00b0<br>%{text}<extra></extra>";
+  function renderMap() {
+    const S = SHEETS[currentSheet], m = MAPS[currentMap], zz = zFor(currentSheet, currentMap);
+    const hm = { type: "heatmap", x: T1, y: T2, z: zz.z, text: zz.text, name: m.short,
+      hovertemplate: HOVER, hoverongaps: true };
+    if (currentMap === "label") {
+      Object.assign(hm, { zmin: 0.5, zmax: 4.5, colorscale: D.label_colourscale,
+        colorbar: { tickvals: [1, 2, 3, 4], ticktext: [1, 2, 3, 4].map(labelName),
+          title: { text: "label" } } });
+    } else {
+      const r = S.ranges[currentMap];
+      Object.assign(hm, { zmin: r.zmin, zmax: r.zmax, colorscale: D.colourscales[r.colourscale],
+        colorbar: { title: { text: m.short + (m.unit ? " (" + m.unit + ")" : "") } } });
+    }
+    const traces = [hm];
+    if (zz.inf !== null) {
+      traces.push({ type: "heatmap", x: T1, y: T2, z: zz.inf, text: zz.text, zmin: 0, zmax: 1,
+        colorscale: [[0, "white"], [1, "white"]], showscale: false, name: "unbounded",
+        hovertemplate: HOVER });
+    }
+    const layout = {
+      title: { text: "sheet " + currentSheet + ": " + m.title, font: { size: 15 } },
+      margin: { l: 60, r: 20, t: 50, b: 55 },
+      xaxis: { title: { text: "\u03b8\u2081 = " + G.fingers[0].name + " angle (deg)" },
+        range: [T1[0], T1[N1 - 1]] },
+      yaxis: { title: { text: "\u03b8\u2082 = " + G.fingers[1].name + " angle (deg)" },
+        range: [T2[0], T2[N2 - 1]] },
+      plot_bgcolor: D.not_valid_colour, shapes: markerShapes(), hovermode: "closest",
+      legend: { orientation: "h", x: 0, y: -0.13, font: { size: 12 },
+        bgcolor: "rgba(225,225,225,0.9)" },
+      uirevision: "map"
+    };
+    Plotly.react(mapDiv, traces.concat(pathTraces()), layout, CONFIG);
+    mapDiv.dataset.sheet = currentSheet;
+    mapDiv.dataset.map = currentMap;
+    document.querySelectorAll("button.sheet").forEach(function (b) {
+      b.setAttribute("aria-pressed", b.dataset.sheet === currentSheet ? "true" : "false");
+    });
+  }
+  function show(st) {
+    drawn = st;
+    if (st.sheet !== currentSheet) {
+      currentSheet = st.sheet;
+      renderMap();
+    } else {
+      Plotly.relayout(mapDiv, { shapes: markerShapes() });
+    }
+    drawHand(st);
+    readout(st, 1);
+  }
+
+  // ---- paths --------------------------------------------------------------------------
+  const slider = document.getElementById("path-slider");
+  const pathSelect = document.getElementById("path-select");
+  const playButton = document.getElementById("play");
+  const pathPos = document.getElementById("path-pos");
+  function setWaypoint(k) {
+    const P = D.paths[currentPath];
+    k = Math.max(0, Math.min(P.n_waypoints - 1, k));
+    slider.value = String(k);
+    pathPos.textContent = "waypoint " + (k + 1) + " / " + P.n_waypoints + ", mu_max " +
+      fmt(nullInf(P.mu_max[k]), 3);
+    show(pathState(currentPath, k));
+  }
+  function stop() {
+    if (playing !== null) { clearInterval(playing); playing = null; }
+    playButton.innerHTML = "&#9654; Play";
+  }
+  function play() {
+    const P = D.paths[currentPath];
+    if (playing !== null) { stop(); return; }
+    if (Number(slider.value) >= P.n_waypoints - 1) setWaypoint(0);
+    const dt = Math.max(40, Math.min(250, 6000 / P.n_waypoints));
+    playButton.innerHTML = "&#10074;&#10074; Pause";
+    playing = setInterval(function () {
+      const k = Number(slider.value) + 1;
+      setWaypoint(k);
+      if (k >= P.n_waypoints - 1) stop();
+    }, dt);
+  }
+  function selectPath(pi) {
+    stop();
+    currentPath = pi;
+    pathSelect.value = String(pi);
+    slider.max = String(D.paths[pi].n_waypoints - 1);
+    setWaypoint(0);
+  }
+  if (D.paths.length) {
+    document.getElementById("path-controls").hidden = false;
+    D.paths.forEach(function (P, pi) {
+      const o = document.createElement("option");
+      o.value = String(pi);
+      o.textContent = P.label + " (sheet " + P.sheet + ")";
+      pathSelect.appendChild(o);
+    });
+    pathSelect.addEventListener("change", function () { selectPath(Number(pathSelect.value)); });
+    slider.addEventListener("input", function () { stop(); setWaypoint(Number(slider.value)); });
+    playButton.addEventListener("click", play);
+  }
+
+  // ---- controls and events ------------------------------------------------------------
+  const mapSelect = document.getElementById("map-select");
+  D.maps.forEach(function (m) {
+    const o = document.createElement("option");
+    o.value = m.key; o.textContent = m.title;
+    mapSelect.appendChild(o);
+  });
+  mapSelect.value = currentMap;
+  mapSelect.addEventListener("change", function () { currentMap = mapSelect.value; renderMap(); });
+  document.querySelectorAll("button.sheet").forEach(function (b) {
+    b.addEventListener("click", function () {
+      if (b.dataset.sheet === currentSheet) return;
+      currentSheet = b.dataset.sheet;
+      renderMap();
+      if (drawn !== null && drawn.source === "cell") {
+        show(cellState(currentSheet, drawn.i, drawn.j));
+      }
+    });
+  });
+  function nearest(axis, x) {
+    let best = 0;
+    for (let k = 1; k < axis.length; k++) {
+      if (Math.abs(axis[k] - x) < Math.abs(axis[best] - x)) best = k;
+    }
+    return best;
+  }
+
+  renderMap();
+  mapDiv.on("plotly_click", function (ev) {
+    if (!ev || !ev.points || !ev.points.length) return;
+    const pt = ev.points[0];
+    if (pt.data && pt.data.type !== "heatmap" && pt.data.meta !== undefined && pt.data.name) {
+      if (currentPath !== pt.data.meta) selectPath(pt.data.meta);
+      stop();
+      setWaypoint(pt.pointNumber);
+      return;
+    }
+    stop();
+    show(cellState(currentSheet, nearest(T1, pt.x), nearest(T2, pt.y)));
+  });
+  mapDiv.on("plotly_hover", function (ev) {
+    if (!ev || !ev.points || !ev.points.length) return;
+    const pt = ev.points[0];
+    readout(cellState(currentSheet, nearest(T1, pt.x), nearest(T2, pt.y)), 2);
+  });
+
+  if (D.paths.length) {  // the slider belongs to the first path until another is chosen
+    slider.max = String(D.paths[0].n_waypoints - 1);
+    pathPos.textContent = "waypoint \u2013 / " + D.paths[0].n_waypoints;
+  }
+  if (D.initial.path !== undefined) {
+    selectPath(D.initial.path);
+  } else {
+    show(cellState(D.initial.sheet, D.initial.i, D.initial.j));
+  }
+  window.dexplanExplorer = {
+    data: D, cellState: cellState, pathState: pathState, geometry: geometry,
+    show: show, setWaypoint: setWaypoint, selectPath: selectPath,
+    drawn: function () { return drawn; }
+  };
+  document.body.dataset.ready = "1";
+})();

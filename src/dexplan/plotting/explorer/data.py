@@ -1,0 +1,582 @@
+"""The explorer page's data: the JSON document :func:`explorer_data` builds from the maps,
+the scene and the plans (the page itself is :mod:`dexplan.plotting.explorer`).
+
+Data format
+-----------
+The document is embedded in a ``<script type="application/json" id="dexplan-data">``
+element. Per-cell arrays are base64-encoded little-endian binary (``uint8`` labels,
+``float32`` values, in row-major ``[i, j]`` order: element ``i * n2 + j`` is at
+``(theta1_deg[i], theta2_deg[j])``); the float arrays hold only the cells that have a
+pose (``has_pose``), in that order. Paths are a list of ``{"objective", "label", "sheet",
+"theta_deg", "pose", "normal_forces", "tangential_forces", "mu_max",
+"velocity_margin_deg", "joint_torques", ...}`` with one row per waypoint (``null`` for an
+unbounded mu_max); anything that produces these fields can be drawn.
+
+The hand drawing's fixed view and force scale are computed here with
+:func:`~dexplan.plotting.scene_artist.place_scene`, the placement every figure uses; the
+page draws the hand itself, from the scene's geometry in the document.
+
+Examples
+--------
+>>> from dexplan.model import default_scene
+>>> from dexplan.maps import compute_maps
+>>> scene = default_scene()
+>>> doc = explorer_data(scene, compute_maps(scene, grid=21))
+>>> doc["grid"]["page"], sorted(doc["sheets"])
+([21, 21], ['+', '-'])
+>>> [m["key"] for m in doc["maps"]][:3]
+['label', 'mu_max', 'velocity_margin_deg']
+"""
+
+from __future__ import annotations
+
+import base64
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any, Final
+
+import numpy as np
+from matplotlib import colormaps
+from numpy.typing import NDArray
+
+from dexplan.errors import ConfigurationError
+from dexplan.maps import MapSet, SheetMaps
+from dexplan.mechanics import LABEL_NAMES, SHEETS, VALID, Sheet, check_sheet
+from dexplan.model import PALM, Scene
+from dexplan.planning import Plan
+from dexplan.plotting._common import LABEL_COLOURS, NOT_VALID_COLOUR, nice_step
+from dexplan.plotting.objectives import path_label
+from dexplan.plotting.scene_artist import (
+    COLOURS,
+    Placement,
+    arrow_tails,
+    contact_vertices,
+    place_scene,
+)
+
+__all__ = [
+    "ARROW_CAP_FRACTION",
+    "ARROW_VIEW_PERCENTILE",
+    "BOUNDED_TOP_PERCENTILE",
+    "DATA_VERSION",
+    "FORCE_ARROW_FRACTION",
+    "FORCE_PERCENTILE",
+    "HAND_COLOURS",
+    "PAGE_GRID",
+    "PATH_COLOURS",
+    "PATH_STROKES",
+    "ROBUST_PERCENTILES",
+    "VIEW_PAD",
+    "explorer_data",
+    "page_indices",
+    "path_entry",
+]
+
+Array = NDArray[np.float64]
+
+#: Version of the page's data document (bump when its layout changes).
+DATA_VERSION: Final = 1
+
+#: Default page resolution (points per axis). 201 x 201 cells on both sheets keep the
+#: embedded data at about 3 MB next to plotly.js's 4.8 MB, and are every second point
+#: of the default 401-point map grid.
+PAGE_GRID: Final = 201
+
+#: Colour range of the quantity maps over the valid region, as in the PNG figures:
+#: the 2nd to 98th percentile (forces and torques blow up like 1/det W_n next to the
+#: fold), 0 to the 99th for mu_max and the margin, which are bounded below by 0.
+ROBUST_PERCENTILES: Final = (2.0, 98.0)
+BOUNDED_TOP_PERCENTILE: Final = 99.0
+
+#: The page's force scale: this percentile over the valid cells of the largest contact
+#: force (or the weight, if larger) is drawn FORCE_ARROW_FRACTION of the drawing's size.
+FORCE_PERCENTILE: Final = 90.0
+FORCE_ARROW_FRACTION: Final = 0.25
+#: Force arrows longer than this fraction of the drawing are shortened to it and drawn
+#: dashed (next to the fold the forces grow without bound).
+ARROW_CAP_FRACTION: Final = 0.5
+#: The drawing's fixed view holds the tails of this percentage of the force arrows at
+#: the shown configurations (the plot area clips the rest: the view stays on the hand).
+ARROW_VIEW_PERCENTILE: Final = 98.0
+#: Room around the hand drawing (fraction of its size).
+VIEW_PAD: Final = 0.08
+
+#: Colours of the hand drawing (the scene artist's, as in every figure).
+HAND_COLOURS: Final = COLOURS
+#: Path colours on the maps (black and Okabe-Ito colours), each over a wider stroke.
+PATH_COLOURS: Final = ("#000000", "#56b4e9", "#f0e442", "#cc79a7", "#009e73", "#e69f00")
+#: The stroke under each path colour (white under black, black under the others).
+PATH_STROKES: Final = ("#ffffff", "#000000", "#000000", "#000000", "#000000", "#000000")
+
+#: Samples of the matplotlib colour maps passed to plotly (enough for a smooth ramp).
+_COLOUR_STOPS: Final = 11
+
+
+def page_indices(n: int, m: int) -> NDArray[np.int64]:
+    """Indices of at most ``m`` points of an ``n``-point axis, evenly spread, both ends kept.
+
+    Examples
+    --------
+    >>> page_indices(401, 201)[:3].tolist(), int(page_indices(401, 201)[-1])
+    ([0, 2, 4], 400)
+    >>> page_indices(11, 201).size
+    11
+    """
+    if m < 2:
+        raise ConfigurationError(f"page grid must be at least 2 points per axis, got {m!r}")
+    if n <= m:
+        return np.arange(n, dtype=np.int64)
+    return np.unique(np.round(np.linspace(0.0, n - 1.0, m)).astype(np.int64))
+
+
+def _b64(a: NDArray[Any], dtype: str) -> str:
+    return base64.b64encode(np.ascontiguousarray(a, dtype=dtype).tobytes()).decode("ascii")
+
+
+def _num(x: Any) -> float | None:
+    f = float(x)
+    return f if math.isfinite(f) else None
+
+
+def _nums(a: Any) -> Any:
+    arr = np.asarray(a, dtype=np.float64)
+    if arr.ndim == 0:
+        return _num(arr)
+    return [_nums(v) for v in arr]
+
+
+def _colourscale(name: str) -> list[list[Any]]:
+    cmap = colormaps[name]
+    out = []
+    for t in np.linspace(0.0, 1.0, _COLOUR_STOPS):
+        r, g, b, _ = cmap(float(t))
+        out.append([float(t), f"rgb({round(255 * r)},{round(255 * g)},{round(255 * b)})"])
+    return out
+
+
+def _label_colourscale() -> list[list[Any]]:
+    """A stepped scale for z = label in [0.5, 4.5]: one flat band per label."""
+    out: list[list[Any]] = []
+    for code in range(1, 5):
+        c = LABEL_COLOURS[code]
+        out.append([(code - 1) / 4.0, c])
+        out.append([code / 4.0, c])
+    return out
+
+
+def _map_specs(maps: MapSet) -> list[dict[str, Any]]:
+    """The page's map selector: key, title, the field and column it reads, unit."""
+    specs: list[dict[str, Any]] = [
+        {"key": "label", "title": "labels (paper fig. 2)", "short": "label", "unit": ""},
+        {
+            "key": "mu_max",
+            "title": "friction bound mu_max (fig. 4)",
+            "short": "mu_max",
+            "field": "mu_max",
+            "index": None,
+            "unit": "",
+            "zero_floor": True,
+            "signed": False,
+        },
+        {
+            "key": "velocity_margin_deg",
+            "title": "velocity margin (fig. 6)",
+            "short": "margin",
+            "field": "velocity_margin_deg",
+            "index": None,
+            "unit": "deg",
+            "zero_floor": True,
+            "signed": False,
+        },
+    ]
+    for i in range(len(maps.contact_links)):
+        specs.append(
+            {
+                "key": f"normal_force_{i + 1}",
+                "title": f"normal force c_n,{i + 1}: {maps.contact_label(i)} (fig. 7)",
+                "short": f"c_n,{i + 1}",
+                "field": "normal_forces",
+                "index": i,
+                "unit": "N",
+                "zero_floor": False,
+                "signed": True,
+            }
+        )
+    for j, name in enumerate(maps.finger_names):
+        specs.append(
+            {
+                "key": f"joint_torque_{j + 1}",
+                "title": f"joint torque tau_{j + 1}: {name} (fig. 8)",
+                "short": f"tau_{j + 1}",
+                "field": "joint_torques",
+                "index": j,
+                "unit": "N m",
+                "zero_floor": False,
+                "signed": True,
+            }
+        )
+    return specs
+
+
+def _colour_range(vals: Array, *, signed: bool, zero_floor: bool) -> dict[str, Any]:
+    if vals.size == 0:
+        lo, hi = 0.0, 1.0
+    elif zero_floor:
+        lo, hi = 0.0, float(np.percentile(vals, BOUNDED_TOP_PERCENTILE))
+    else:
+        lo, hi = (float(p) for p in np.percentile(vals, ROBUST_PERCENTILES))
+    diverging = bool(signed and lo < 0.0 < hi)
+    if diverging:
+        a = max(-lo, hi)
+        lo, hi = -a, a
+    if not hi > lo:
+        pad = abs(hi) * 0.05 or 1.0
+        lo, hi = lo - pad, hi + pad
+    return {"zmin": lo, "zmax": hi, "colourscale": "diverging" if diverging else "sequential"}
+
+
+def _sub(sm: SheetMaps, ii: NDArray[np.int64], jj: NDArray[np.int64]) -> dict[str, NDArray[Any]]:
+    sel = np.ix_(ii, jj)
+    return {
+        "label": sm.label[sel],
+        "pose": sm.pose[sel],
+        "mu_max": sm.mu_max[sel],
+        "velocity_margin_deg": sm.velocity_margin_deg[sel],
+        "normal_forces": sm.normal_forces[sel],
+        "tangential_forces": sm.tangential_forces[sel],
+        "joint_torques": sm.joint_torques[sel],
+    }
+
+
+def path_entry(path: Plan, *, label: str | None = None) -> dict[str, Any]:
+    """A planned path in the page's format (JSON-ready; an unbounded mu_max is None).
+
+    ``label`` names the path in the page's legend (default: its objective and the
+    measure it optimises).
+    """
+    if label is None:
+        label = path_label(path)
+    summary = path.summary_dict()
+    return {
+        "objective": path.objective,
+        "label": label,
+        "sheet": str(path.sheet),
+        "mu": float(path.mu),
+        "direction_mode": path.direction_mode,
+        "n_waypoints": int(path.n_waypoints),
+        "theta_deg": _nums(path.theta_deg),
+        "pose": _nums(path.pose),
+        "normal_forces": _nums(path.normal_forces),
+        "tangential_forces": _nums(path.tangential_forces),
+        "mu_max": _nums(path.mu_max),
+        "velocity_margin_deg": _nums(path.velocity_margin_deg),
+        "joint_torques": _nums(path.joint_torques),
+        "summary": {k: (None if v is None else float(v)) for k, v in summary.items()},
+    }
+
+
+def _check_consistent(scene: Scene, maps: MapSet) -> None:
+    links = tuple(c.link for c in scene.contacts)
+    fingers = tuple(f.name for f in scene.fingers)
+    if maps.contact_links != links or maps.finger_names != fingers:
+        raise ConfigurationError(
+            f"maps of scene {maps.scene_name!r} (contacts on {', '.join(maps.contact_links)}) "
+            f"do not belong to scene {scene.name!r} (contacts on {', '.join(links)})"
+        )
+
+
+def _scene_geometry(scene: Scene) -> dict[str, Any]:
+    """The scene as the page draws it: palm, fingers, object offsets, contacts, weight."""
+    palm = scene.palm
+    vertices = contact_vertices(scene)
+    if any(v is None for v in vertices):
+        raise ConfigurationError(
+            "the explorer page draws contacts at object vertices only, but scene "
+            f"{scene.name!r} has another kind of contact"
+        )
+    return {
+        "palm": {
+            "start": _nums(palm.start),
+            "end": _nums(palm.end),
+            "side": palm.side_sign,
+            "name": palm.name,
+        },
+        "fingers": [
+            {
+                "name": f.name,
+                "joint": _nums(f.joint),
+                "length": float(f.length),
+                "side": f.side_sign,
+            }
+            for f in scene.fingers
+        ],
+        "object_offsets": _nums(scene.object.offsets),
+        "contacts": [
+            {
+                "vertex": v,
+                "link": c.link,
+                "finger": -1 if c.link == PALM else scene.finger_index(c.link),
+                "name": c.describe(),
+            }
+            for c, v in zip(scene.contacts, vertices, strict=True)
+        ],
+        "weight": _nums(scene.object.mass * scene.gravity.vector),
+    }
+
+
+def _configurations(
+    scene: Scene, cells: list[tuple[Array, Array, Array, Array]], paths: Sequence[Plan]
+) -> Placement:
+    """The placement of the shown cells and of the paths' waypoints, from their
+    (theta_deg, pose with phi in degrees, c_n, c_t)."""
+    parts = list(cells) + [
+        (
+            np.asarray(p.theta_deg, dtype=np.float64),
+            np.asarray(p.pose, dtype=np.float64),
+            np.asarray(p.normal_forces, dtype=np.float64),
+            np.asarray(p.tangential_forces, dtype=np.float64),
+        )
+        for p in paths
+    ]
+    nc, nj = scene.n_contacts, scene.n_joints
+    if parts:
+        th, pose, cn, ct = (np.concatenate([q[k] for q in parts]) for k in range(4))
+    else:
+        th, pose, cn, ct = np.zeros((0, nj)), np.zeros((0, 3)), np.zeros((0, nc)), np.zeros((0, nc))
+    q = np.concatenate([pose[:, :2], np.radians(pose[:, 2:3])], axis=-1)
+    return place_scene(scene, np.radians(th), q, cn, ct)
+
+
+def _view(
+    scene: Scene, shown: Placement, window: tuple[Array, Array]
+) -> tuple[list[float], list[float], float, float]:
+    """Fixed x and y ranges of the hand drawing, its size and the force scale (N per
+    length unit).
+
+    The ranges cover the hand and the object at every shown configuration (the valid
+    cells, or every cell with a pose if none is valid, and the paths' waypoints) and
+    nearly all of their force arrows (:data:`ARROW_VIEW_PERCENTILE`), so that the
+    drawing does not jump when the configuration changes.
+    """
+    n = shown.theta.shape[0]
+    palm = scene.palm
+    pts = [palm.start[None], palm.end[None], np.array([f.joint for f in scene.fingers])]
+    if n:
+        pts.append(shown.tips.reshape(-1, 2))
+        pts.append(shown.vertices.reshape(-1, 2))
+    else:  # nothing drawable: the fingers at the window's corners
+        t1, t2 = window
+        corners = np.array([[a, b] for a in (t1[0], t1[-1]) for b in (t2[0], t2[-1])])
+        pts.append(place_scene(scene, np.radians(corners)).tips.reshape(-1, 2))
+    allp = np.concatenate(pts)
+    allp = allp[np.all(np.isfinite(allp), axis=1)]
+    size = float(np.ptp(allp, axis=0).max()) or 1.0
+
+    weight = float(np.hypot(*shown.weight))
+    mags = np.hypot(shown.forces[..., 0], shown.forces[..., 1]).max(axis=-1)
+    mags = mags[np.isfinite(mags)]
+    typical = max(weight, float(np.percentile(mags, FORCE_PERCENTILE)) if mags.size else 0.0)
+    force_per_unit = nice_step(typical / (FORCE_ARROW_FRACTION * size)) if typical > 0 else 1.0
+
+    lo, hi = allp.min(axis=0), allp.max(axis=0)
+    if n:
+        # arrow tails, as the page draws them: ending at the contact, shortened to the cap
+        tails, weight_tails = arrow_tails(shown, force_per_unit, ARROW_CAP_FRACTION * size)
+        ends = np.concatenate([tails, weight_tails[:, None, :]], axis=1).reshape(-1, 2)
+        ends = ends[np.all(np.isfinite(ends), axis=1)]
+        if ends.size:
+            lo = np.minimum(lo, np.percentile(ends, 100.0 - ARROW_VIEW_PERCENTILE, axis=0))
+            hi = np.maximum(hi, np.percentile(ends, ARROW_VIEW_PERCENTILE, axis=0))
+    pad = VIEW_PAD * float((hi - lo).max())
+    xr = [float(lo[0] - pad), float(hi[0] + pad)]
+    yr = [float(lo[1] - pad), float(hi[1] + pad)]
+    return xr, yr, size, force_per_unit
+
+
+_FIELDS: Final = (
+    "pose",
+    "mu_max",
+    "velocity_margin_deg",
+    "normal_forces",
+    "tangential_forces",
+    "joint_torques",
+)
+
+
+@dataclass(frozen=True)
+class _SheetPart:
+    """One sheet's part of the document, and what it adds to the drawing's view."""
+
+    doc: dict[str, Any]
+    n_valid: int
+    shown: tuple[Array, Array, Array, Array]
+
+
+def _sheet_part(
+    maps: MapSet,
+    sheet: Sheet,
+    ii: NDArray[np.int64],
+    jj: NDArray[np.int64],
+    specs: list[dict[str, Any]],
+) -> _SheetPart:
+    """The page-grid cells of one sheet: labels, the values of the cells with a pose, the
+    colour ranges over the valid cells, and (theta, pose, c_n, c_t) of the shown cells."""
+    sub = _sub(maps.sheets[sheet], ii, jj)
+    label = sub["label"].reshape(-1)
+    has_pose = np.all(np.isfinite(sub["pose"]), axis=-1).reshape(-1)
+    valid = (label == VALID).reshape(-1)
+    values: dict[str, str | None] = {}
+    flat: dict[str, NDArray[Any]] = {}
+    for name in _FIELDS:
+        arr = sub[name].reshape(ii.size * jj.size, -1)
+        flat[name] = arr
+        if name == "tangential_forces" and maps.mu == 0.0:
+            values[name] = None  # identically zero without friction
+        else:
+            values[name] = _b64(arr[has_pose], "<f4")
+    ranges: dict[str, Any] = {}
+    for s in specs[1:]:
+        col = flat[s["field"]][:, 0 if s["index"] is None else s["index"]]
+        vals = col[valid & np.isfinite(col)]
+        ranges[s["key"]] = _colour_range(vals, signed=s["signed"], zero_floor=s["zero_floor"])
+    t1, t2 = maps.theta1_deg[ii], maps.theta2_deg[jj]
+    theta_grid = np.stack(np.meshgrid(t1, t2, indexing="ij"), axis=-1).reshape(-1, 2)
+    shown = valid if valid.any() else has_pose
+    n_valid = int(valid.sum())
+    doc = {
+        "label": _b64(label, "u1"),
+        "has_pose": _b64(has_pose, "u1"),
+        "n_pose": int(has_pose.sum()),
+        "n_valid": n_valid,
+        "values": values,
+        "ranges": ranges,
+    }
+    cells = (
+        theta_grid[shown],
+        flat["pose"][shown],
+        flat["normal_forces"][shown],
+        np.nan_to_num(flat["tangential_forces"][shown]),
+    )
+    return _SheetPart(doc, n_valid, cells)
+
+
+def _initial(
+    maps: MapSet,
+    sheet: Sheet,
+    paths: Sequence[Plan],
+    ii: NDArray[np.int64],
+    jj: NDArray[np.int64],
+) -> dict[str, Any]:
+    """The configuration drawn first: the first path's start (if on the shown sheet), else
+    the valid cell of the shown sheet nearest the centroid of its valid cells (grid
+    index), else the cell with a pose nearest theirs, else the middle cell."""
+    if paths and paths[0].sheet == sheet:
+        return {"path": 0, "waypoint": 0}
+    sm = maps.sheets[sheet]
+    cand = np.argwhere(sm.label[np.ix_(ii, jj)] == VALID)
+    if cand.size == 0:
+        cand = np.argwhere(np.all(np.isfinite(sm.pose[np.ix_(ii, jj)]), -1))
+    if cand.size == 0:
+        ci, cj = ii.size // 2, jj.size // 2
+    else:
+        centre = cand.mean(axis=0)
+        ci, cj = (int(v) for v in cand[np.argmin(((cand - centre) ** 2).sum(axis=1))])
+    return {"sheet": str(sheet), "i": ci, "j": cj}
+
+
+def _grid(maps: MapSet, ii: NDArray[np.int64], jj: NDArray[np.int64]) -> dict[str, Any]:
+    n1, n2 = maps.shape
+    return {
+        "map": [int(n1), int(n2)],
+        "page": [int(ii.size), int(jj.size)],
+        "stride": [
+            int(np.max(np.diff(ii))) if ii.size > 1 else 1,
+            int(np.max(np.diff(jj))) if jj.size > 1 else 1,
+        ],
+        "theta1_deg": _nums(maps.theta1_deg[ii]),
+        "theta2_deg": _nums(maps.theta2_deg[jj]),
+    }
+
+
+def explorer_data(
+    scene: Scene,
+    maps: MapSet,
+    paths: Sequence[Plan] = (),
+    *,
+    page_grid: int = PAGE_GRID,
+    sheet: str | None = None,
+    map_key: str = "label",
+) -> dict[str, Any]:
+    """The JSON document the explorer page reads (see the module docstring for its format).
+
+    Parameters
+    ----------
+    scene : Scene
+        The scene of ``maps``.
+    maps : MapSet
+        Maps of every quantity on both sheets.
+    paths : sequence of Plan
+        Planned paths to draw (any sheets).
+    page_grid : int
+        Page resolution: at most this many points per axis (every k-th map point).
+    sheet : {"+", "-"}, optional
+        Sheet shown first (default: the first path's, else the one with more valid cells).
+    map_key : str
+        Map shown first (a ``key`` of the document's ``"maps"``; default the labels).
+
+    Returns
+    -------
+    dict
+        JSON-ready (no NaN or infinity).
+
+    Raises
+    ------
+    ConfigurationError
+        If the maps are not of this scene, ``page_grid`` < 2, or ``sheet``/``map_key``
+        is unknown.
+    """
+    _check_consistent(scene, maps)
+    n1, n2 = maps.shape
+    ii, jj = page_indices(n1, int(page_grid)), page_indices(n2, int(page_grid))
+    specs = _map_specs(maps)
+    if map_key not in [s["key"] for s in specs]:
+        raise ConfigurationError(
+            f"map must be one of {', '.join(s['key'] for s in specs)}, got {map_key!r}"
+        )
+    parts = {sh: _sheet_part(maps, sh, ii, jj, specs) for sh in SHEETS}
+    if sheet is None:
+        sheet = paths[0].sheet if paths else max(SHEETS, key=lambda s: parts[s].n_valid)
+    sh0 = check_sheet(sheet)
+    shown = _configurations(scene, [part.shown for part in parts.values()], paths)
+    xr, yr, size, force_per_unit = _view(scene, shown, (maps.theta1_deg[ii], maps.theta2_deg[jj]))
+    return {
+        "version": DATA_VERSION,
+        "scene": scene.name,
+        "mu": float(maps.mu),
+        "joint_velocity": _nums(maps.joint_velocity),
+        "grid": _grid(maps, ii, jj),
+        "label_names": {str(k): v for k, v in LABEL_NAMES.items()},
+        "label_colours": {str(k): v for k, v in LABEL_COLOURS.items()},
+        "label_colourscale": _label_colourscale(),
+        "colourscales": {
+            "sequential": _colourscale("viridis"),
+            "diverging": _colourscale("RdBu_r"),
+        },
+        "not_valid_colour": NOT_VALID_COLOUR,
+        "maps": [{k: v for k, v in s.items() if k not in ("zero_floor", "signed")} for s in specs],
+        "initial_map": map_key,
+        "initial_sheet": str(sh0),
+        "initial": _initial(maps, sh0, paths, ii, jj),
+        "sheets": {str(sh): part.doc for sh, part in parts.items()},
+        "geometry": _scene_geometry(scene),
+        "view": {"x": xr, "y": yr, "size": size},
+        "force_scale": {
+            "force_per_unit": force_per_unit,
+            "arrow_cap": ARROW_CAP_FRACTION * size,
+        },
+        "colours": dict(HAND_COLOURS),
+        "path_colours": list(PATH_COLOURS),
+        "path_strokes": list(PATH_STROKES),
+        "paths": [path_entry(p) for p in paths],
+    }
