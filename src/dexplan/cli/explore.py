@@ -18,9 +18,8 @@ from dexplan.cli._common import (
 )
 from dexplan.errors import ConfigurationError
 from dexplan.maps import MapSet
-from dexplan.planning import OBJECTIVES
-from dexplan.planning import Plan
 from dexplan.model import Scene
+from dexplan.planning import OBJECTIVES, Plan
 
 __all__ = [
     "ANIMATE_DEFAULTS",
@@ -68,7 +67,7 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
     e.add_argument(
         "--objective",
         nargs="+",
-        choices=OBJECTIVES,
+        choices=tuple(OBJECTIVES),
         default=None,
         metavar="O",
         help=f"objectives planned for each --plan ({', '.join(OBJECTIVES)}; "
@@ -113,7 +112,10 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
     add_scene_argument(a)
     add_start_goal_arguments(a)
     a.add_argument(
-        "--objective", choices=OBJECTIVES, default="length", help="what to optimise (length)"
+        "--objective",
+        choices=tuple(OBJECTIVES),
+        default="length",
+        help=f"what to optimise ({', '.join(OBJECTIVES)}; default length)",
     )
     a.add_argument("--grid", type=int, default=None, help="map points per axis (default: scene's)")
     a.add_argument(

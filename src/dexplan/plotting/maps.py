@@ -20,8 +20,8 @@ from matplotlib.patches import Patch
 from numpy.typing import NDArray
 
 from dexplan.errors import ConfigurationError
-from dexplan.mechanics import SHEETS, check_sheet
 from dexplan.maps import MapSet, SheetMaps, region_summary
+from dexplan.mechanics import SHEETS, check_sheet
 from dexplan.plotting._common import (
     FONT_LABEL,
     FONT_LEGEND,
