@@ -47,8 +47,8 @@ from numpy.typing import NDArray
 from dexplan._io import write_text_atomic
 from dexplan.maps import BACKENDS, compute_maps
 from dexplan.mechanics import VALID, analyse, grasp_labels
-from dexplan.planning import path_measures, plan_path
 from dexplan.model import Scene, default_scene
+from dexplan.planning import path_measures, plan_path
 
 START = (105.0, 75.0)
 GOAL = (130.0, 110.0)

@@ -12,8 +12,8 @@ import pytest
 from dexplan.cli import main
 from dexplan.cli.plan import run_plan_demo
 from dexplan.maps import compute_maps
-from dexplan.planning import plan_path
 from dexplan.model import Scene
+from dexplan.planning import plan_path
 
 START = ["--start", "105", "75", "--goal", "130", "110"]
 

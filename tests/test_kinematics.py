@@ -13,15 +13,17 @@ from hypothesis import strategies as st
 from scipy.optimize import fsolve
 
 from dexplan.mechanics import (
+    DET_TOL,
     SHEETS,
     c_functions,
     contact_frames,
     contact_points,
+    normal_wrench_matrix,
     object_pose,
     sheet_geometry,
+    tangential_wrench_matrix,
     wrap_angle,
 )
-from dexplan.mechanics import DET_TOL, normal_wrench_matrix, tangential_wrench_matrix
 from dexplan.model import Scene
 from strategies import link_frame, pose_residuals, ref_geometry, rot, scenes, torus_grid
 

@@ -15,25 +15,29 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from dexplan.errors import ConfigurationError, DexplanError
-from dexplan.mechanics import SHEETS, c_functions, contact_frames, sheet_geometry, wrap_angle
 from dexplan.mechanics import (
     DEFAULT_TOLERANCES,
     INFEASIBLE,
+    SHEETS,
     SINGULAR,
     UNSTABLE,
     VALID,
     GraspAnalysis,
     Tolerances,
     analyse,
+    c_functions,
     contact_forces,
+    contact_frames,
     external_wrench,
     frictionless_normal_forces,
     grasp_labels,
     joint_torques,
     mu_max,
+    sheet_geometry,
     sliding_velocities,
     sliding_velocity_matrix,
     velocity_margin_deg,
+    wrap_angle,
 )
 from dexplan.model import Gravity, Scene
 from strategies import (

@@ -23,9 +23,9 @@ from pathlib import Path
 
 from dexplan._io import atomic_path
 from dexplan.maps import compute_maps
+from dexplan.model import default_scene
 from dexplan.planning import plan_paths
 from dexplan.plotting.explorer import write_explorer
-from dexplan.model import default_scene
 
 CHROMIUM = os.environ.get("DEXPLAN_CHROMIUM", "/usr/bin/chromium")
 ARGS = [

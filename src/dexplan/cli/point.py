@@ -76,7 +76,7 @@ def point_document(
     theta = np.radians(np.asarray(theta_deg, dtype=np.float64))
     vel = scene.window.nominal_joint_velocity if joint_velocity is None else joint_velocity
     sheets = {s: analyse(scene, theta, sheet=s, mu=mu, joint_velocity=vel) for s in SHEETS}
-    unit = sheets["+"].joint_velocity
+    unit = sheets[SHEETS[0]].joint_velocity
     return {
         "scene": scene.name,
         "theta_deg": [float(t) for t in theta_deg],
@@ -84,7 +84,7 @@ def point_document(
         "joint_velocity": [float(v) for v in vel],
         "joint_velocity_unit": unit.tolist(),
         "fingers": [f.name for f in scene.fingers],
-        "contacts": [{"vertex": c.vertex + 1, "link": c.link} for c in scene.contacts],
+        "contacts": [c.to_table() for c in scene.contacts],
         "sheets": {s: _sheet_document(r) for s, r in sheets.items()},
     }
 
