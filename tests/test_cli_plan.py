@@ -197,3 +197,26 @@ def test_path_figures_name_the_paths_and_tabulate_their_measures(scene: Scene) -
     object.__setattr__(other, "sheet", "-")
     with pytest.raises(ConfigurationError, match="one sheet"):
         pplot.plot_path_comparison(maps, [paths["mu"], other])
+
+
+def test_plan_objective_grip_reports_the_smallest_normal_force(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path, scene: Scene
+) -> None:
+    """The registry's grip objective on the command line: a choice of --objective and of
+    --compare, optimised and reported as min_normal_force (every compared plan has it too)."""
+    argv = ["plan", "--start", "120", "90", "--goal", "105", "75", "--grid", "101"]
+    code, stdout, err = run(
+        capsys, *argv, "--objective", "grip", "--compare", "length", "--mu", "0.1",
+        "--out", str(tmp_path / "g"), "--json", "--no-figures", "--quiet",
+    )  # fmt: skip
+    assert code == 0 and err == ""
+    doc = json.loads(stdout)
+    assert doc["objective"] == "grip"
+    assert doc["objective_value"] == doc["min_normal_force"] > 0
+    other = doc["compared"][0]
+    assert other["objective"] == "length" and other["min_normal_force"] < doc["min_normal_force"]
+    ref = plan_path(
+        scene, compute_maps(scene, grid=101), start_deg=(120, 90), goal_deg=(105, 75),
+        objective="grip", mu=0.1,
+    )  # fmt: skip
+    assert doc["min_normal_force"] == pytest.approx(ref.min_normal_force, rel=1e-12)

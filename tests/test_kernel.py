@@ -165,6 +165,20 @@ def test_kernel_matches_numpy(any_scene: Scene, kwargs: dict[str, Any]) -> None:
         assert (labels == 4).any()
 
 
+@pytest.mark.parametrize("mu", [(0.2, 0.4, 0.1), (0.0, 0.5, 0.5), (0.3, 0.0, 0.0)])
+def test_kernel_matches_numpy_with_per_contact_friction(any_scene: Scene, mu: Any) -> None:
+    """Friction coefficients per contact: the same ratios, scale and mu_max in both."""
+    got, ref = _both(any_scene, grid=(33, 41), mu=mu, joint_velocity=(1.0, -0.2))
+    assert_maps_match(got, ref)
+    np.testing.assert_array_equal(got.friction, mu)
+    # the ratio matters: equal friction at the same scale gives other forces
+    equal = compute_maps(any_scene, grid=(33, 41), mu=max(mu), joint_velocity=(1.0, -0.2))
+    valid = ref.sheets["+"].valid
+    if valid.any() and min(mu) < max(mu):
+        a, b = ref.sheets["+"].tangential_forces[valid], equal.sheets["+"].tangential_forces[valid]
+        assert not np.allclose(a, b, equal_nan=True)
+
+
 def test_kernel_matches_numpy_with_other_tolerances(scene: Scene) -> None:
     tol = Tolerances(geometry=1e-3, det=1e-2, rolling=1e-3)
     got, ref = _both(scene, grid=50, mu=0.2, tol=tol)

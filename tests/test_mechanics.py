@@ -634,6 +634,38 @@ def test_mu_max_against_direct_solves_and_polynomial_roots(any_scene, valid_poin
     assert checked >= 3 and finite >= 1
 
 
+@pytest.mark.parametrize(
+    "mu", [(0.2, 0.4, 0.1), (0.5, 0.0, 0.25), (0.3, 0.0, 0.0), (0.0, 0.0, 0.7)]
+)
+def test_mu_max_with_per_contact_friction(any_scene, valid_points, mu) -> None:
+    """Per-contact friction mu = s r: mu_max is the largest scale s of the ratio r that
+    keeps every contact sliding (direct solves and polynomial roots with diag(sign r));
+    forces at mu are the direct solve's, friction forces -mu_i sign(xi_i) c_n,i. Zero
+    entries of r make beta a quadratic or a line in s: still exact."""
+    mu = np.asarray(mu)
+    ratio = mu / mu.max()
+    gext = ref_external_wrench(any_scene)
+    checked = 0
+    for sheet, pts in valid_points.items():
+        for th in pts:
+            r = analyse(any_scene, th, sheet=sheet, mu=mu)
+            geo = ref_geometry(any_scene, th, r.pose)
+            sr = np.sign(r.xi) * ratio
+            ref = ref_mu_max(geo, sr, gext)
+            mm = float(r.mu_max)
+            if math.isinf(ref):
+                assert math.isinf(mm) or mm > 1e8, (sheet, th, mm)
+            else:
+                assert mm == pytest.approx(ref, rel=1e-9), (sheet, th)
+            cn = ref_normal_forces(geo, sr, gext, float(mu.max()))
+            np.testing.assert_allclose(r.normal_forces, cn, rtol=1e-9, atol=1e-12)
+            np.testing.assert_allclose(
+                r.tangential_forces, -mu * np.sign(r.xi) * cn, rtol=1e-9, atol=1e-12
+            )
+            checked += 1
+    assert checked >= 3
+
+
 def test_mu_max_zero_where_a_contact_rolls(any_scene, valid_points) -> None:
     done = 0
     for sheet, pts in valid_points.items():

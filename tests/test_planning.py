@@ -893,3 +893,46 @@ def test_reachability_on_every_edge_equals_the_masked_subgraph() -> None:
         )
         for goal in range(1, n):
             assert adj.reaches(mask, 0, goal) == (goal in set(sub.tolist()))
+
+
+# ----------------------------------------------------------------------------
+# grip: an objective added only through the registry
+# ----------------------------------------------------------------------------
+
+
+def test_grip_maximises_the_smallest_normal_force_along_the_path(
+    scene: Scene, maps101: MapSet
+) -> None:
+    """``grip`` keeps every contact as far from opening as possible: its plan's smallest
+    normal force (each waypoint for its own directions of motion) is at least every other
+    objective's, it is densely valid, every plan reports ``min_normal_force``, and the
+    value is what an independent evaluation of the waypoints gives."""
+    mu = 0.1
+    start, goal = (120.0, 90.0), START  # moving back: the other objectives' paths open contacts
+    paths = plan_paths(
+        scene, maps101, start_deg=start, goal_deg=goal, objectives=OBJECTIVES, mu=mu,
+        smooth=False,
+    )  # fmt: skip
+    grip = paths["grip"]
+    assert grip.objective_value == grip.min_normal_force
+    for o, p in paths.items():
+        assert "min_normal_force" in p.to_dict(), o
+        assert p.min_normal_force <= grip.min_normal_force + 1e-12, o
+    assert grip.min_normal_force > 0 > paths["length"].min_normal_force  # it really differs
+    assert grip.min_normal_force > paths["mu"].min_normal_force
+    # the waypoint values, recomputed one waypoint and one direction at a time
+    th = grip.theta_deg
+    steps = np.diff(th, axis=0)
+    for k in range(grip.n_waypoints):
+        dirs = [steps[max(k - 1, 0)], steps[min(k, grip.n_waypoints - 2)]]
+        low = min(
+            float(analyse(scene, np.radians(th[k]), sheet="+", mu=mu, joint_velocity=d)
+                  .normal_forces.min())
+            for d in dirs
+        )  # fmt: skip
+        assert grip.values["min_normal_force"][k] == pytest.approx(low, rel=1e-12)
+    smooth = plan_path(scene, maps101, start_deg=start, goal_deg=goal, objective="grip", mu=mu)
+    assert smooth.min_normal_force >= grip.min_normal_force - 1e-12  # refinement never loses
+    t = np.linspace(0.0, 1.0, 41)[:, None, None]
+    dense = (smooth.theta_deg[:-1] + t * np.diff(smooth.theta_deg, axis=0)).reshape(-1, 2)
+    assert np.all(grasp_labels(scene, np.radians(dense), sheet="+") == VALID)

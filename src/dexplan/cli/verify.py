@@ -11,6 +11,7 @@ import argparse
 import json
 import math
 import sys
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Final
 
@@ -334,11 +335,8 @@ def _bracket_table(b: MuBracket) -> list[str]:
 # ----------------------------------------------------------------------------
 
 
-def run_verify(args: argparse.Namespace) -> int:
-    """Run ``dexplan verify``."""
-    from dexplan import sim
-
-    scene = scene_from_args(args)
+def _check_args(args: argparse.Namespace) -> bool:
+    """Refuse inconsistent options (one line each); returns whether a plan is replayed."""
     if args.theta is None and args.plan is None and args.start is None:
         raise ConfigurationError("give --theta T1 T2, --plan FILE.json or --start/--goal")
     if (args.start is None) != (args.goal is None):
@@ -357,9 +355,104 @@ def run_verify(args: argparse.Namespace) -> int:
         raise ConfigurationError(f"--speed must be a positive number of deg/s, got {args.speed!r}")
     if not (math.isfinite(args.degrees) and args.degrees > 0):
         raise ConfigurationError(f"--degrees must be positive, got {args.degrees!r}")
-    sim.require_mujoco()  # the clear "pip install 'dexplan[sim]'" message, before any work
+    return replaying
+
+
+def _point_experiments(
+    args: argparse.Namespace, scene: Scene, note: Callable[[str], None]
+) -> tuple[Settle, list[Motion], MuBracket | None]:
+    """Settle at --theta, slide at each --mu, and with --bracket bracket mu_max."""
+    from dexplan import sim
+
+    theta_deg = (args.theta[0], args.theta[1])
+    sheet = _pick_sheet(scene, theta_deg, args.sheet)
+    theta = np.radians(np.asarray(theta_deg, dtype=np.float64))
     speed = math.radians(args.speed)
     lead = 0.0 if args.from_rest else math.radians(sim.RAMP_DEG)
+    settle = sim.settle(scene, theta, sheet=sheet)
+    slides: list[Motion] = []
+    for mu in args.mu:
+        note(f"sliding at mu = {mu:g} for {args.degrees:g} deg at {args.speed:.3g} deg/s ...")
+        slides.append(
+            sim.slide(
+                scene,
+                theta,
+                sheet=sheet,
+                mu=mu,
+                joint_velocity=args.velocity,
+                distance=math.radians(args.degrees),
+                speed=speed,
+                lead=lead,
+            )
+        )
+    bracket = None
+    if args.bracket:
+        note("bracketing mu_max ...")
+        bracket = sim.bracket_mu_max(
+            scene, theta, sheet=sheet, joint_velocity=args.velocity, tol=args.tol
+        )
+    return settle, slides, bracket
+
+
+def _replays(args: argparse.Namespace, scene: Scene, note: Callable[[str], None]) -> list[Motion]:
+    """Replay the plan of --plan (or planned from --start to --goal) at each --mu."""
+    from dexplan import sim
+
+    if args.plan is not None:
+        waypoints, plan_sheet = _load_plan(args.plan, scene)
+        path: Any = waypoints
+    else:
+        from dexplan.planning import plan_path
+
+        note("planning ...")
+        path = plan_path(
+            scene,
+            start_deg=args.start,
+            goal_deg=args.goal,
+            objective=args.objective,
+            sheet=args.sheet,
+            grid=args.grid,
+        )
+        plan_sheet = path.sheet
+    speed = math.radians(args.speed)
+    lead = 0.0 if args.from_rest else math.radians(sim.RAMP_DEG)
+    out = []
+    for mu in args.mu:
+        note(f"replaying the plan at mu = {mu:g}, {args.speed:.3g} deg/s ...")
+        out.append(sim.replay_path(scene, path, mu=mu, sheet=plan_sheet, speed=speed, lead=lead))
+    return out
+
+
+def _report(
+    scene: Scene,
+    doc: dict[str, Any],
+    settle: Settle | None,
+    slides: Sequence[Motion],
+    bracket: MuBracket | None,
+    replays: Sequence[Motion],
+) -> str:
+    """The printed report: a table per experiment and the verdict."""
+    labels = [c.describe() for c in scene.contacts]
+    lines = [f"scene {scene.name!r}: MuJoCo check of dexplan's predictions"]
+    if settle is not None:
+        lines += ["", *_settle_table(settle, labels)]
+    for m in slides:
+        lines += ["", *_motion_table(m, f"slide at mu = {m.mu:g}")]
+    if bracket is not None:
+        lines += ["", *_bracket_table(bracket)]
+    for m in replays:
+        lines += ["", *_motion_table(m, f"plan replay at mu = {m.mu:g}")]
+    lines += ["", "all checks agree" if doc["agrees"] else "some checks DISAGREE"]
+    return "\n".join(lines)
+
+
+def run_verify(args: argparse.Namespace) -> int:
+    """Run ``dexplan verify``."""
+    from dexplan import sim
+
+    scene = scene_from_args(args)
+    replaying = _check_args(args)
+    sim.require_mujoco()  # the clear "pip install 'dexplan[sim]'" message, before any work
     quiet = args.quiet or args.json
 
     def note(text: str) -> None:
@@ -369,71 +462,16 @@ def run_verify(args: argparse.Namespace) -> int:
     settle: Settle | None = None
     bracket: MuBracket | None = None
     slides: list[Motion] = []
-    replays: list[Motion] = []
     if args.theta is not None:
-        theta_deg = (args.theta[0], args.theta[1])
-        sheet = _pick_sheet(scene, theta_deg, args.sheet)
-        theta = np.radians(np.asarray(theta_deg, dtype=np.float64))
-        settle = sim.settle(scene, theta, sheet=sheet)
-        for mu in args.mu:
-            note(f"sliding at mu = {mu:g} for {args.degrees:g} deg at {args.speed:.3g} deg/s ...")
-            slides.append(
-                sim.slide(
-                    scene,
-                    theta,
-                    sheet=sheet,
-                    mu=mu,
-                    joint_velocity=args.velocity,
-                    distance=math.radians(args.degrees),
-                    speed=speed,
-                    lead=lead,
-                )
-            )
-        if args.bracket:
-            note("bracketing mu_max ...")
-            bracket = sim.bracket_mu_max(
-                scene, theta, sheet=sheet, joint_velocity=args.velocity, tol=args.tol
-            )
-    if replaying:
-        if args.plan is not None:
-            waypoints, plan_sheet = _load_plan(args.plan, scene)
-            path: Any = waypoints
-        else:
-            from dexplan.planning import plan_path
-
-            note("planning ...")
-            path = plan_path(
-                scene,
-                start_deg=args.start,
-                goal_deg=args.goal,
-                objective=args.objective,
-                sheet=args.sheet,
-                grid=args.grid,
-            )
-            plan_sheet = path.sheet
-        for mu in args.mu:
-            note(f"replaying the plan at mu = {mu:g}, {args.speed:.3g} deg/s ...")
-            replays.append(
-                sim.replay_path(scene, path, mu=mu, sheet=plan_sheet, speed=speed, lead=lead)
-            )
+        settle, slides, bracket = _point_experiments(args, scene, note)
+    replays = _replays(args, scene, note) if replaying else []
     doc = verify_document(scene, settle=settle, slides=slides, bracket=bracket, replays=replays)
     if args.out is not None:
         _write_outputs(Path(args.out), doc, slides, bracket, replays)
     if args.json:
         print(json_text(doc), end="")
     else:
-        labels = [c.describe() for c in scene.contacts]
-        lines = [f"scene {scene.name!r}: MuJoCo check of dexplan's predictions"]
-        if settle is not None:
-            lines += ["", *_settle_table(settle, labels)]
-        for m in slides:
-            lines += ["", *_motion_table(m, f"slide at mu = {m.mu:g}")]
-        if bracket is not None:
-            lines += ["", *_bracket_table(bracket)]
-        for m in replays:
-            lines += ["", *_motion_table(m, f"plan replay at mu = {m.mu:g}")]
-        lines += ["", "all checks agree" if doc["agrees"] else "some checks DISAGREE"]
-        print("\n".join(lines))
+        print(_report(scene, doc, settle, slides, bracket, replays))
         if args.out is not None:
             info(args, f"wrote {args.out}/verify.json and figures")
     return 0 if doc["agrees"] else 1

@@ -111,7 +111,11 @@ W_XI, W_SG = 16, 17  # sliding velocity and its sign (0: rolls)
 W_EX, W_EY, W_EM = 18, 19, 20  # friction column e_i = -sign(xi_i) r_i W_t,i
 W_AL0, W_AL1, W_AL2 = 21, 22, 23  # alpha_i coefficients
 W_CN, W_CT = 24, 25  # forces at mu
-N_WORK = 26
+W_K = 26  # rows W_K + j: column j of the sliding-velocity matrix K (one entry per contact)
+N_WORK = 26  # rows before K's; n_joints rows of K follow, then n_joints rows whose first
+# column holds a joint torque (row W_K + n_joints + j: joint j). One array of three
+# columns: the compiler knows its strides and tells its rows apart (separate arrays for K
+# and the torques made the map kernel ~5 % slower).
 
 #: Joints of a map: the map kernel's loops over joints run over this constant.
 _MAP_JOINTS = 2
@@ -279,6 +283,8 @@ def _polish(r: float, a: float, b: float, c: float) -> float:
 @_jit
 def _cubic_mu(c0: float, c1: float, c2: float, c3: float) -> float:
     """mechanics.friction.smallest_positive_root_cubic for one point (only the branch in use)."""
+    if c3 == 0.0:  # a quadratic (see there)
+        return _quadratic_mu(c0, c1, c2)
     a = c1 / c0
     b = c2 / c0
     c = c3 / c0
@@ -326,14 +332,15 @@ def _maximum(x: float, y: float) -> float:
 
 
 @_jit_stage
-def _frames(cos_t: Any, sin_t: Any, sc: Any, ws: Any) -> Any:
+def _frames(
+    cos_t: Any, sin_t: Any, contact: Any, cjoint: Any, joint: Any, params: Any, ws: Any
+) -> Any:
     """The pose's first half, shared by both sheets (mechanics.pose.sheet_geometry): link
     frames, the pose equation's coefficients and the two branches of phi.
 
     Fills rows ux, uy, nx, ny, a, b, d, lam of ``ws``; returns ``(solvable, atan2(B, A),
     acos(C / rho), sxx, syy, sxy, lam2)`` (the last six are 0 where not solvable).
     """
-    contact, cjoint, _joint, params = sc
     for i in range(3):
         j = cjoint[i]
         if j < 0:
@@ -382,7 +389,10 @@ def _statics(
     syy: float,
     sxy: float,
     lam2: float,
-    sc: Any,
+    contact: Any,
+    cjoint: Any,
+    joint: Any,
+    params: Any,
     ws: Any,
 ) -> Any:
     """The pose on sheet ``sh`` (0: "+", 1: "-"), the C-function checks, det W_n, the dual
@@ -392,7 +402,6 @@ def _statics(
     Needs the rows :func:`_frames` fills; fills rx, ry, mn, mt, dx, dy, dm, cn0. Returns
     ``(label, x, y, phi, det)``.
     """
-    contact, _cjoint, _joint, params = sc
     gx, gy, gm = params[P_GEXT_X], params[P_GEXT_Y], params[P_GEXT_M]
     slack, det_tol = params[P_SLACK], params[P_DET_TOL]
     # sheet "+" takes the "-" branch of the acos
@@ -462,14 +471,23 @@ def _statics(
 
 
 @_jit_stage
-def _sliding(x: float, y: float, det: float, sc: Any, ws: Any, kmat: Any, nj: int) -> None:
-    """The sliding-velocity matrix K (mechanics.sliding.sliding_matrix) into ``kmat``
-    (3, n_joints), ``nj`` = n_joints (a constant in the map kernel, so that the compiler
+def _sliding(
+    x: float,
+    y: float,
+    det: float,
+    contact: Any,
+    cjoint: Any,
+    joint: Any,
+    params: Any,
+    ws: Any,
+    nj: int,
+) -> None:
+    """The sliding-velocity matrix K (mechanics.sliding.sliding_matrix) into rows W_K + j
+    of ``ws``; ``nj`` = n_joints (a constant in the map kernel, so that the compiler
     unrolls these loops). Needs the rows :func:`_statics` fills."""
-    _contact, cjoint, joint, _params = sc
     for r in range(3):
         for j in range(nj):
-            kmat[r, j] = 0.0
+            ws[W_K + j, r] = 0.0
     for i in range(3):
         j = cjoint[i]
         if j < 0:
@@ -483,12 +501,12 @@ def _sliding(x: float, y: float, det: float, sc: Any, ws: Any, kmat: Any, nj: in
                 ((-ws[W_NY, r]) * ws[W_DX, i] + ws[W_NX, r] * ws[W_DY, i])
                 + ws[W_MT, r] * ws[W_DM, i]
             ) / det
-            kmat[r, j] += gki * jn
-        kmat[i, j] -= jt
+            ws[W_K + j, r] += gki * jn
+        ws[W_K + j, i] -= jt
 
 
 @_jit_stage
-def _motion(w: Any, params: Any, ws: Any, kmat: Any, nj: int) -> Any:
+def _motion(w: Any, params: Any, ws: Any, nj: int) -> Any:
     """xi = K w for the unit direction ``w`` (n_joints,), its sign pattern (0 where a
     contact rolls) and the velocity margin: fills rows xi, sg; returns ``(rolling,
     margin_deg)``."""
@@ -496,11 +514,11 @@ def _motion(w: Any, params: Any, ws: Any, kmat: Any, nj: int) -> Any:
     rolling = False
     low = 0.0  # min_i |xi_i| / |K_i|; asin is monotonic, so asin(min) = min(asin)
     for r in range(3):
-        xr = kmat[r, 0] * w[0]
-        kk = kmat[r, 0] * kmat[r, 0]
+        xr = ws[W_K + 0, r] * w[0]
+        kk = ws[W_K + 0, r] * ws[W_K + 0, r]
         for j in range(1, nj):
-            xr += kmat[r, j] * w[j]
-            kk += kmat[r, j] * kmat[r, j]
+            xr += ws[W_K + j, r] * w[j]
+            kk += ws[W_K + j, r] * ws[W_K + j, r]
         ws[W_XI, r] = xr
         kn = math.sqrt(kk)
         rolls = abs(xr) <= roll_tol * kn
@@ -516,24 +534,12 @@ def _motion(w: Any, params: Any, ws: Any, kmat: Any, nj: int) -> Any:
 
 
 @_jit_stage
-def _friction(
-    rolling: bool,
-    x: float,
-    y: float,
-    cos_t: Any,
-    sin_t: Any,
-    sc: Any,
-    ws: Any,
-    tau: Any,
-    nj: int,
-) -> float:
-    """mu_max, then the forces at mu (rows cn, ct) and the joint torques (``tau``) for the
-    sign pattern in row sg (mechanics.friction and mechanics.statics); returns mu_max."""
-    contact, cjoint, joint, params = sc
-    gvx, gvy = params[P_GRAV_X], params[P_GRAV_Y]
-    mu = params[P_MU]
+def _polynomials(contact: Any, cjoint: Any, joint: Any, params: Any, ws: Any) -> Any:
+    """The friction polynomials of the sign pattern in row sg (mechanics.friction): the
+    friction columns (rows ex, ey, em), alpha_i's coefficients (rows al0-al2) and beta's;
+    returns ``(b0, b1, b2, b3, degenerate)``, degenerate where beta(0) or some alpha_i(0)
+    is exactly 0."""
     mgx, mgy, mgm = -params[P_GEXT_X], -params[P_GEXT_Y], -params[P_GEXT_M]
-
     # the friction ratios, read once (contact may alias ws for the compiler: reading them
     # between the stores below would reload them every time)
     ratio = (contact[0, C_RATIO], contact[1, C_RATIO], contact[2, C_RATIO])
@@ -610,6 +616,32 @@ def _friction(
         ) + mgm * (ws[W_EX, j] * ws[W_EY, m] - ws[W_EY, j] * ws[W_EX, m])
         if ws[W_AL0, i] == 0:
             degenerate = True
+    return b0, b1, b2, b3, degenerate
+
+
+@_jit_stage
+def _friction(
+    rolling: bool,
+    x: float,
+    y: float,
+    cos_t: Any,
+    sin_t: Any,
+    contact: Any,
+    cjoint: Any,
+    joint: Any,
+    params: Any,
+    ws: Any,
+    nj: int,
+) -> float:
+    """mu_max, then the forces at mu (rows cn, ct) and the joint torques (rows
+    W_K + nj + j, first column) for the
+    sign pattern in row sg (mechanics.friction and mechanics.statics); returns mu_max."""
+    gvx, gvy = params[P_GRAV_X], params[P_GRAV_Y]
+    mu = params[P_MU]
+    # the friction ratios, read once (contact may alias ws for the compiler: reading them
+    # between the stores below would reload them every time)
+    ratio = (contact[0, C_RATIO], contact[1, C_RATIO], contact[2, C_RATIO])
+    b0, b1, b2, b3, degenerate = _polynomials(contact, cjoint, joint, params, ws)
     mm = _cubic_mu(b0, b1, b2, b3)
     for i in range(3):
         mm = _minimum(mm, _quadratic_mu(ws[W_AL0, i], ws[W_AL1, i], ws[W_AL2, i]))
@@ -635,7 +667,7 @@ def _friction(
                 vx = (x + ws[W_RX, i]) - joint[j, J_BASE_X]
                 vy = (y + ws[W_RY, i]) - joint[j, J_BASE_Y]
                 t = (t + vx * fy) - vy * fx
-        tau[j] = t
+        ws[W_K + nj + j, 0] = t
     return mm
 
 
@@ -671,12 +703,11 @@ def _store(
     mm: float,
     margin: float,
     ws: Any,
-    tau: Any,
     out: Any,
     nj: int,
 ) -> None:
     """Write point ``k`` of sheet ``sh`` of the :data:`FIELDS` arrays (the tuple ``out``):
-    the stages' results, the rows cn0, cn, ct, xi of ``ws`` and ``tau``."""
+    the stages' results, the rows cn0, cn, ct, xi of ``ws`` and the joint torques."""
     label, pose, det_wn, cn0_out, cn_out, ct_out, xi_out, mu_max, margin_out, tau_out = out
     label[sh, k] = lab
     pose[sh, k, 0] = x
@@ -691,7 +722,7 @@ def _store(
         ct_out[sh, k, i] = ws[W_CT, i]
         xi_out[sh, k, i] = ws[W_XI, i]
     for j in range(nj):
-        tau_out[sh, k, j] = tau[j]
+        tau_out[sh, k, j] = ws[W_K + nj + j, 0]
 
 
 # ----------------------------------------------------------------------------
@@ -720,11 +751,10 @@ def map_chunk(
     :data:`FIELDS` arrays, shaped ``(2, n_points)`` or ``(2, n_points, k)``, of any float
     dtype (``label`` int8); the pose's phi is stored in degrees.
     """
+    contact, cjoint, joint, params = sc
     cos_t = np.empty(2)
     sin_t = np.empty(2)
-    ws = np.empty((N_WORK, 3))
-    kmat = np.empty((3, _MAP_JOINTS))
-    tau = np.empty(_MAP_JOINTS)
+    ws = np.empty((N_WORK + 2 * _MAP_JOINTS, 3))
     for k in range(start, stop):
         k1_ = k // n2
         k2_ = k % n2
@@ -732,16 +762,22 @@ def map_chunk(
         sin_t[0] = sin1[k1_]
         cos_t[1] = cos2[k2_]
         sin_t[1] = sin2[k2_]
-        solvable, at, ac, sxx, syy, sxy, lam2 = _frames(cos_t, sin_t, sc, ws)
+        solvable, at, ac, sxx, syy, sxy, lam2 = _frames(
+            cos_t, sin_t, contact, cjoint, joint, params, ws
+        )
         for sh in range(2):
             if not solvable:
                 _store_no_pose(sh, k, out, _MAP_JOINTS)
                 continue
-            lab, x, y, phi, det = _statics(sh, at, ac, sxx, syy, sxy, lam2, sc, ws)
-            _sliding(x, y, det, sc, ws, kmat, _MAP_JOINTS)
-            rolling, margin = _motion(w, sc[3], ws, kmat, _MAP_JOINTS)
-            mm = _friction(rolling, x, y, cos_t, sin_t, sc, ws, tau, _MAP_JOINTS)
-            _store(sh, k, lab, x, y, phi * _RAD2DEG, det, mm, margin, ws, tau, out, _MAP_JOINTS)
+            lab, x, y, phi, det = _statics(
+                sh, at, ac, sxx, syy, sxy, lam2, contact, cjoint, joint, params, ws
+            )
+            _sliding(x, y, det, contact, cjoint, joint, params, ws, _MAP_JOINTS)
+            rolling, margin = _motion(w, params, ws, _MAP_JOINTS)
+            mm = _friction(
+                rolling, x, y, cos_t, sin_t, contact, cjoint, joint, params, ws, _MAP_JOINTS
+            )
+            _store(sh, k, lab, x, y, phi * _RAD2DEG, det, mm, margin, ws, out, _MAP_JOINTS)
 
 
 @_jit
@@ -757,22 +793,25 @@ def points_chunk(
     :data:`FIELDS` arrays with a sheet axis of length 1: (1, n) or (1, n, k); the pose's
     phi in radians as ``analyse`` gives it.
     """
+    contact, cjoint, joint, params = sc
     nj = cos_t.shape[1]
-    ws = np.empty((N_WORK, 3))
-    kmat = np.empty((3, nj))
-    tau = np.empty(nj)
+    ws = np.empty((N_WORK + 2 * nj, 3))
     for k in range(start, stop):
         ct_k = cos_t[k]
         st_k = sin_t[k]
-        solvable, at, ac, sxx, syy, sxy, lam2 = _frames(ct_k, st_k, sc, ws)
+        solvable, at, ac, sxx, syy, sxy, lam2 = _frames(
+            ct_k, st_k, contact, cjoint, joint, params, ws
+        )
         if not solvable:
             _store_no_pose(0, k, out, nj)
             continue
-        lab, x, y, phi, det = _statics(sheet, at, ac, sxx, syy, sxy, lam2, sc, ws)
-        _sliding(x, y, det, sc, ws, kmat, nj)
-        rolling, margin = _motion(w[k], sc[3], ws, kmat, nj)
-        mm = _friction(rolling, x, y, ct_k, st_k, sc, ws, tau, nj)
-        _store(0, k, lab, x, y, phi, det, mm, margin, ws, tau, out, nj)
+        lab, x, y, phi, det = _statics(
+            sheet, at, ac, sxx, syy, sxy, lam2, contact, cjoint, joint, params, ws
+        )
+        _sliding(x, y, det, contact, cjoint, joint, params, ws, nj)
+        rolling, margin = _motion(w[k], params, ws, nj)
+        mm = _friction(rolling, x, y, ct_k, st_k, contact, cjoint, joint, params, ws, nj)
+        _store(0, k, lab, x, y, phi, det, mm, margin, ws, out, nj)
 
 
 @_jit
@@ -781,13 +820,18 @@ def labels_chunk(
 ) -> None:
     """Labels only (:func:`dexplan.mechanics.grasp_labels`) at points ``start:stop`` on
     one sheet: the first two stages of :func:`points_chunk`, nothing after the label."""
+    contact, cjoint, joint, params = sc
     ws = np.empty((N_WORK, 3))
     for k in range(start, stop):
-        solvable, at, ac, sxx, syy, sxy, lam2 = _frames(cos_t[k], sin_t[k], sc, ws)
+        solvable, at, ac, sxx, syy, sxy, lam2 = _frames(
+            cos_t[k], sin_t[k], contact, cjoint, joint, params, ws
+        )
         if not solvable:
             label[k] = 1
             continue
-        lab, _x, _y, _phi, _det = _statics(sheet, at, ac, sxx, syy, sxy, lam2, sc, ws)
+        lab, _x, _y, _phi, _det = _statics(
+            sheet, at, ac, sxx, syy, sxy, lam2, contact, cjoint, joint, params, ws
+        )
         label[k] = lab
 
 
@@ -819,17 +863,18 @@ def directions_chunk(
     evaluated on its own. Where there is no pose everything is NaN and each direction is
     its own source.
     """
+    contact, cjoint, joint, params = sc
     nan = math.nan
     m = raw.shape[0]
     nj = cos_t.shape[1]
-    ws = np.empty((N_WORK, 3))
-    kmat = np.empty((3, nj))
-    tau = np.empty(nj)
+    ws = np.empty((N_WORK + 2 * nj, 3))
     first = np.empty(8, dtype=np.int64)  # direction that first had each sign pattern
     for k in range(start, stop):
         ct_k = cos_t[k]
         st_k = sin_t[k]
-        solvable, at, ac, sxx, syy, sxy, lam2 = _frames(ct_k, st_k, sc, ws)
+        solvable, at, ac, sxx, syy, sxy, lam2 = _frames(
+            ct_k, st_k, contact, cjoint, joint, params, ws
+        )
         if not solvable:
             for d in range(m):
                 margin_out[k, d] = nan
@@ -840,19 +885,21 @@ def directions_chunk(
                 for j in range(nj):
                     tau_out[k, d, j] = nan
             continue
-        _lab, x, y, _phi, det = _statics(sheet, at, ac, sxx, syy, sxy, lam2, sc, ws)
-        _sliding(x, y, det, sc, ws, kmat, nj)
+        _lab, x, y, _phi, det = _statics(
+            sheet, at, ac, sxx, syy, sxy, lam2, contact, cjoint, joint, params, ws
+        )
+        _sliding(x, y, det, contact, cjoint, joint, params, ws, nj)
         k_finite = True
         for r in range(3):
             kk = 0.0
             for j in range(nj):
-                kk += kmat[r, j] * kmat[r, j]
+                kk += ws[W_K + j, r] * ws[W_K + j, r]
             if not math.isfinite(math.sqrt(kk)):
                 k_finite = False
         for c in range(8):
             first[c] = -1
         for d in range(m):
-            rolling, margin = _motion(raw[d], sc[3], ws, kmat, nj)
+            rolling, margin = _motion(raw[d], params, ws, nj)
             margin_out[k, d] = margin if k_finite else nan
             code = -1
             if not rolling:
@@ -870,9 +917,11 @@ def directions_chunk(
             if code >= 0:
                 first[code] = d
             source_out[k, d] = d
-            rolling_u, _margin_u = _motion(unit[d], sc[3], ws, kmat, nj)
-            mu_max[k, d] = _friction(rolling_u, x, y, ct_k, st_k, sc, ws, tau, nj)
+            rolling_u, _margin_u = _motion(unit[d], params, ws, nj)
+            mu_max[k, d] = _friction(
+                rolling_u, x, y, ct_k, st_k, contact, cjoint, joint, params, ws, nj
+            )
             for i in range(3):
                 cn_out[k, d, i] = ws[W_CN, i]
             for j in range(nj):
-                tau_out[k, d, j] = tau[j]
+                tau_out[k, d, j] = ws[W_K + nj + j, 0]

@@ -31,7 +31,7 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
-from dexplan.mechanics import Friction, Sheet, Tolerances
+from dexplan.mechanics import Friction, QuantityFields, Sheet, Tolerances
 from dexplan.model import Scene
 
 __all__ = [
@@ -93,25 +93,14 @@ def run_chunks(
 
 
 @dataclass(frozen=True)
-class PointValues:
-    """The analysis quantities at a batch of points (``mechanics.QUANTITIES``; the pose's
-    phi in radians), as both engines' :meth:`Engine.analyse` return them."""
-
-    label: NDArray[np.int8]
-    pose: Array
-    det_wn: Array
-    frictionless_normal_forces: Array
-    normal_forces: Array
-    tangential_forces: Array
-    xi: Array
-    mu_max: Array
-    velocity_margin_deg: Array
-    joint_torques: Array
+class PointValues(QuantityFields):
+    """The analysis quantities at a batch of points (the pose's phi in radians), as both
+    engines' :meth:`Engine.analyse` return them."""
 
     @classmethod
     def of(cls, r: Any) -> PointValues:
         """The fields of a :class:`~dexplan.mechanics.GraspAnalysis` (or alike)."""
-        return cls(**{f.name: getattr(r, f.name) for f in fields(cls)})
+        return cls(**{f.name: getattr(r, f.name) for f in fields(QuantityFields)})
 
     def take(self, index: Any) -> PointValues:
         """The values at ``index`` of the batch axes."""

@@ -32,7 +32,7 @@ from numpy.typing import NDArray
 from dexplan._io import atomic_path
 from dexplan.maps.grid import Grid
 from dexplan.maps.topology import ValidRegion
-from dexplan.mechanics import QUANTITIES, SHEETS, Sheet
+from dexplan.mechanics import QUANTITIES, SHEETS, QuantityFields, Sheet
 
 __all__ = ["MapSet", "SheetMaps", "load_maps"]
 
@@ -47,33 +47,10 @@ def _read_only(a: NDArray[Any]) -> NDArray[Any]:
 
 
 @dataclass(frozen=True, eq=False)
-class SheetMaps:
-    """All maps of one sheet; shape (n1, n2) or (n1, n2, k); NaN where there is no pose.
-    The fields are :data:`dexplan.mechanics.QUANTITIES` (read-only arrays).
-
-    Attributes
-    ----------
-    label : int8 (n1, n2)
-    pose : (n1, n2, 3) x, y, phi in degrees
-    det_wn : (n1, n2)
-    frictionless_normal_forces : (n1, n2, n_contacts)
-    normal_forces, tangential_forces : (n1, n2, n_contacts) at the map set's friction
-    xi : (n1, n2, n_contacts)
-    mu_max : (n1, n2) inf where unbounded
-    velocity_margin_deg : (n1, n2)
-    joint_torques : (n1, n2, n_joints) at the map set's friction
-    """
-
-    label: NDArray[np.int8]
-    pose: Array
-    det_wn: Array
-    frictionless_normal_forces: Array
-    normal_forces: Array
-    tangential_forces: Array
-    xi: Array
-    mu_max: Array
-    velocity_margin_deg: Array
-    joint_torques: Array
+class SheetMaps(QuantityFields):
+    """All maps of one sheet: the :class:`~dexplan.mechanics.QuantityFields` as read-only
+    arrays of shape (n1, n2) or (n1, n2, k), the pose's phi in degrees, NaN where there is
+    no pose; the forces and torques at the map set's friction."""
 
     def __post_init__(self) -> None:
         for f in fields(self):

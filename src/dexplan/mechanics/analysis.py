@@ -26,8 +26,8 @@ Examples
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
-from typing import Final, Literal
+from dataclasses import dataclass, field, fields
+from typing import Any, Final, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -59,6 +59,7 @@ __all__ = [
     "ContactForces",
     "GraspAnalysis",
     "Quantity",
+    "QuantityFields",
     "analyse",
     "analyse_geometry",
     "contact_forces",
@@ -102,19 +103,65 @@ class Quantity:
         return {"point": (), "contact": (n_contacts,), "joint": (n_joints,), "pose": (3,)}[self.per]
 
 
-#: The per-point fields, in storage order. The pose's phi is radians in a GraspAnalysis
-#: and degrees in maps (as their field docs say).
-QUANTITIES: Final[tuple[Quantity, ...]] = (
-    Quantity("label", "point", "", "label 1-4: infeasible, singular, unstable, valid", True),
-    Quantity("pose", "pose", "", "object pose x, y, phi"),
-    Quantity("det_wn", "point", "", "det W_n (> 0 on sheet +, < 0 on sheet -)"),
-    Quantity("frictionless_normal_forces", "contact", "N", "normal contact forces at mu = 0"),
-    Quantity("normal_forces", "contact", "N", "normal contact forces at mu (all sliding)"),
-    Quantity("tangential_forces", "contact", "N", "friction forces at mu (all sliding)"),
-    Quantity("xi", "contact", "", "sliding velocities for the unit joint velocity"),
-    Quantity("mu_max", "point", "", "friction bound of the all-sliding mode"),
-    Quantity("velocity_margin_deg", "point", "deg", "joint-velocity error margin"),
-    Quantity("joint_torques", "joint", "N m", "quasi-static joint torques at mu"),
+def _meta(per: Per, unit: str, description: str, *, integer: bool = False) -> dict[str, Any]:
+    """A :class:`QuantityFields` field's :class:`Quantity` description (its metadata)."""
+    return {"per": per, "unit": unit, "description": description, "integer": integer}
+
+
+@dataclass(frozen=True)
+class QuantityFields:
+    """The per-point fields of the analysis, in storage order: the one list of them.
+
+    Shapes: batch ``(...)``, per contact ``(..., n_contacts)``, per joint
+    ``(..., n_joints)``, a pose ``(..., 3)``; NaN where there is no pose on the sheet. The
+    pose's phi is radians in an analysis and degrees in maps. :class:`GraspAnalysis`, the
+    engines' point values and the map sets' sheets all have these fields;
+    :data:`QUANTITIES` describes them.
+
+    Attributes
+    ----------
+    label : int8, 1-4 (infeasible, singular, unstable, valid), from the frictionless forces
+    pose : x, y, phi
+    det_wn : det W_n (> 0 on sheet +, < 0 on sheet -)
+    frictionless_normal_forces : normal contact forces at mu = 0
+    normal_forces, tangential_forces : contact forces at the friction (all sliding)
+    xi : sliding velocities for the unit joint velocity
+    mu_max : friction bound of the all-sliding mode; inf where unbounded, 0 where a contact
+        rolls (for unequal friction: the largest scale of the friction ratio that keeps
+        every contact sliding)
+    velocity_margin_deg : joint-velocity error margin (degrees)
+    joint_torques : quasi-static joint torques at the friction
+    """
+
+    label: NDArray[np.int8] = field(
+        metadata=_meta(
+            "point", "", "label 1-4: infeasible, singular, unstable, valid", integer=True
+        )
+    )
+    pose: Array = field(metadata=_meta("pose", "", "object pose x, y, phi"))
+    det_wn: Array = field(metadata=_meta("point", "", "det W_n (> 0 on sheet +, < 0 on sheet -)"))
+    frictionless_normal_forces: Array = field(
+        metadata=_meta("contact", "N", "normal contact forces at mu = 0")
+    )
+    normal_forces: Array = field(
+        metadata=_meta("contact", "N", "normal contact forces at mu (all sliding)")
+    )
+    tangential_forces: Array = field(
+        metadata=_meta("contact", "N", "friction forces at mu (all sliding)")
+    )
+    xi: Array = field(
+        metadata=_meta("contact", "", "sliding velocities for the unit joint velocity")
+    )
+    mu_max: Array = field(metadata=_meta("point", "", "friction bound of the all-sliding mode"))
+    velocity_margin_deg: Array = field(
+        metadata=_meta("point", "deg", "joint-velocity error margin")
+    )
+    joint_torques: Array = field(metadata=_meta("joint", "N m", "quasi-static joint torques at mu"))
+
+
+#: The per-point fields, in storage order (from :class:`QuantityFields`).
+QUANTITIES: Final[tuple[Quantity, ...]] = tuple(
+    Quantity(f.name, **f.metadata) for f in fields(QuantityFields)
 )
 
 _BY_NAME: Final = {q.name: q for q in QUANTITIES}
@@ -130,12 +177,9 @@ def quantity(name: str) -> Quantity:
 
 
 @dataclass(frozen=True)
-class GraspAnalysis:
-    """Everything dexplan knows at a batch of joint angles on one sheet.
-
-    Shapes: batch ``(...)``; per contact ``(..., n_contacts)``; NaN where there is no pose
-    on the sheet. Angles are radians except where the name says ``_deg``. The fields after
-    ``solvable`` are :data:`QUANTITIES` plus ``contact_points``.
+class GraspAnalysis(QuantityFields):
+    """Everything dexplan knows at a batch of joint angles on one sheet: the
+    :class:`QuantityFields` (phi in radians) and these.
 
     Attributes
     ----------
@@ -146,18 +190,7 @@ class GraspAnalysis:
         ``joint_torques`` (all-sliding mode in the direction ``joint_velocity``); ``mu``
         is their scale (the one coefficient when they are equal).
     joint_velocity : (..., n_joints) unit joint-velocity direction used for xi and after
-    solvable : (...) bool
-    label : (...) int8, 1-4 (see :data:`~dexplan.mechanics.statics.LABEL_NAMES`); from the
-        frictionless forces.
-    pose : (..., 3) x, y, phi
-    det_wn : (...)
-    frictionless_normal_forces : (..., n_contacts)
-    normal_forces, tangential_forces : (..., n_contacts) at ``friction``
-    xi : (..., n_contacts) sliding velocities for the unit ``joint_velocity``
-    mu_max : (...) inf where unbounded, 0 where a contact rolls (for unequal friction: the
-        largest scale of the friction ratio that keeps every contact sliding)
-    velocity_margin_deg : (...)
-    joint_torques : (..., n_joints) at ``friction``
+    solvable : (...) bool, a pose exists on the sheet
     contact_points : (..., n_contacts, 2)
     """
 
@@ -166,16 +199,6 @@ class GraspAnalysis:
     friction: Friction
     joint_velocity: Array
     solvable: NDArray[np.bool_]
-    label: NDArray[np.int8]
-    pose: Array
-    det_wn: Array
-    frictionless_normal_forces: Array
-    normal_forces: Array
-    tangential_forces: Array
-    xi: Array
-    mu_max: Array
-    velocity_margin_deg: Array
-    joint_torques: Array
     contact_points: Array
 
     @property

@@ -238,14 +238,21 @@ def smallest_positive_root_cubic(c0: Array, c1: Array, c2: Array, c3: Array) -> 
     """Smallest s > 0 where c0 + c1 s + c2 s^2 + c3 s^3 changes sign; inf if none.
 
     Solved for v = 1/s: v^3 + (c1/c0) v^2 + (c2/c0) v + c3/c0 = 0 (monic because
-    c0 = det W_n != 0 at every non-singular point); s = 1 / (largest positive v).
+    c0 = det W_n != 0 at every non-singular point); s = 1 / (largest positive v). Where
+    c3 is exactly 0 (a contact without friction takes its column out of beta's cubic
+    term) the polynomial is a quadratic: v = 0 is then a root of the cubic in v, which
+    the cubic's formula finds only to about sqrt(rounding), so the quadratic's formula
+    is used instead.
     """
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         r = _real_cubic_roots(c1 / c0, c2 / c0, c3 / c0)
         v = np.zeros_like(c0)
         for x in r:
             v = np.where(x > v, x, v)  # NaN compares False
-        return np.where(v > 0, 1.0 / v, np.inf)
+        cubic = np.where(v > 0, 1.0 / v, np.inf)
+    if not np.any(c3 == 0):
+        return cubic
+    return np.where(c3 == 0, smallest_positive_root_quadratic(c0, c1, c2), cubic)
 
 
 def mu_max_of(poly: FrictionPolynomials, rolling: Array) -> Array:

@@ -535,44 +535,10 @@ def plot_quantity(
         Line2D([], [], color="black", lw=1.3, label="outline of the valid region"),
     ]
     if quantity == "mu_max":
-        if unbounded.any():
-            show_grid(
-                ax,
-                maps,
-                np.ma.masked_where(~unbounded, np.ones(unbounded.shape)),
-                cmap=ListedColormap([UNBOUNDED_COLOUR]),
-                norm=Normalize(0.0, 2.0),
-            )
-            cell_outline(
-                ax, maps, unbounded, colors="0.25", linewidths=0.9, linestyles="dotted", zorder=3
-            )
-        handles.append(
-            Patch(
-                facecolor=UNBOUNDED_COLOUR,
-                edgecolor="0.25",
-                linestyle="dotted",
-                label=f"mu_max unbounded ({int(unbounded.sum())} cells)",
-            )
-        )
-    frictional = signed and maps.mu > 0.0
-    with np.errstate(invalid="ignore"):
-        # At mu > 0 the 3S forces have poles (beta(mu) = 0) where mu_max < mu; keep the
-        # zero curve to where mu < mu_max, so that it does not trace the poles.
-        physical = finite & (sm.mu_max > maps.mu) if frictional else finite
-    if signed and vals.size and vals.min() < 0.0 < vals.max():
-        cs = contour_at(
-            ax,
-            maps,
-            np.where(physical, values, np.nan),
-            0.0,
-            colors="0.15",
-            linewidths=1.0,
-            linestyles="dashed",
-            zorder=3,
-        )
-        if cs is not None:
-            handles.append(Line2D([], [], color="0.15", lw=1.0, ls="dashed", label="zero"))
-    if frictional:
+        handles.append(_draw_unbounded(ax, maps, unbounded))
+    if signed:
+        handles += _draw_zero_curve(ax, maps, sm, values, finite, vals)
+    if signed and maps.mu > 0.0:
         _mark_beyond_mu_max(ax, maps, sm, valid)
         handles.append(
             Patch(
@@ -586,14 +552,82 @@ def plot_quantity(
     angle_axes(ax, maps)
     if zoom:
         _zoom_to(ax, maps, valid)
+    _colour_bar(fig, ax, im, extend, norm, vals, cbar_label)
+    if not valid.any():
+        message(ax, f"no valid configurations on sheet {sh}")
+    title = _quantity_title(maps, quantity, heading, sh, vals, bool(unbounded.any()))
+    ax.set_title(title, fontsize=FONT_TITLE)
+    _legend_below(fig, handles, ncols=2)
+    return fig
 
+
+def _draw_unbounded(ax: Axes, maps: MapSet, unbounded: NDArray[np.bool_]) -> Patch:
+    """The cells where mu_max is unbounded, white and outlined; their legend entry."""
+    if unbounded.any():
+        show_grid(
+            ax,
+            maps,
+            np.ma.masked_where(~unbounded, np.ones(unbounded.shape)),
+            cmap=ListedColormap([UNBOUNDED_COLOUR]),
+            norm=Normalize(0.0, 2.0),
+        )
+        cell_outline(
+            ax, maps, unbounded, colors="0.25", linewidths=0.9, linestyles="dotted", zorder=3
+        )
+    return Patch(
+        facecolor=UNBOUNDED_COLOUR,
+        edgecolor="0.25",
+        linestyle="dotted",
+        label=f"mu_max unbounded ({int(unbounded.sum())} cells)",
+    )
+
+
+def _draw_zero_curve(
+    ax: Axes,
+    maps: MapSet,
+    sm: SheetMaps,
+    values: Array,
+    finite: NDArray[np.bool_],
+    vals: Array,
+) -> list[Patch | Line2D]:
+    """The zero curve of a signed quantity that changes sign; its legend entry."""
+    if not (vals.size and vals.min() < 0.0 < vals.max()):
+        return []
+    with np.errstate(invalid="ignore"):
+        # At mu > 0 the 3S forces have poles (beta(mu) = 0) where mu_max < mu; keep the
+        # zero curve to where mu < mu_max, so that it does not trace the poles.
+        physical = finite & (sm.mu_max > maps.mu) if maps.mu > 0.0 else finite
+    cs = contour_at(
+        ax,
+        maps,
+        np.where(physical, values, np.nan),
+        0.0,
+        colors="0.15",
+        linewidths=1.0,
+        linestyles="dashed",
+        zorder=3,
+    )
+    if cs is None:
+        return []
+    return [Line2D([], [], color="0.15", lw=1.0, ls="dashed", label="zero")]
+
+
+def _colour_bar(
+    fig: Figure, ax: Axes, im: Any, extend: str, norm: Any, vals: Array, label: str
+) -> None:
+    """The colour bar, saying where the colours are clipped."""
     cbar = fig.colorbar(im, ax=ax, extend=extend, fraction=0.06, pad=0.03)
     if extend != "neither" and vals.size:
         lo, hi = float(norm.vmin or 0.0), float(norm.vmax or 0.0)
-        cbar_label += f"\ncolours clipped to [{_fmt(lo)}, {_fmt(hi)}]"
-    cbar.set_label(cbar_label, fontsize=FONT_LABEL)
+        label += f"\ncolours clipped to [{_fmt(lo)}, {_fmt(hi)}]"
+    cbar.set_label(label, fontsize=FONT_LABEL)
     cbar.ax.tick_params(labelsize=FONT_TEXT)
 
+
+def _quantity_title(
+    maps: MapSet, quantity: str, heading: str, sheet: str, vals: Array, unbounded: bool
+) -> str:
+    """The title of a quantity map: what, where, for which motion, and its range."""
     direction = f"joint velocity direction {_vec(maps.joint_velocity)}"
     if quantity in ("mu_max", "velocity_margin_deg"):
         context = direction
@@ -601,7 +635,7 @@ def plot_quantity(
         context = "mu = 0 (frictionless)"
     else:
         context = f"mu = {maps.mu:g}, 3S mode for the {direction}"
-    where = f"scene {maps.scene_name!r}, sheet {sh}"
+    where = f"scene {maps.scene_name!r}, sheet {sheet}"
     lines = [
         heading,
         *([f"{where}, {context}"] if len(where + context) <= 66 else [where, context]),
@@ -611,11 +645,7 @@ def plot_quantity(
             f"over the valid region: min {_fmt(float(vals.min()))}, "
             f"median {_fmt(float(np.median(vals)))}, max {_fmt(float(vals.max()))}"
         )
-        if unbounded.any():
+        if unbounded:
             stats += " (finite cells)"
         lines.append(stats)
-    if not valid.any():
-        message(ax, f"no valid configurations on sheet {sh}")
-    ax.set_title("\n".join(lines), fontsize=FONT_TITLE)
-    _legend_below(fig, handles, ncols=2)
-    return fig
+    return "\n".join(lines)
