@@ -277,8 +277,9 @@ def _summary_lines(paths: Mapping[str, Plan], primary: str) -> list[str]:
     """The table of planned paths: one row per objective, a column per path quantity."""
     main = paths[primary]
     columns = list(PATH_QUANTITIES.values())
-    heads = [f"{'objective':<9}", f"{'waypoints':>9}", f"{'length':>9}", f"{'mean mu_max':>11}"]
+    heads = [f"{'objective':<9}", f"{'waypoints':>9}", f"{'length':>9}"]
     heads += [f"{q.heading:>11}" for q in columns]
+    heads.append(f"{'mean mu_max':>11}")
     heads.append(f"{'verified':>9}")
     lines = [
         f"  sheet {main.sheet}: start cell ({main.theta_deg[0, 0]:.6g}, "
@@ -290,8 +291,8 @@ def _summary_lines(paths: Mapping[str, Plan], primary: str) -> list[str]:
     for o, p in paths.items():
         star = "*" if o == primary else " "
         cells = [f"{o:<9}", f"{p.n_waypoints:>9d}", f"{_fmt(p.length_deg):>9}"]
-        cells.append(f"{_fmt(p.mean_mu_max):>11}")
         cells += [f"{_fmt(p.summary[q.summary]):>11}" for q in columns]
+        cells.append(f"{_fmt(p.mean_mu_max):>11}")
         cells.append(f"{p.verified_samples:>9d}")
         lines.append(f"{star} " + " ".join(cells))
     return lines

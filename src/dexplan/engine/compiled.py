@@ -74,7 +74,7 @@ class CompiledEngine(Engine):
     def unsupported_reason(cls, scene: Scene) -> str | None:
         if scene.n_contacts != 3:
             return f"it handles 3 contacts, got {scene.n_contacts}"
-        if not all(isinstance(c, VertexOnLink) for c in scene.contacts):
+        if not all(c.kind == VertexOnLink.kind for c in scene.contacts):
             kinds = sorted({c.kind for c in scene.contacts})
             return f"it handles vertex-on-link contacts only, got {', '.join(kinds)}"
         return None
