@@ -521,14 +521,14 @@ def test_direction_kernel_matches_the_numpy_node_values(
         engine = cls(scene, friction=as_friction(mu, 3), tol=DEFAULT_TOLERANCES)
         v = engine.directional(theta, dirs, sheet=Sheet.POS, workers=2)
         values[name] = Node(
-            mu_max=v.gather(v.mu_max),
+            mu_max=v.per_direction(lambda f: f.mu_max),
             margin=v.margin,
-            force=v.gather(v.normal_forces.max(-1)),
-            torque=v.gather(np.abs(v.joint_torques).max(-1)),
+            force=v.per_direction(lambda f: f.normal_forces.max(-1)),
+            torque=v.per_direction(lambda f: np.abs(f.joint_torques).max(-1)),
         )
         # the same sign patterns, so the same directions are evaluated
-        values[name + " source"] = v.source
-    np.testing.assert_array_equal(values["numpy source"], values["compiled source"])
+        values[name + " slot"] = v.slot
+    np.testing.assert_array_equal(values["numpy slot"], values["compiled slot"])
     got, ref = values["compiled"], values["numpy"]
     assert ref.mu_max.shape == (theta.shape[0], dirs.shape[0])
     _assert_mu_max_match(got.mu_max, ref.mu_max, "mu_max")
@@ -539,3 +539,34 @@ def test_direction_kernel_matches_the_numpy_node_values(
     # the values really depend on the direction (16 directions: several sign patterns)
     if direction == "move":
         assert (np.ptp(ref.mu_max, axis=1) > 1e-3).mean() > 0.5
+
+
+@pytest.mark.parametrize("cls", [NumpyEngine, CompiledEngine])
+def test_directions_beyond_the_slots_are_evaluated_apart(
+    scene: Scene, monkeypatch: pytest.MonkeyPatch, cls: Any
+) -> None:
+    """With fewer slots than a point's sign patterns, the directions without a slot are
+    evaluated on their own: the same values for every (point, direction)."""
+    from dexplan.mechanics import DEFAULT_TOLERANCES
+
+    ms = compute_maps(scene, grid=41, backend="numpy")
+    cells = np.argwhere(ms.sheets["+"].valid)
+    theta = np.radians(np.stack([ms.theta1_deg[cells[:, 0]], ms.theta2_deg[cells[:, 1]]], -1))
+    ang = np.radians(np.arange(0.0, 360.0, 22.5))
+    dirs = np.stack([np.cos(ang), np.sin(ang)], axis=-1)
+    engine = cls(scene, friction=as_friction(0.2, 3), tol=DEFAULT_TOLERANCES)
+
+    def values(v: Any) -> list[NDArray[np.float64]]:
+        return [
+            v.per_direction(lambda f: f.mu_max),
+            v.per_direction(lambda f: f.normal_forces.min(-1)),
+            v.per_direction(lambda f: f.joint_torques[..., 1]),
+        ]
+
+    full = engine.directional(theta, dirs, sheet=Sheet.POS, workers=1)
+    assert full.extra is None and (full.slot >= 0).all()
+    monkeypatch.setattr(cls, "max_slots", 2)
+    tight = engine.directional(theta, dirs, sheet=Sheet.POS, workers=2)
+    assert tight.extra_points.size > theta.shape[0]  # most points need more than 2
+    for a, b in zip(values(full), values(tight), strict=True):
+        np.testing.assert_array_equal(a, b)

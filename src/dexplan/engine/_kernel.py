@@ -333,7 +333,7 @@ def _maximum(x: float, y: float) -> float:
 
 @_jit_stage
 def _frames(
-    cos_t: Any, sin_t: Any, contact: Any, cjoint: Any, joint: Any, params: Any, ws: Any
+    cos_t: Any, sin_t: Any, row: int, contact: Any, cjoint: Any, joint: Any, params: Any, ws: Any
 ) -> Any:
     """The pose's first half, shared by both sheets (mechanics.pose.sheet_geometry): link
     frames, the pose equation's coefficients and the two branches of phi.
@@ -347,8 +347,8 @@ def _frames(
             ws[W_UX, i] = contact[i, C_DIR_X]
             ws[W_UY, i] = contact[i, C_DIR_Y]
         else:
-            ws[W_UX, i] = cos_t[j]
-            ws[W_UY, i] = sin_t[j]
+            ws[W_UX, i] = cos_t[row, j]
+            ws[W_UY, i] = sin_t[row, j]
         s = contact[i, C_SIDE]
         ws[W_NX, i] = -s * ws[W_UY, i]
         ws[W_NY, i] = s * ws[W_UX, i]
@@ -506,18 +506,18 @@ def _sliding(
 
 
 @_jit_stage
-def _motion(w: Any, params: Any, ws: Any, nj: int) -> Any:
-    """xi = K w for the unit direction ``w`` (n_joints,), its sign pattern (0 where a
+def _motion(w: Any, row: int, params: Any, ws: Any, nj: int) -> Any:
+    """xi = K w for the unit direction ``w[row]`` (n_joints,), its sign pattern (0 where a
     contact rolls) and the velocity margin: fills rows xi, sg; returns ``(rolling,
     margin_deg)``."""
     roll_tol = params[P_ROLL_TOL]
     rolling = False
     low = 0.0  # min_i |xi_i| / |K_i|; asin is monotonic, so asin(min) = min(asin)
     for r in range(3):
-        xr = ws[W_K + 0, r] * w[0]
-        kk = ws[W_K + 0, r] * ws[W_K + 0, r]
+        xr = ws[W_K, r] * w[row, 0]
+        kk = ws[W_K, r] * ws[W_K, r]
         for j in range(1, nj):
-            xr += ws[W_K + j, r] * w[j]
+            xr += ws[W_K + j, r] * w[row, j]
             kk += ws[W_K + j, r] * ws[W_K + j, r]
         ws[W_XI, r] = xr
         kn = math.sqrt(kk)
@@ -626,6 +626,7 @@ def _friction(
     y: float,
     cos_t: Any,
     sin_t: Any,
+    row: int,
     contact: Any,
     cjoint: Any,
     joint: Any,
@@ -659,7 +660,7 @@ def _friction(
     for i in range(3):
         ws[W_CT, i] = (-(mu * ratio[i]) * ws[W_SG, i]) * ws[W_CN, i]
     for j in range(nj):
-        t = joint[j, J_WEIGHT] * (cos_t[j] * gvy - sin_t[j] * gvx)
+        t = joint[j, J_WEIGHT] * (cos_t[row, j] * gvy - sin_t[row, j] * gvx)
         for i in range(3):
             if cjoint[i] == j:
                 fx = ws[W_CN, i] * ws[W_NX, i] - ws[W_CT, i] * ws[W_NY, i]
@@ -752,18 +753,19 @@ def map_chunk(
     dtype (``label`` int8); the pose's phi is stored in degrees.
     """
     contact, cjoint, joint, params = sc
-    cos_t = np.empty(2)
-    sin_t = np.empty(2)
+    cos_t = np.empty((1, _MAP_JOINTS))
+    sin_t = np.empty((1, _MAP_JOINTS))
+    w1 = w.reshape((1, _MAP_JOINTS))
     ws = np.empty((N_WORK + 2 * _MAP_JOINTS, 3))
     for k in range(start, stop):
         k1_ = k // n2
         k2_ = k % n2
-        cos_t[0] = cos1[k1_]
-        sin_t[0] = sin1[k1_]
-        cos_t[1] = cos2[k2_]
-        sin_t[1] = sin2[k2_]
+        cos_t[0, 0] = cos1[k1_]
+        sin_t[0, 0] = sin1[k1_]
+        cos_t[0, 1] = cos2[k2_]
+        sin_t[0, 1] = sin2[k2_]
         solvable, at, ac, sxx, syy, sxy, lam2 = _frames(
-            cos_t, sin_t, contact, cjoint, joint, params, ws
+            cos_t, sin_t, 0, contact, cjoint, joint, params, ws
         )
         for sh in range(2):
             if not solvable:
@@ -773,9 +775,9 @@ def map_chunk(
                 sh, at, ac, sxx, syy, sxy, lam2, contact, cjoint, joint, params, ws
             )
             _sliding(x, y, det, contact, cjoint, joint, params, ws, _MAP_JOINTS)
-            rolling, margin = _motion(w, params, ws, _MAP_JOINTS)
+            rolling, margin = _motion(w1, 0, params, ws, _MAP_JOINTS)
             mm = _friction(
-                rolling, x, y, cos_t, sin_t, contact, cjoint, joint, params, ws, _MAP_JOINTS
+                rolling, x, y, cos_t, sin_t, 0, contact, cjoint, joint, params, ws, _MAP_JOINTS
             )
             _store(sh, k, lab, x, y, phi * _RAD2DEG, det, mm, margin, ws, out, _MAP_JOINTS)
 
@@ -793,14 +795,31 @@ def points_chunk(
     :data:`FIELDS` arrays with a sheet axis of length 1: (1, n) or (1, n, k); the pose's
     phi in radians as ``analyse`` gives it.
     """
-    contact, cjoint, joint, params = sc
     nj = cos_t.shape[1]
+    if nj == _MAP_JOINTS:  # the usual hand: loops over joints of constant length unroll
+        _points(start, stop, sheet, cos_t, sin_t, w, sc, out, _MAP_JOINTS)
+    else:
+        _points(start, stop, sheet, cos_t, sin_t, w, sc, out, nj)
+
+
+@_jit_stage
+def _points(
+    start: int,
+    stop: int,
+    sheet: int,
+    cos_t: Any,
+    sin_t: Any,
+    w: Any,
+    sc: Any,
+    out: Any,
+    nj: int,
+) -> None:
+    """The body of :func:`points_chunk` for ``nj`` joints."""
+    contact, cjoint, joint, params = sc
     ws = np.empty((N_WORK + 2 * nj, 3))
     for k in range(start, stop):
-        ct_k = cos_t[k]
-        st_k = sin_t[k]
         solvable, at, ac, sxx, syy, sxy, lam2 = _frames(
-            ct_k, st_k, contact, cjoint, joint, params, ws
+            cos_t, sin_t, k, contact, cjoint, joint, params, ws
         )
         if not solvable:
             _store_no_pose(0, k, out, nj)
@@ -809,8 +828,8 @@ def points_chunk(
             sheet, at, ac, sxx, syy, sxy, lam2, contact, cjoint, joint, params, ws
         )
         _sliding(x, y, det, contact, cjoint, joint, params, ws, nj)
-        rolling, margin = _motion(w[k], params, ws, nj)
-        mm = _friction(rolling, x, y, ct_k, st_k, contact, cjoint, joint, params, ws, nj)
+        rolling, margin = _motion(w, k, params, ws, nj)
+        mm = _friction(rolling, x, y, cos_t, sin_t, k, contact, cjoint, joint, params, ws, nj)
         _store(0, k, lab, x, y, phi, det, mm, margin, ws, out, nj)
 
 
@@ -824,7 +843,7 @@ def labels_chunk(
     ws = np.empty((N_WORK, 3))
     for k in range(start, stop):
         solvable, at, ac, sxx, syy, sxy, lam2 = _frames(
-            cos_t[k], sin_t[k], contact, cjoint, joint, params, ws
+            cos_t, sin_t, k, contact, cjoint, joint, params, ws
         )
         if not solvable:
             label[k] = 1
@@ -846,7 +865,7 @@ def directions_chunk(
     unit: Any,
     sc: Any,
     margin_out: Any,
-    source_out: Any,
+    slot_out: Any,
     mu_max: Any,
     cn_out: Any,
     tau_out: Any,
@@ -854,36 +873,89 @@ def directions_chunk(
     """The values of every direction ``raw[d]`` (m, n_joints) at points ``start:stop``.
 
     Per (point k, direction d): the velocity margin (deg) into ``margin_out[k, d]`` and
-    into ``source_out[k, d]`` the direction whose evaluation holds its other values.
-    mu_max, the normal forces and the joint torques at mu depend on the direction only
-    through the sign pattern of xi = K d, so they are evaluated (as ``analyse`` does for
-    the unit direction ``unit[d]``) once per distinct pattern, at the first direction
-    with it, and written at ``[k, d]`` of ``mu_max``, ``cn_out`` (n, m, 3) and ``tau_out``
-    (n, m, n_joints) for that direction only; a direction on which a contact rolls is
-    evaluated on its own. Where there is no pose everything is NaN and each direction is
-    its own source.
+    into ``slot_out[k, d]`` the slot holding its other values. mu_max, the normal forces
+    and the joint torques at mu depend on the direction only through the sign pattern of
+    xi = K d, so they are evaluated (as ``analyse`` does for the unit direction
+    ``unit[d]``) once per distinct pattern, at the first direction with it, and written
+    at ``[k, slot]`` of ``mu_max`` (n, S), ``cn_out`` (n, S, 3) and ``tau_out`` (n, S,
+    n_joints); a direction on which a contact rolls is evaluated on its own. A direction
+    that finds the S slots taken gets slot -1 (the caller evaluates it apart). Where there
+    is no pose every direction takes slot 0, holding NaN.
     """
+    nj = cos_t.shape[1]
+    if nj == _MAP_JOINTS:  # the usual hand: loops over joints of constant length unroll
+        _directions(
+            start,
+            stop,
+            sheet,
+            cos_t,
+            sin_t,
+            raw,
+            unit,
+            sc,
+            margin_out,
+            slot_out,
+            mu_max,
+            cn_out,
+            tau_out,
+            _MAP_JOINTS,
+        )
+    else:
+        _directions(
+            start,
+            stop,
+            sheet,
+            cos_t,
+            sin_t,
+            raw,
+            unit,
+            sc,
+            margin_out,
+            slot_out,
+            mu_max,
+            cn_out,
+            tau_out,
+            nj,
+        )
+
+
+@_jit_stage
+def _directions(
+    start: int,
+    stop: int,
+    sheet: int,
+    cos_t: Any,
+    sin_t: Any,
+    raw: Any,
+    unit: Any,
+    sc: Any,
+    margin_out: Any,
+    slot_out: Any,
+    mu_max: Any,
+    cn_out: Any,
+    tau_out: Any,
+    nj: int,
+) -> None:
+    """The body of :func:`directions_chunk` for ``nj`` joints."""
     contact, cjoint, joint, params = sc
     nan = math.nan
     m = raw.shape[0]
-    nj = cos_t.shape[1]
+    n_slots = mu_max.shape[1]
     ws = np.empty((N_WORK + 2 * nj, 3))
-    first = np.empty(8, dtype=np.int64)  # direction that first had each sign pattern
+    first = np.empty(8, dtype=np.int64)  # slot of each sign pattern's evaluation
     for k in range(start, stop):
-        ct_k = cos_t[k]
-        st_k = sin_t[k]
         solvable, at, ac, sxx, syy, sxy, lam2 = _frames(
-            ct_k, st_k, contact, cjoint, joint, params, ws
+            cos_t, sin_t, k, contact, cjoint, joint, params, ws
         )
         if not solvable:
+            mu_max[k, 0] = nan
+            for i in range(3):
+                cn_out[k, 0, i] = nan
+            for j in range(nj):
+                tau_out[k, 0, j] = nan
             for d in range(m):
                 margin_out[k, d] = nan
-                source_out[k, d] = d
-                mu_max[k, d] = nan
-                for i in range(3):
-                    cn_out[k, d, i] = nan
-                for j in range(nj):
-                    tau_out[k, d, j] = nan
+                slot_out[k, d] = 0
             continue
         _lab, x, y, _phi, det = _statics(
             sheet, at, ac, sxx, syy, sxy, lam2, contact, cjoint, joint, params, ws
@@ -898,8 +970,9 @@ def directions_chunk(
                 k_finite = False
         for c in range(8):
             first[c] = -1
+        used = 0
         for d in range(m):
-            rolling, margin = _motion(raw[d], params, ws, nj)
+            rolling, margin = _motion(raw, d, params, ws, nj)
             margin_out[k, d] = margin if k_finite else nan
             code = -1
             if not rolling:
@@ -912,16 +985,20 @@ def directions_chunk(
                     if xr > 0:
                         code += 1 << r
             if code >= 0 and first[code] >= 0:
-                source_out[k, d] = first[code]
+                slot_out[k, d] = first[code]
+                continue
+            if used == n_slots:
+                slot_out[k, d] = -1
                 continue
             if code >= 0:
-                first[code] = d
-            source_out[k, d] = d
-            rolling_u, _margin_u = _motion(unit[d], params, ws, nj)
-            mu_max[k, d] = _friction(
-                rolling_u, x, y, ct_k, st_k, contact, cjoint, joint, params, ws, nj
+                first[code] = used
+            slot_out[k, d] = used
+            rolling_u, _margin_u = _motion(unit, d, params, ws, nj)
+            mu_max[k, used] = _friction(
+                rolling_u, x, y, cos_t, sin_t, k, contact, cjoint, joint, params, ws, nj
             )
             for i in range(3):
-                cn_out[k, d, i] = ws[W_CN, i]
+                cn_out[k, used, i] = ws[W_CN, i]
             for j in range(nj):
-                tau_out[k, d, j] = ws[W_K + nj + j, 0]
+                tau_out[k, used, j] = ws[W_K + nj + j, 0]
+            used += 1

@@ -36,6 +36,7 @@ from dexplan.model import Scene
 
 __all__ = [
     "DEFAULT_CHUNK",
+    "MAX_SLOTS",
     "DirectionalValues",
     "Engine",
     "MapBlock",
@@ -107,36 +108,52 @@ class PointValues(QuantityFields):
         return PointValues(**{f.name: getattr(self, f.name)[index] for f in fields(self)})
 
 
+#: Evaluations kept per point by :class:`DirectionalValues`: one per sign pattern of the
+#: sliding velocities (three contacts: at most 2^3 patterns, of which a plane of
+#: directions meets at most six); a point that needs more (directions on which a contact
+#: rolls are evaluated on their own) has its extra directions evaluated apart.
+MAX_SLOTS = 8
+
+
 @dataclass(frozen=True)
 class DirectionalValues:
     """The values of m directions at n points, as the planner's graph needs them.
 
     mu_max, the forces and the torques depend on a direction only through the sign
     pattern of its sliding velocities, so each is evaluated once per pattern at each
-    point: ``source[p, d]`` is the direction whose evaluation holds direction d's values
-    at point p, and ``mu_max``, ``normal_forces``, ``joint_torques`` are meaningful only
-    at ``[p, source[p, d]]``. The velocity margin depends on the direction itself and is
-    given for every (p, d).
+    point and kept in one of ``S`` slots: ``slot[p, d]`` is the slot holding direction
+    d's values at point p (-1: evaluated apart, in ``extra``). The velocity margin
+    depends on the direction itself and is given for every (p, d).
 
     Attributes
     ----------
     margin : (n, m) velocity margin, degrees
-    source : (n, m) int
-    mu_max : (n, m)
-    normal_forces : (n, m, n_contacts)
-    joint_torques : (n, m, n_joints)
+    slot : (n, m) int8
+    mu_max : (n, S)
+    normal_forces : (n, S, n_contacts)
+    joint_torques : (n, S, n_joints)
+    extra_points, extra_directions : (k,) int, the (p, d) pairs without a slot
+    extra : PointValues or None, their values
     """
 
     margin: Array
-    source: NDArray[np.int64]
+    slot: NDArray[np.int8]
     mu_max: Array
     normal_forces: Array
     joint_torques: Array
+    extra_points: NDArray[np.int64]
+    extra_directions: NDArray[np.int64]
+    extra: PointValues | None = None
 
-    def gather(self, values: Array) -> Array:
-        """Per (point, direction) values (n, m) from ``values`` computed at the evaluated
-        entries (for example ``normal_forces.max(-1)``)."""
-        return np.take_along_axis(values, self.source, axis=1)
+    def per_direction(self, of: Callable[[Any], Array]) -> Array:
+        """A per-point value of the fields (``of``: e.g. ``lambda f: f.mu_max``) for every
+        (point, direction), shape (n, m)."""
+        with np.errstate(all="ignore"):  # unused slots hold no values
+            per_slot = np.asarray(of(self))
+        out = np.take_along_axis(per_slot, self.slot.astype(np.intp).clip(0), axis=1)
+        if self.extra is not None and self.extra_points.size:
+            out[self.extra_points, self.extra_directions] = np.asarray(of(self.extra))
+        return out
 
 
 @dataclass(frozen=True)
@@ -169,6 +186,8 @@ class Engine(ABC):
 
     #: The name by which ``backend=`` chooses this engine.
     name: ClassVar[str]
+    #: Evaluations kept per point by :meth:`directional` (:data:`MAX_SLOTS`).
+    max_slots: ClassVar[int] = MAX_SLOTS
 
     def __init__(self, scene: Scene, *, friction: Friction, tol: Tolerances) -> None:
         self.scene = scene
@@ -212,6 +231,24 @@ class Engine(ABC):
     @abstractmethod
     def map_chunk(self, block: MapBlock, start: int, stop: int) -> None:
         """Fill flat grid points ``start:stop`` of ``block``'s arrays, both sheets."""
+
+    def _with_extra(
+        self,
+        theta: Array,
+        directions: Array,
+        sheet: Sheet,
+        margin: Array,
+        slot: NDArray[np.int8],
+        slots: tuple[Array, Array, Array],
+    ) -> DirectionalValues:
+        """:class:`DirectionalValues` of the slot arrays, the (point, direction) pairs
+        without a slot evaluated apart (by :meth:`analyse`, as the slots are)."""
+        p, d = np.nonzero(slot < 0)
+        extra = self.analyse(theta[p], directions[d], sheet) if p.size else None
+        mu, cn, tau = slots
+        return DirectionalValues(
+            margin, slot, mu, cn, tau, p.astype(np.int64), d.astype(np.int64), extra
+        )
 
     def prepare_map(self, block: MapBlock) -> None:  # noqa: B027 - optional hook
         """Called once before the chunks of a map run in threads (e.g. to compile)."""

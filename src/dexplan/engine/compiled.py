@@ -133,13 +133,10 @@ class CompiledEngine(Engine):
         n, m = theta.shape[0], directions.shape[0]
         raw = np.ascontiguousarray(directions, dtype=np.float64)
         unit = np.ascontiguousarray(unit_joint_velocity(self.scene, raw))
-        out = DirectionalValues(
-            margin=np.empty((n, m)),
-            source=np.empty((n, m), dtype=np.int64),
-            mu_max=np.empty((n, m)),
-            normal_forces=np.empty((n, m, nc)),
-            joint_torques=np.empty((n, m, nj)),
-        )
+        n_slots = min(m, self.max_slots)
+        margin = np.empty((n, m))
+        slot = np.empty((n, m), dtype=np.int8)
+        mu, cn, tau = np.empty((n, n_slots)), np.empty((n, n_slots, nc)), np.empty((n, n_slots, nj))
         chunk = max(min(DEFAULT_CHUNK, -(-n // worker_count(workers))), 1)
 
         def work(a: int) -> None:
@@ -147,9 +144,8 @@ class CompiledEngine(Engine):
             cos_t, sin_t, _ = _trig(theta[a:b], nj)
             self.kernel.directions_chunk(
                 0, b - a, sheet.ordinal, cos_t, sin_t, raw, unit, self.packed,
-                out.margin[a:b], out.source[a:b], out.mu_max[a:b], out.normal_forces[a:b],
-                out.joint_torques[a:b],
+                margin[a:b], slot[a:b], mu[a:b], cn[a:b], tau[a:b],
             )  # fmt: skip
 
         run_chunks(work, list(range(0, n, chunk)), workers=workers)
-        return out
+        return self._with_extra(theta, raw, sheet, margin, slot, (mu, cn, tau))

@@ -8,9 +8,9 @@ Examples
 >>> eng = NumpyEngine(default_scene(), friction=as_friction(0.0, 3), tol=DEFAULT_TOLERANCES)
 >>> v = eng.directional(np.radians([[105.0, 75.0]]), np.array([[1.0, 1.0], [2.0, 2.0],
 ...                     [-1.0, -1.0]]), sheet=Sheet.POS, workers=1)
->>> v.source.tolist()  # (1, 1) and (2, 2) share their sign pattern
-[[0, 0, 2]]
->>> round(float(v.mu_max[0, 0]), 4)
+>>> v.slot.tolist()  # (1, 1) and (2, 2) share their sign pattern, hence their slot
+[[0, 0, 1]]
+>>> round(float(v.per_direction(lambda f: f.mu_max)[0, 1]), 4)
 0.4948
 """
 
@@ -101,17 +101,14 @@ class NumpyEngine(Engine):
         of xi = K d is found from K; the first direction with each pattern is evaluated by
         :func:`~dexplan.mechanics.analyse` for its unit vector, and the margin of every
         direction comes from K by the analysis' formula. A direction on which a contact
-        rolls (or any at a point without a pose) is its own source."""
+        rolls (or any at a point without a pose) is evaluated on its own."""
         scene, tol = self.scene, self.tol
         n, m = theta.shape[0], directions.shape[0]
         nc, nj = scene.n_contacts, scene.n_joints
-        out = DirectionalValues(
-            margin=np.empty((n, m)),
-            source=np.empty((n, m), dtype=np.int64),
-            mu_max=np.empty((n, m)),
-            normal_forces=np.empty((n, m, nc)),
-            joint_torques=np.empty((n, m, nj)),
-        )
+        n_slots = min(m, self.max_slots)
+        margin = np.empty((n, m))
+        slot = np.empty((n, m), dtype=np.int8)
+        mu, cn, tau = np.empty((n, n_slots)), np.empty((n, n_slots, nc)), np.empty((n, n_slots, nj))
         bits = 1 << np.arange(nc)
         chunk = max(min(DEFAULT_CHUNK, -(-n // worker_count(workers))), 1)
 
@@ -124,9 +121,10 @@ class NumpyEngine(Engine):
             with np.errstate(invalid="ignore"):
                 rolling = np.abs(xi) <= tol.rolling * k_norm
                 ratio = np.where(k_norm > 0, np.abs(xi) / np.where(k_norm > 0, k_norm, 1.0), 0.0)
-                margin = np.degrees(np.arcsin(np.clip(ratio, 0.0, 1.0))).min(-1)
-            margin = np.where(rolling.any(-1), 0.0, margin)
-            out.margin[a:b].T[...] = np.where(np.isfinite(k_norm).all(-1), margin, np.nan)
+                marg = np.degrees(np.arcsin(np.clip(ratio, 0.0, 1.0))).min(-1)
+            marg = np.where(rolling.any(-1), 0.0, marg)
+            solvable = np.isfinite(k_norm).all(-1)
+            margin[a:b].T[...] = np.where(solvable, marg, np.nan)
             # pattern code per (direction, point); -1 where a contact rolls (or no pose)
             code = np.where(rolling.any(-1) | ~np.isfinite(xi).all(-1), -1, (xi > 0) @ bits)
             # the direction whose values each (direction, point) takes: the first one with
@@ -135,16 +133,20 @@ class NumpyEngine(Engine):
             for c in range(1 << nc):  # a loop over the sign patterns
                 has = code == c
                 source[has] = np.broadcast_to(has.argmax(axis=0), code.shape)[has]
-            out.source[a:b] = source.T
-            # every (direction, point) that is its own source: one engine run per pattern
-            d_eval, p_eval = np.nonzero(source == np.arange(m)[:, None])
+            source[:, ~solvable] = 0  # no pose: one slot of NaN for every direction
+            # slots in the order of the evaluations' directions; beyond n_slots: apart (-1)
+            own = source == np.arange(m)[:, None]  # (m, c): the evaluated directions
+            rank = np.cumsum(own, axis=0) - 1
+            got = np.take_along_axis(rank, source, axis=0)  # (m, c)
+            slot[a:b].T[...] = np.where(got < n_slots, got, -1)
+            d_eval, p_eval = np.nonzero(own & (rank < n_slots))
             for e in range(0, d_eval.size, DEFAULT_CHUNK):  # bounded memory
                 sel = slice(e, e + DEFAULT_CHUNK)
                 r = self.analyse(th[p_eval[sel]], directions[d_eval[sel]], sheet)
-                rows, cols = a + p_eval[sel], d_eval[sel]
-                out.mu_max[rows, cols] = r.mu_max
-                out.normal_forces[rows, cols] = r.normal_forces
-                out.joint_torques[rows, cols] = r.joint_torques
+                rows, cols = a + p_eval[sel], rank[d_eval[sel], p_eval[sel]]
+                mu[rows, cols] = r.mu_max
+                cn[rows, cols] = r.normal_forces
+                tau[rows, cols] = r.joint_torques
 
         run_chunks(work, list(range(0, n, chunk)), workers=workers)
-        return out
+        return self._with_extra(theta, directions, sheet, margin, slot, (mu, cn, tau))

@@ -123,9 +123,9 @@ class GridGraph:
             self._directions = unit_joint_velocity(engine.scene, None)[None, :]
             col = np.zeros_like(dirs)
         self._theta = np.radians(grid.points_deg(self.cells))
-        m = self._directions.shape[0]
-        self._at_src, self._at_dst = src * m + col, dst * m + col  # into the (n, m) values
+        self._col = col  # the direction of each edge's move (a column of the node values)
         self._node_values: DirectionalValues | None = None
+        self._slot_ends: tuple[IntArray, IntArray] | None = None
         length = move_len[dirs]
         length.setflags(write=False)
         src.setflags(write=False)
@@ -144,26 +144,46 @@ class GridGraph:
             )
         return self._node_values
 
-    def _per_node(self, of: Callable[[Any], Array], directional: bool) -> Array:
+    def _end_slots(self) -> tuple[IntArray, IntArray]:
+        """Per edge, the slot of its direction's values at its two ends (computed once per
+        graph: every quantity reads them)."""
+        if self._slot_ends is None:
+            slot = self.node_values.slot
+            g = self.graph
+            self._slot_ends = (
+                slot[g.src, self._col].astype(np.int64),
+                slot[g.dst, self._col].astype(np.int64),
+            )
+        return self._slot_ends
+
+    def _end_values(self, of: Callable[[Any], Array], directional: bool) -> tuple[Array, Array]:
+        """A per-point value at the two ends of every edge, for the edge's direction
+        (fancy indexing of (n, m) or (n, S) arrays: no flat index arrays, few temporaries,
+        since fresh memory is slow to touch)."""
         v = self.node_values
+        src, dst, col = self.graph.src, self.graph.dst, self._col
         if directional:
-            return v.margin
-        with np.errstate(all="ignore"):  # unevaluated entries are never gathered
-            return v.gather(np.asarray(of(v)))
+            return v.margin[src, col], v.margin[dst, col]
+        if v.extra is not None and v.extra_points.size:  # some directions without a slot
+            per = v.per_direction(of)
+            return per[src, col], per[dst, col]
+        with np.errstate(all="ignore"):  # unused slots hold no values
+            per = np.asarray(of(v))
+        s_src, s_dst = self._end_slots()
+        return per[src, s_src], per[dst, s_dst]
 
     def _edge_values(self, name: str) -> Array:
         """The edge values ``name``: a path quantity's worse end value, an integrand's mean."""
         fs = integrands()
         if name in fs:
-            per = self._per_node(fs[name].of, False).ravel()
+            a, b = self._end_values(fs[name].of, False)
             with np.errstate(invalid="ignore"):
-                out = per.take(self._at_src)
-                out += per.take(self._at_dst)
-                out *= 0.5
-            return out
+                a += b
+                a *= 0.5
+            return a
         q = PATH_QUANTITIES[name]
-        per = self._per_node(q.of, q.directional).ravel()
-        return np.asarray(q.worse(per.take(self._at_src), per.take(self._at_dst)))
+        a, b = self._end_values(q.of, q.directional)
+        return np.asarray(q.worse(a, b, out=a))
 
     def theta_deg(self, grid: Grid, nodes: IntArray) -> Array:
         """Joint angles (degrees) of nodes."""
@@ -200,9 +220,9 @@ class GridGraph:
                     ok &= valid.take(base + (hi * width + hj))
             targets[:, c] = np.where(ok, new_id.take(t), -1)
         has = targets >= 0
-        src, c_idx = np.nonzero(has)
+        src, c_idx = np.nonzero(has)  # strided views of one (E, 2) array
         return (
-            np.asarray(src, dtype=np.int64),
+            np.ascontiguousarray(src, dtype=np.int64),
             targets[has],
             np.asarray(order, dtype=np.int64).take(c_idx),
         )

@@ -114,9 +114,10 @@ class PathQuantity:
     heading: str
     directional: bool = False
 
-    def worse(self, a: Array, b: Array) -> Array:
-        """Elementwise the worse of two values (NaN propagates)."""
-        return np.minimum(a, b) if self.sign > 0 else np.maximum(a, b)
+    def worse(self, a: Array, b: Array, out: Array | None = None) -> Array:
+        """Elementwise the worse of two values (NaN propagates), into ``out`` if given."""
+        f = np.minimum if self.sign > 0 else np.maximum
+        return np.asarray(f(a, b) if out is None else f(a, b, out=out))
 
     def worst(self, values: Array) -> float:
         """The worst of a path's values."""
