@@ -522,7 +522,7 @@ def test_direction_kernel_matches_the_numpy_node_values(
         v = engine.directional(theta, dirs, sheet=Sheet.POS, workers=2)
         values[name] = Node(
             mu_max=v.per_direction(lambda f: f.mu_max),
-            margin=v.margin,
+            margin=v.velocity_margin_deg,
             force=v.per_direction(lambda f: f.normal_forces.max(-1)),
             torque=v.per_direction(lambda f: np.abs(f.joint_torques).max(-1)),
         )

@@ -31,7 +31,8 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
-from dexplan.mechanics import Friction, QuantityFields, Sheet, Tolerances
+from dexplan.errors import ConfigurationError
+from dexplan.mechanics import Friction, QuantityFields, Sheet, Tolerances, unit_joint_velocity
 from dexplan.model import Scene
 
 __all__ = [
@@ -51,6 +52,11 @@ Array = NDArray[np.float64]
 #: enough that a chunk's temporaries stay in cache-sized blocks and peak memory stays
 #: bounded whatever the grid.
 DEFAULT_CHUNK = 32768
+
+#: Directions whose length is 1 within this are taken as unit vectors as given (the
+#: planner's moves, divided by their lengths, are within a few ulps of 1); any other
+#: length is divided out first.
+UNIT_TOL = 1e-12
 
 #: Most worker threads used when none is asked for.
 MAX_DEFAULT_WORKERS = 8
@@ -125,9 +131,13 @@ class DirectionalValues:
     d's values at point p (-1: evaluated apart, in ``extra``). The velocity margin
     depends on the direction itself and is given for every (p, d).
 
+    A field read from these values (``lambda f: f.mu_max``) is therefore (n, S), except
+    a field that depends on the direction itself (the velocity margin), which is (n, m);
+    :class:`~dexplan.planning.objectives.PathQuantity` says which by ``directional``.
+
     Attributes
     ----------
-    margin : (n, m) velocity margin, degrees
+    velocity_margin_deg : (n, m) velocity margin, degrees
     slot : (n, m) int8
     mu_max : (n, S)
     normal_forces : (n, S, n_contacts)
@@ -136,7 +146,7 @@ class DirectionalValues:
     extra : PointValues or None, their values
     """
 
-    margin: Array
+    velocity_margin_deg: Array
     slot: NDArray[np.int8]
     mu_max: Array
     normal_forces: Array
@@ -221,12 +231,30 @@ class Engine(ABC):
         both = self.analyse(np.stack([theta, theta]), np.stack([w_a, w_b]), sheet)
         return both.take(0), both.take(1)
 
-    @abstractmethod
     def directional(
         self, theta: Array, directions: Array, *, sheet: Sheet, workers: int | None
     ) -> DirectionalValues:
-        """The values of each direction (m, n_joints; any length) at joint angles (n,
-        n_joints): one evaluation per sign pattern at each point."""
+        """The values of each direction (m, n_joints; any non-zero length: each is used as
+        its unit vector) at joint angles (n, n_joints): one evaluation per sign pattern at
+        each point."""
+        theta = np.asarray(theta, dtype=np.float64)
+        d = np.asarray(directions, dtype=np.float64)
+        nj = self.scene.n_joints
+        if theta.ndim != 2 or theta.shape[1] != nj or d.ndim != 2 or d.shape[1] != nj:
+            raise ConfigurationError(
+                f"directional takes joint angles (n, {nj}) and directions (m, {nj}), got "
+                f"{theta.shape} and {d.shape}"
+            )
+        norm = np.sqrt((d * d).sum(-1))
+        if not np.all(np.abs(norm - 1.0) <= UNIT_TOL):  # unit directions are used as given
+            d = unit_joint_velocity(self.scene, d)
+        return self._directional(theta, d, sheet=sheet, workers=workers)
+
+    @abstractmethod
+    def _directional(
+        self, theta: Array, directions: Array, *, sheet: Sheet, workers: int | None
+    ) -> DirectionalValues:
+        """:meth:`directional` for unit ``directions``."""
 
     @abstractmethod
     def map_chunk(self, block: MapBlock, start: int, stop: int) -> None:
@@ -237,7 +265,7 @@ class Engine(ABC):
         theta: Array,
         directions: Array,
         sheet: Sheet,
-        margin: Array,
+        velocity_margin_deg: Array,
         slot: NDArray[np.int8],
         slots: tuple[Array, Array, Array],
     ) -> DirectionalValues:
@@ -247,7 +275,7 @@ class Engine(ABC):
         extra = self.analyse(theta[p], directions[d], sheet) if p.size else None
         mu, cn, tau = slots
         return DirectionalValues(
-            margin, slot, mu, cn, tau, p.astype(np.int64), d.astype(np.int64), extra
+            velocity_margin_deg, slot, mu, cn, tau, p.astype(np.int64), d.astype(np.int64), extra
         )
 
     def prepare_map(self, block: MapBlock) -> None:  # noqa: B027 - optional hook

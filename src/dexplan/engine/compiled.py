@@ -126,7 +126,7 @@ class CompiledEngine(Engine):
         w = np.ascontiguousarray(block.joint_velocity, dtype=np.float64)
         self.kernel.map_chunk(start, stop, block.n2, *trig, w, self.packed, out)
 
-    def directional(
+    def _directional(
         self, theta: Array, directions: Array, *, sheet: Sheet, workers: int | None
     ) -> DirectionalValues:
         nc, nj = self.scene.n_contacts, self.scene.n_joints

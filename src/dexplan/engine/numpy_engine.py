@@ -38,6 +38,7 @@ from dexplan.mechanics import (
     analyse,
     analyse_geometry,
     grasp_labels,
+    motion_of,
     sheet_geometry,
     sliding_velocity_matrix,
     unit_joint_velocity,
@@ -94,7 +95,7 @@ class NumpyEngine(Engine):
                 block.arrays[q.name][s, start:stop] = getattr(r, q.name)
             block.arrays["pose"][s, start:stop, 2] = np.degrees(r.pose[:, 2])
 
-    def directional(
+    def _directional(
         self, theta: Array, directions: Array, *, sheet: Sheet, workers: int | None
     ) -> DirectionalValues:
         """See :meth:`Engine.directional`. At each point, every direction's sign pattern
@@ -116,17 +117,12 @@ class NumpyEngine(Engine):
             b = min(a + chunk, n)
             th = theta[a:b]
             k_mat = sliding_velocity_matrix(scene, th, sheet=sheet)  # (c, nc, nj)
-            k_norm = np.sqrt((k_mat * k_mat).sum(-1))  # (c, nc)
-            xi = np.einsum("cij,dj->dci", k_mat, directions)  # (m, c, nc)
-            with np.errstate(invalid="ignore"):
-                rolling = np.abs(xi) <= tol.rolling * k_norm
-                ratio = np.where(k_norm > 0, np.abs(xi) / np.where(k_norm > 0, k_norm, 1.0), 0.0)
-                marg = np.degrees(np.arcsin(np.clip(ratio, 0.0, 1.0))).min(-1)
-            marg = np.where(rolling.any(-1), 0.0, marg)
-            solvable = np.isfinite(k_norm).all(-1)
+            # every (direction, point) pair: (m, c, nc) and (m, c)
+            xi, _, rolling, marg = motion_of(k_mat, directions[:, None, :], tol.rolling)
+            solvable = np.isfinite(k_mat).all((-2, -1))
             margin[a:b].T[...] = np.where(solvable, marg, np.nan)
             # pattern code per (direction, point); -1 where a contact rolls (or no pose)
-            code = np.where(rolling.any(-1) | ~np.isfinite(xi).all(-1), -1, (xi > 0) @ bits)
+            code = np.where(rolling | ~np.isfinite(xi).all(-1), -1, (xi > 0) @ bits)
             # the direction whose values each (direction, point) takes: the first one with
             # its pattern at that point (itself where a contact rolls)
             source = np.broadcast_to(np.arange(m)[:, None], code.shape).copy()

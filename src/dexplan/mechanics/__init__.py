@@ -50,6 +50,7 @@ from dexplan.mechanics.pose import (
     sheet_geometry,
 )
 from dexplan.mechanics.sliding import (
+    motion_of,
     sliding_velocities,
     sliding_velocity_matrix,
     unit_joint_velocity,
@@ -108,6 +109,7 @@ __all__ = [
     "frictionless_normal_forces",
     "grasp_labels",
     "joint_torques",
+    "motion_of",
     "mu_max",
     "normal_wrench_matrix",
     "object_pose",

@@ -55,22 +55,45 @@ DEFAULT_CONNECTIVITY: Final = 16
 _PAD: Final = 2
 
 
-class _LazyValues(Mapping[str, Array]):
-    """Edge values computed on first access (NaN: the worst value), read-only."""
+class _EdgeValues(Mapping[str, Array]):
+    """The edge values of a grid graph, each computed on first access (NaN: the worst
+    value), read-only, from one engine evaluation of every (node, direction) pair.
 
-    def __init__(self, compute: Callable[[str], Array]) -> None:
-        self._compute = compute
+    It holds the edges' arrays, not the graph (the graph holds it: no reference cycle, so
+    a plan's graph is freed as soon as the plan is done, not at the next garbage
+    collection).
+    """
+
+    def __init__(
+        self,
+        engine: Engine,
+        theta: Array,
+        directions: Array,
+        *,
+        sheet: Sheet,
+        workers: int | None,
+        src: IntArray,
+        dst: IntArray,
+        col: IntArray,
+    ) -> None:
+        self._engine, self._sheet, self._workers = engine, sheet, workers
+        self._theta, self._directions = theta, directions
+        self._src, self._dst, self._col = src, dst, col
         self._names = edge_value_names()
         self._done: dict[str, Array] = {}
+        self._node_values: DirectionalValues | None = None
+        self._dir_ends: tuple[IntArray, IntArray] | None = None
+        self._slot_ends: tuple[IntArray, IntArray] | None = None
+        self._scratch: Array | None = None
 
     def __getitem__(self, name: str) -> Array:
         if name not in self._done:
             if name not in self._names:
                 raise KeyError(name)
-            a = np.asarray(self._compute(name), dtype=np.float64)
+            a = np.asarray(self._compute(name), dtype=np.float64)  # a new array: ours
             nan = np.isnan(a)
             if nan.any():
-                a = np.where(nan, nan_edge_value(name), a)
+                a[nan] = nan_edge_value(name)
             a.setflags(write=False)
             self._done[name] = a
         return self._done[name]
@@ -80,6 +103,80 @@ class _LazyValues(Mapping[str, Array]):
 
     def __len__(self) -> int:
         return len(self._names)
+
+    @property
+    def node_values(self) -> DirectionalValues:
+        """The engine's values of every (node, direction): one evaluation per pattern."""
+        if self._node_values is None:
+            self._node_values = self._engine.directional(
+                self._theta, self._directions, sheet=self._sheet, workers=self._workers
+            )
+        return self._node_values
+
+    def _dir_index(self) -> tuple[IntArray, IntArray]:
+        """Per edge, flat indices ``p * m + d`` at its two ends into (n, m) per-direction
+        arrays of :attr:`node_values` (computed once per graph, when first needed)."""
+        if self._dir_ends is None:
+            m = self.node_values.slot.shape[1]
+            ends = []
+            for p in (self._src, self._dst):
+                idx = p * m
+                idx += self._col
+                ends.append(idx)
+            self._dir_ends = (ends[0], ends[1])
+        return self._dir_ends
+
+    def _slot_index(self) -> tuple[IntArray, IntArray]:
+        """Per edge, flat indices ``p * S + slot`` at its two ends into (n, S) per-slot
+        arrays of :attr:`node_values` (computed once per graph: every quantity but the
+        margin reads them). Fresh memory is slow to touch, so each end is built in one
+        buffer and the planner's graph holds only these two index arrays (and, for the
+        margin, the two of :meth:`_dir_index`)."""
+        if self._slot_ends is None:
+            v = self.node_values
+            m, n_slots = v.slot.shape[1], v.mu_max.shape[1]
+            slot = v.slot.ravel()
+            ends = []
+            for p in (self._src, self._dst):
+                idx = p * m
+                idx += self._col
+                s = slot.take(idx)  # int8; -1 only where per_direction is used instead
+                np.multiply(p, n_slots, out=idx)
+                idx += s
+                ends.append(idx)
+            self._slot_ends = (ends[0], ends[1])
+        return self._slot_ends
+
+    def _end_values(self, of: Callable[[Any], Array], directional: bool) -> tuple[Array, Array]:
+        """A per-point value (``of`` the node values: (n, m) if ``directional``, else
+        (n, S)) at the two ends of every edge, for the edge's direction. The second array
+        is a scratch buffer of the graph, valid until the next call."""
+        v = self.node_values
+        if self._scratch is None:
+            self._scratch = np.empty(self._src.size)
+        with np.errstate(all="ignore"):  # unused slots hold no values
+            if directional or (v.extra is not None and v.extra_points.size):
+                # per direction (some directions have no slot: their values apart)
+                per = np.asarray(of(v)) if directional else v.per_direction(of)
+                i_src, i_dst = self._dir_index()
+            else:
+                per = np.asarray(of(v))
+                i_src, i_dst = self._slot_index()
+            flat = np.ascontiguousarray(per, dtype=np.float64).ravel()
+        return flat.take(i_src), flat.take(i_dst, out=self._scratch)
+
+    def _compute(self, name: str) -> Array:
+        """The edge values ``name``: a path quantity's worse end value, an integrand's mean."""
+        fs = integrands()
+        if name in fs:
+            a, b = self._end_values(fs[name].of, False)
+            with np.errstate(invalid="ignore"):
+                a += b
+                a *= 0.5
+            return a
+        q = PATH_QUANTITIES[name]
+        a, b = self._end_values(q.of, q.directional)
+        return np.asarray(q.worse(a, b, out=a))
 
 
 class GridGraph:
@@ -112,78 +209,35 @@ class GridGraph:
         new_id = np.cumsum(keep) - 1
         self.cells: IntArray = region.cells[keep]
         self.s_node, self.g_node = int(new_id[start]), int(new_id[goal])
-        self._engine, self._sheet, self._workers = engine, sheet, workers
         src, dst, dirs = self._edges(region, keep, new_id, connectivity)
         moves = np.array(MOVES[connectivity], dtype=np.float64) * grid.step  # (m, 2) degrees
         move_len = np.hypot(moves[:, 0], moves[:, 1])
         if direction == "move":
-            self._directions = moves / move_len[:, None]
+            directions = moves / move_len[:, None]
             col = dirs
         else:
-            self._directions = unit_joint_velocity(engine.scene, None)[None, :]
+            directions = unit_joint_velocity(engine.scene, None)[None, :]
             col = np.zeros_like(dirs)
-        self._theta = np.radians(grid.points_deg(self.cells))
-        self._col = col  # the direction of each edge's move (a column of the node values)
-        self._node_values: DirectionalValues | None = None
-        self._slot_ends: tuple[IntArray, IntArray] | None = None
         length = move_len[dirs]
-        length.setflags(write=False)
-        src.setflags(write=False)
-        dst.setflags(write=False)
-        self.graph = RouteGraph(
-            int(self.cells.shape[0]), src, dst, length, _LazyValues(self._edge_values)
+        for a in (length, src, dst, col):
+            a.setflags(write=False)
+        self._values = _EdgeValues(
+            engine,
+            np.radians(grid.points_deg(self.cells)),
+            directions,
+            sheet=sheet,
+            workers=workers,
+            src=src,
+            dst=dst,
+            col=col,  # the direction of each edge's move (a column of the node values)
         )
+        self.graph = RouteGraph(int(self.cells.shape[0]), src, dst, length, self._values)
         self.adj = Adjacency(self.graph)
 
     @property
     def node_values(self) -> DirectionalValues:
         """The engine's values of every (node, direction): one evaluation per pattern."""
-        if self._node_values is None:
-            self._node_values = self._engine.directional(
-                self._theta, self._directions, sheet=self._sheet, workers=self._workers
-            )
-        return self._node_values
-
-    def _end_slots(self) -> tuple[IntArray, IntArray]:
-        """Per edge, the slot of its direction's values at its two ends (computed once per
-        graph: every quantity reads them)."""
-        if self._slot_ends is None:
-            slot = self.node_values.slot
-            g = self.graph
-            self._slot_ends = (
-                slot[g.src, self._col].astype(np.int64),
-                slot[g.dst, self._col].astype(np.int64),
-            )
-        return self._slot_ends
-
-    def _end_values(self, of: Callable[[Any], Array], directional: bool) -> tuple[Array, Array]:
-        """A per-point value at the two ends of every edge, for the edge's direction
-        (fancy indexing of (n, m) or (n, S) arrays: no flat index arrays, few temporaries,
-        since fresh memory is slow to touch)."""
-        v = self.node_values
-        src, dst, col = self.graph.src, self.graph.dst, self._col
-        if directional:
-            return v.margin[src, col], v.margin[dst, col]
-        if v.extra is not None and v.extra_points.size:  # some directions without a slot
-            per = v.per_direction(of)
-            return per[src, col], per[dst, col]
-        with np.errstate(all="ignore"):  # unused slots hold no values
-            per = np.asarray(of(v))
-        s_src, s_dst = self._end_slots()
-        return per[src, s_src], per[dst, s_dst]
-
-    def _edge_values(self, name: str) -> Array:
-        """The edge values ``name``: a path quantity's worse end value, an integrand's mean."""
-        fs = integrands()
-        if name in fs:
-            a, b = self._end_values(fs[name].of, False)
-            with np.errstate(invalid="ignore"):
-                a += b
-                a *= 0.5
-            return a
-        q = PATH_QUANTITIES[name]
-        a, b = self._end_values(q.of, q.directional)
-        return np.asarray(q.worse(a, b, out=a))
+        return self._values.node_values
 
     def theta_deg(self, grid: Grid, nodes: IntArray) -> Array:
         """Joint angles (degrees) of nodes."""

@@ -31,7 +31,7 @@ from typing import Any, Final, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from dexplan.engine import Engine, NumpyEngine, PointValues
+from dexplan.engine import Engine, NumpyEngine
 from dexplan.errors import ConfigurationError
 from dexplan.mechanics import (
     DEFAULT_TOLERANCES,
@@ -42,7 +42,7 @@ from dexplan.mechanics import (
     unit_joint_velocity,
 )
 from dexplan.model import Scene
-from dexplan.planning.objectives import PATH_QUANTITIES, PathQuantity, integrands
+from dexplan.planning.objectives import PATH_QUANTITIES, integrands
 
 __all__ = ["DIRECTION_MODES", "DirectionMode", "PathMeasures", "measure_path", "path_measures"]
 
@@ -105,10 +105,6 @@ class PathMeasures:
         return float(self.summary["length_deg"])
 
 
-def _point_values(q: PathQuantity, r: PointValues) -> Array:
-    return np.asarray(r.velocity_margin_deg if q.directional else q.of(r))
-
-
 def _directions(scene: Scene, theta: Array, direction: str) -> tuple[Array, Array]:
     """Arriving and leaving unit directions at each waypoint (radians in), (k, n_joints)."""
     k = theta.shape[0]
@@ -142,10 +138,7 @@ def measure_path(engine: Engine, th_deg: Array, *, sheet: Sheet, direction: str)
     pose = np.array(arr.pose, dtype=np.float64)
     pose[:, 2] = np.degrees(pose[:, 2])
 
-    values = {
-        name: _frozen(q.worse(_point_values(q, arr), _point_values(q, lea)))
-        for name, q in PATH_QUANTITIES.items()
-    }
+    values = {name: _frozen(q.worse(q.at(arr), q.at(lea))) for name, q in PATH_QUANTITIES.items()}
     seg_len = np.hypot(*np.diff(th_deg, axis=0).T) if k > 1 else np.zeros(0)
     length = float(seg_len.sum())
     summary: dict[str, float] = {"length_deg": length}

@@ -71,6 +71,9 @@ class PointFields(Protocol):
     @property
     def joint_torques(self) -> Array: ...
 
+    @property
+    def velocity_margin_deg(self) -> Array: ...
+
 
 class Kind(Enum):
     """How an objective judges a path."""
@@ -96,13 +99,17 @@ class PathQuantity:
         What it is, for messages and figures ("mu_max", "largest normal contact force").
     unit : str
     of : callable
-        The value from per-point fields (:class:`PointFields`), batch shape in and out.
-        Unused for a ``directional`` quantity.
-    directional : bool
-        It depends on the direction of motion itself, not only on its sign pattern (the
-        velocity margin): engines give it per direction.
+        The value from per-point fields (:class:`PointFields`: an analysis, or an engine's
+        point or directional values), batch shape in and out.
     summary : str
         The plan's summary field: the path's worst value.
+    heading : str
+        Its column heading in the plan's printed table ("min mu_max").
+    directional : bool
+        It depends on the direction of motion itself, not only on the sign pattern of the
+        sliding velocities (the velocity margin): of directional values
+        (:class:`~dexplan.engine.DirectionalValues`) it is (n, m), one per direction,
+        not (n, S), one per slot.
     """
 
     name: str
@@ -113,6 +120,10 @@ class PathQuantity:
     summary: str
     heading: str
     directional: bool = False
+
+    def at(self, fields: Any) -> Array:
+        """Its values from per-point fields (``of``, as an array)."""
+        return np.asarray(self.of(fields))
 
     def worse(self, a: Array, b: Array, out: Array | None = None) -> Array:
         """Elementwise the worse of two values (NaN propagates), into ``out`` if given."""

@@ -21,14 +21,13 @@ from numpy.typing import NDArray
 from dexplan.engine import Engine, PointValues
 from dexplan.maps import Grid, ValidRegion
 from dexplan.mechanics import VALID, Sheet
-from dexplan.planning.objectives import Kind, Objective, PathQuantity, constraint
+from dexplan.planning.objectives import Kind, Objective, constraint
 
 __all__ = [
     "DEFAULT_SAMPLES_PER_STEP",
     "SHORTCUT_ROUNDING",
     "PathChecker",
     "piece_points",
-    "quantity_values",
 ]
 
 Array = NDArray[np.float64]
@@ -52,11 +51,6 @@ def piece_points(a: Array, d: Array, per: IntArray) -> tuple[IntArray, IntArray,
     first = np.concatenate([[0], np.cumsum(per + 1)[:-1]])
     t = (np.arange(piece.size) - first[piece]) / per[piece]
     return piece, first, t, a[piece] + t[:, None] * d[piece]
-
-
-def quantity_values(q: PathQuantity, r: PointValues) -> Array:
-    """A path quantity's values at analysed points."""
-    return np.asarray(r.velocity_margin_deg if q.directional else q.of(r))
 
 
 class PathChecker:
@@ -146,7 +140,7 @@ class PathChecker:
         ok = np.ones(np.shape(r.mu_max), dtype=bool)
         for name, limit in self.constraints.items():
             c = constraint(name)
-            ok &= c.holds(quantity_values(c.quantity, r), limit)
+            ok &= c.holds(c.quantity.at(r), limit)
         return ok
 
     def segment_costs(self, obj: Objective, th: Array) -> Array:
@@ -231,7 +225,7 @@ class PathChecker:
             if obj.kind is Kind.BOTTLENECK:
                 q = obj.quantity
                 assert q is not None
-                ok = ok & all_of(q.sign * quantity_values(q, r) >= q.sign * bound, piece)
+                ok = ok & all_of(q.sign * q.at(r) >= q.sign * bound, piece)
             elif obj.integrand is not None:
                 ok = ok & (self._integrals(obj, r, piece, n, length, m) <= old_cost)
             if not ok.any():
@@ -258,7 +252,7 @@ class PathChecker:
         r = self._analyse(pts, d_move[piece])
         good = (r.label == VALID) & self.on_valid_cells(pts) & ~empty[piece]
         good &= self.meets_constraints(r)
-        v = np.where(good, np.nan_to_num(q.sign * quantity_values(q, r), nan=-np.inf), -np.inf)
+        v = np.where(good, np.nan_to_num(q.sign * q.at(r), nan=-np.inf), -np.inf)
         order = np.lexsort((v, piece))  # per piece, its smallest value first
         lowest = order[first]
         return np.asarray(v[lowest]), np.asarray(t[lowest])
