@@ -22,7 +22,6 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from numpy.typing import NDArray
 
-import dexplan.engine as engine_mod
 import dexplan.maps.compute as compute_mod
 from dexplan.engine import CompiledEngine, NumpyEngine
 from dexplan.errors import ConfigurationError
@@ -297,7 +296,7 @@ def test_auto_backend_picks_by_size(scene: Scene, monkeypatch: pytest.MonkeyPatc
     ref = compute_maps(scene, grid=20, backend="numpy")
     for name, x in ref.to_arrays().items():  # small grids: the reference itself
         np.testing.assert_array_equal(small.to_arrays()[name], x, err_msg=name)
-    monkeypatch.setattr(engine_mod, "AUTO_COMPILED_MIN_POINTS", 100)
+    monkeypatch.setattr(CompiledEngine, "auto_min_points", 100)
     big = compute_maps(scene, grid=20)
     kernel = compute_maps(scene, grid=20, backend="compiled")
     for name, x in kernel.to_arrays().items():
@@ -308,7 +307,7 @@ def test_without_numba(scene: Scene, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(
         CompiledEngine, "unavailable_reason", classmethod(lambda cls: "it needs numba")
     )
-    monkeypatch.setattr(engine_mod, "AUTO_COMPILED_MIN_POINTS", 1)
+    monkeypatch.setattr(CompiledEngine, "auto_min_points", 1)
     with pytest.raises(ConfigurationError, match="numba"):
         compute_maps(scene, grid=5, backend="compiled")
     auto = compute_maps(scene, grid=12, mu=0.1)  # silently the NumPy path
@@ -539,6 +538,15 @@ def test_direction_kernel_matches_the_numpy_node_values(
     # the values really depend on the direction (16 directions: several sign patterns)
     if direction == "move":
         assert (np.ptp(ref.mu_max, axis=1) > 1e-3).mean() > 0.5
+    # directions of any length are their unit vectors (the margin included)
+    for name, cls in (("numpy", NumpyEngine), ("compiled", CompiledEngine)):
+        engine = cls(scene, friction=as_friction(mu, 3), tol=DEFAULT_TOLERANCES)
+        unit = engine.directional(theta[:50], dirs, sheet=Sheet.POS, workers=1)
+        long = engine.directional(theta[:50], 2.5 * dirs, sheet=Sheet.POS, workers=1)
+        np.testing.assert_allclose(
+            long.velocity_margin_deg, unit.velocity_margin_deg, rtol=1e-12, err_msg=name
+        )
+        np.testing.assert_array_equal(long.slot, unit.slot, err_msg=name)
 
 
 @pytest.mark.parametrize("cls", [NumpyEngine, CompiledEngine])

@@ -8,7 +8,7 @@ import itertools
 import json
 import math
 from collections.abc import Mapping
-from dataclasses import fields, replace
+from dataclasses import fields, is_dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -22,9 +22,9 @@ from dexplan.maps import MapSet, compute_maps
 from dexplan.mechanics import VALID, analyse, grasp_labels
 from dexplan.model import Scene
 from dexplan.planning import (
-    BOTTLENECK_OBJECTIVES,
     MOVES,
     OBJECTIVES,
+    Kind,
     best_route,
     path_measures,
     plan_path,
@@ -422,6 +422,47 @@ def test_plan_json_document(scene: Scene, small_maps: MapSet) -> None:
     assert planning.json_float(float("inf")) is None
 
 
+def test_plan_json_reproduces_every_summary_number(scene: Scene, maps101: MapSet) -> None:
+    """With friction a waypoint's two moves have different forces; the waypoint's
+    path_values are the worse of them, so the document's own waypoints give every summary
+    number (the smallest normal force included, which the force vectors alone miss)."""
+    p = plan_path(scene, maps101, start_deg=(120, 90), goal_deg=GOAL, objective="force", mu=0.3)
+    doc = p.to_dict()
+    for name, q in planning.PATH_QUANTITIES.items():
+        column = np.array([w["path_values"][name] for w in doc["waypoints"]], dtype=float)
+        assert q.worst(column) == doc[q.summary], name
+    forces = np.array([w["normal_forces"] for w in doc["waypoints"]])
+    assert doc["max_normal_force"] == forces.max()  # the vectors are of the worse move
+
+
+def test_plans_and_maps_are_read_only(scene: Scene, small_maps: MapSet) -> None:
+    p = plan_path(scene, small_maps, start_deg=START, goal_deg=GOAL, objective="mu", min_mu=0.01)
+    for mapping in (p.summary, p.values, p.constraints, small_maps.sheets):
+        with pytest.raises(TypeError):
+            mapping["x"] = 1  # type: ignore[index]
+    with pytest.raises(ValueError, match="read-only"):
+        p.theta_deg[0, 0] = 0.0
+    assert p.min_mu_max == p.summary["min_mu_max"] == p.objective_value
+
+
+def test_a_finished_plans_graph_is_freed_at_once(scene: Scene, small_maps: MapSet) -> None:
+    """No reference cycle between the grid graph and its lazy edge values: a planner's
+    graph (tens of MB on fine grids) goes when the planner does, not at the next garbage
+    collection (which let repeated plans touch fresh memory every time)."""
+    import gc
+    import weakref
+
+    gc.disable()
+    try:
+        planner = _problem(scene, small_maps)
+        planner.solve("mean-mu")
+        ref = weakref.ref(planner.graph)
+        del planner
+        assert ref() is None
+    finally:
+        gc.enable()
+
+
 # ----------------------------------------------------------------------------
 # constraints
 # ----------------------------------------------------------------------------
@@ -609,7 +650,8 @@ def test_straightening_never_worsens_the_objective_or_a_constraint(
     for o in OBJECTIVES:
         better = -1 if o in ("length", "mean-mu", "force", "torque") else 1
         assert better * smooth[o].objective_value >= better * grid[o].objective_value - 1e-12
-        if o in BOTTLENECK_OBJECTIVES and smooth[o].objective_value != grid[o].objective_value:
+        refined = smooth[o].objective_value != grid[o].objective_value
+        if OBJECTIVES[o].kind is Kind.BOTTLENECK and refined:
             continue  # refined off the grid: a better bottleneck may take a longer path
         assert smooth[o].length_deg <= grid[o].length_deg + 1e-12
     # the straight segment from start to goal is valid: the shortest path is that segment
@@ -677,10 +719,13 @@ def _problem(scene: Scene, maps: MapSet, **kw: Any) -> planning.Planner:
     return planning.Planner(scene, maps, planning.PlanRequest(START, GOAL, **kw))
 
 
-def _same_paths(a: planning.Plan, b: planning.Plan) -> None:
+def _same_paths(a: Any, b: Any) -> None:
+    """Every field of two plans (and of their measures) equal, NaN equal to NaN."""
     for f in fields(a):
         x, y = getattr(a, f.name), getattr(b, f.name)
-        if isinstance(x, Mapping):
+        if is_dataclass(x):
+            _same_paths(x, y)
+        elif isinstance(x, Mapping):
             assert set(x) == set(y), f.name
             for k in x:
                 np.testing.assert_array_equal(x[k], y[k], err_msg=f"{f.name} {k}")
@@ -727,12 +772,12 @@ def test_backend_auto_and_the_fallback_without_numba(
     numpy_plan = plan_path(scene, small_maps, backend="numpy", **kw)
     _same_paths(plan_path(scene, small_maps, **kw), numpy_plan)  # small maps: NumPy
     if importlib.util.find_spec("numba") is not None:
-        monkeypatch.setattr(engine_mod, "AUTO_COMPILED_MIN_POINTS", 100)
+        monkeypatch.setattr(engine_mod.CompiledEngine, "auto_min_points", 100)
         _same_paths(
             plan_path(scene, small_maps, **kw),
             plan_path(scene, small_maps, backend="compiled", **kw),
         )
-    monkeypatch.setattr(engine_mod, "AUTO_COMPILED_MIN_POINTS", 1)
+    monkeypatch.setattr(engine_mod.CompiledEngine, "auto_min_points", 1)
     monkeypatch.setattr(
         engine_mod.CompiledEngine, "unavailable_reason", classmethod(lambda cls: "it needs numba")
     )

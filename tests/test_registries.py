@@ -8,7 +8,15 @@ import dataclasses
 import numpy as np
 import pytest
 
-from dexplan.engine import BACKENDS, ENGINES, Engine, NumpyEngine, engine_class, register_engine
+from dexplan.engine import (
+    BACKENDS,
+    ENGINES,
+    Engine,
+    NumpyEngine,
+    backends,
+    engine_class,
+    register_engine,
+)
 from dexplan.errors import ConfigurationError, SceneError
 from dexplan.maps import SheetMaps
 from dexplan.mechanics import QUANTITIES, GraspAnalysis, QuantityFields
@@ -59,8 +67,10 @@ def test_contact_models_register_once_and_name_their_kind() -> None:
     assert scene_to_dict(s)["contacts"][1] == {"vertex": 5, "link": "palm"}
 
 
-def test_engines_register_once_and_backends_follow_the_registry() -> None:
-    assert ("auto", *ENGINES) == BACKENDS
+def test_engines_register_once_and_backends_follow_the_registry(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    assert ("auto", *ENGINES) == backends() == BACKENDS
     with pytest.raises(ValueError, match="taken"):
         register_engine(NumpyEngine)
 
@@ -71,6 +81,20 @@ def test_engines_register_once_and_backends_follow_the_registry() -> None:
         register_engine(Auto)  # type: ignore[type-abstract]
     with pytest.raises(ConfigurationError, match=r"backend must be one of \('auto'"):
         engine_class("fastest", scene_from_toml(DEFAULT_SCENE_TOML), npoints=1)
+
+    # an engine registered later: a backend name at once, and "auto" picks it by its own
+    # threshold (the largest threshold not above the work's points wins), no name matched
+    class Huge(NumpyEngine):
+        name = "huge"
+        auto_min_points = 10**9
+
+    monkeypatch.setattr("dexplan.engine.ENGINES", dict(ENGINES))
+    register_engine(Huge)
+    assert backends()[-1] == "huge"
+    scene = scene_from_toml(DEFAULT_SCENE_TOML)
+    assert engine_class("huge", scene, npoints=1) is Huge
+    assert engine_class("auto", scene, npoints=10**9) is Huge
+    assert engine_class("auto", scene, npoints=10**9 - 1) is not Huge
 
 
 def test_the_compiled_engine_refuses_scenes_it_does_not_handle(scene: Scene) -> None:

@@ -14,7 +14,7 @@ from dexplan.cli._common import (
     info,
     scene_from_args,
 )
-from dexplan.mechanics import LABEL_NAMES, analyse
+from dexplan.mechanics import LABEL_NAMES, SHEETS, analyse
 
 __all__ = ["register", "run_draw"]
 
@@ -28,7 +28,7 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
     )
     add_scene_argument(d)
     add_theta_argument(d)
-    d.add_argument("--sheet", choices=["+", "-"], default="+", help="pose sheet (default +)")
+    d.add_argument("--sheet", choices=SHEETS, default="+", help="pose sheet (default +)")
     add_velocity_mu_arguments(d)
     d.add_argument("--out", default="draw.png", metavar="FILE.png", help="output PNG")
     d.set_defaults(run=run_draw)

@@ -18,6 +18,7 @@ from dexplan.cli._common import (
 )
 from dexplan.errors import ConfigurationError
 from dexplan.maps import MapSet
+from dexplan.mechanics import SHEETS
 from dexplan.model import Scene
 from dexplan.planning import OBJECTIVES, Plan
 
@@ -84,7 +85,7 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
     add_velocity_mu_arguments(e)
     e.add_argument(
         "--sheet",
-        choices=["+", "-"],
+        choices=SHEETS,
         default=None,
         help="sheet shown first (default: the first plan's, else the larger valid region's)",
     )
@@ -124,7 +125,7 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
         default=0.0,
         help="friction coefficient for contact forces and joint torques (default 0)",
     )
-    a.add_argument("--sheet", choices=["+", "-"], default=None, help="sheet (default: the start's)")
+    a.add_argument("--sheet", choices=SHEETS, default=None, help="sheet (default: the start's)")
     a.add_argument(
         "--frames",
         type=int,

@@ -16,7 +16,8 @@ from dexplan.cli._common import (
     scene_from_args,
     write_json,
 )
-from dexplan.engine import BACKENDS
+from dexplan.engine import backends
+from dexplan.mechanics import SHEETS
 from dexplan.model import Scene
 
 __all__ = ["quantity_ranges", "register", "run_map", "safe_name", "write_map_outputs"]
@@ -37,7 +38,7 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
     m.add_argument("--out", default="dexplan-map", metavar="DIR", help="output folder")
     m.add_argument(
         "--sheet",
-        choices=["+", "-", "auto"],
+        choices=[*SHEETS, "auto"],
         default="auto",
         help="sheet of the quantity figures (default: the one with the larger valid region)",
     )
@@ -52,7 +53,7 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
     )
     m.add_argument(
         "--backend",
-        choices=BACKENDS,
+        choices=backends(),
         default="auto",
         help="map engine: the compiled kernels (numba), the NumPy reference, or auto "
         "(compiled for large grids when numba is installed)",
@@ -92,7 +93,7 @@ def quantity_ranges(maps: Any) -> dict[str, Any]:
 
 
 def _pick_sheet(maps: Any, choice: str) -> str:
-    if choice in ("+", "-"):
+    if choice in SHEETS:
         return choice
     counts = {s: int(sm.valid.sum()) for s, sm in maps.sheets.items()}
     return max(counts, key=lambda s: counts[s])

@@ -26,9 +26,10 @@ from dexplan.cli._common import (
     write_json,
 )
 from dexplan.cli.map_cmd import safe_name
-from dexplan.engine import BACKENDS
+from dexplan.engine import backends
 from dexplan.errors import ConfigurationError
 from dexplan.maps import MapSet
+from dexplan.mechanics import SHEETS
 from dexplan.model import Scene
 from dexplan.planning import (
     CONSTRAINTS,
@@ -98,7 +99,7 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
         default=0.0,
         help="friction coefficient for contact forces and joint torques (default 0)",
     )
-    p.add_argument("--sheet", choices=["+", "-"], default=None, help="sheet (default: the start's)")
+    p.add_argument("--sheet", choices=SHEETS, default=None, help="sheet (default: the start's)")
     p.add_argument(
         "--direction",
         choices=DIRECTION_MODES,
@@ -127,7 +128,7 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
     )
     p.add_argument(
         "--backend",
-        choices=BACKENDS,
+        choices=backends(),
         default="auto",
         help="engine of the maps and the plan (default auto: compiled for large grids)",
     )
@@ -165,7 +166,9 @@ def trajectory_csv(scene: Scene, path: Plan, *, speed: float) -> str:
 
     Columns: index, time_s (constant joint-space speed ``speed`` in deg/s), theta1_deg,
     theta2_deg, x, y, phi_deg, one normal force per contact, mu_max ("inf" when
-    unbounded), velocity_margin_deg, one torque per finger.
+    unbounded), velocity_margin_deg, one torque per finger, then every other path
+    quantity's waypoint value (``max_normal_force``, ``min_normal_force``, ...: the worse
+    of arriving and leaving, so that the summary's numbers are these columns' worst).
     """
     if not (math.isfinite(speed) and speed > 0):
         raise ConfigurationError(f"--speed must be a positive number of deg/s, got {speed!r}")
@@ -178,6 +181,8 @@ def trajectory_csv(scene: Scene, path: Plan, *, speed: float) -> str:
     ]
     head += ["mu_max", "velocity_margin_deg"]
     head += [f"torque_{safe_name(f.name)}" for f in scene.fingers]
+    extra = [name for name in path.values if name not in head]
+    head += extra
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(head)
@@ -193,6 +198,7 @@ def trajectory_csv(scene: Scene, path: Plan, *, speed: float) -> str:
                 "inf" if math.isinf(mm) else repr(mm),
                 repr(float(path.velocity_margin_deg[k])),
                 *(repr(float(v)) for v in path.joint_torques[k]),
+                *(repr(float(path.values[name][k])) for name in extra),
             ]
         )
     return buf.getvalue()

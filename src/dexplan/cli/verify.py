@@ -26,6 +26,7 @@ from dexplan.cli._common import (
     write_json,
 )
 from dexplan.errors import ConfigurationError
+from dexplan.mechanics import SHEETS
 from dexplan.model import Scene
 
 if TYPE_CHECKING:  # the package itself is imported only when a check runs
@@ -69,7 +70,7 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
     )
     p.add_argument(
         "--sheet",
-        choices=["+", "-"],
+        choices=SHEETS,
         default=None,
         help="pose sheet (default: the one on which --theta is a valid grasp, '+' if both)",
     )
@@ -150,7 +151,7 @@ def _pick_sheet(scene: Scene, theta_deg: tuple[float, float], sheet: str | None)
     from dexplan.mechanics import VALID, grasp_labels
 
     th = np.radians(np.asarray(theta_deg, dtype=np.float64))
-    valid = [s for s in ("+", "-") if int(grasp_labels(scene, th, sheet=s)) == VALID]
+    valid = [s for s in SHEETS if int(grasp_labels(scene, th, sheet=s)) == VALID]
     if not valid:
         raise ConfigurationError(
             f"--theta {theta_deg[0]:g} {theta_deg[1]:g} is not a valid grasp on either sheet"

@@ -2,13 +2,14 @@
 
 :data:`ENGINES` maps a name to an :class:`~dexplan.engine.base.Engine` class; a new
 engine is one module and one :func:`register_engine` line. :func:`engine_class` picks one
-by name, or ``"auto"`` by the size of the work: the compiled engine from
-:data:`AUTO_COMPILED_MIN_POINTS` grid points on, when numba is installed and the scene
-is one it handles, else the NumPy reference.
+by name, or ``"auto"`` by the size of the work: of the engines that run here and handle
+the scene, the one with the largest :attr:`~Engine.auto_min_points` not above the work's
+points (the compiled engine from :data:`AUTO_COMPILED_MIN_POINTS` on, else the NumPy
+reference, whose threshold is 0).
 
 Examples
 --------
->>> BACKENDS
+>>> backends()
 ('auto', 'numpy', 'compiled')
 >>> from dexplan.model import default_scene
 >>> engine_class("auto", default_scene(), npoints=100).name
@@ -45,6 +46,7 @@ __all__ = [
     "MapBlock",
     "NumpyEngine",
     "PointValues",
+    "backends",
     "engine_class",
     "make_engine",
     "register_engine",
@@ -69,15 +71,18 @@ def register_engine(cls: _E) -> _E:
 register_engine(NumpyEngine)
 register_engine(CompiledEngine)
 
-#: What ``backend=`` accepts: "auto" and every registered engine.
-BACKENDS: tuple[str, ...] = ("auto", *ENGINES)
 
-#: "auto" uses the compiled engine from this many grid points (512 x 512) on. Its first
-#: use in a process costs ~0.5 s (importing numba, which initialises its NumPy support and
-#: with it scipy.linalg, and loading the cached machine code): what the NumPy path (~2.3 us
-#: per point on 2 cores, ~0.2 us compiled) spends on about this many points. Smaller maps
-#: stay bit-for-bit the reference's.
-AUTO_COMPILED_MIN_POINTS: Final = 512 * 512
+def backends() -> tuple[str, ...]:
+    """What ``backend=`` accepts: "auto" and every engine registered so far."""
+    return ("auto", *ENGINES)
+
+
+#: The names of the engines registered with dexplan itself ("auto" first); an engine
+#: registered later is in :func:`backends`.
+BACKENDS: Final[tuple[str, ...]] = backends()
+
+#: The compiled engine's :attr:`~Engine.auto_min_points`.
+AUTO_COMPILED_MIN_POINTS: Final = CompiledEngine.auto_min_points
 
 
 def engine_class(backend: str, scene: Scene, *, npoints: int) -> type[Engine]:
@@ -90,24 +95,26 @@ def engine_class(backend: str, scene: Scene, *, npoints: int) -> type[Engine]:
         the scene (the message says why and what to do).
     """
     if backend == "auto":
-        fast = ENGINES["compiled"]
-        if (
-            npoints >= AUTO_COMPILED_MIN_POINTS
-            and fast.unsupported_reason(scene) is None
-            and fast.unavailable_reason() is None
-        ):
-            return fast
-        return ENGINES["numpy"]
+        usable = [
+            cls
+            for cls in ENGINES.values()
+            if cls.auto_min_points is not None
+            and npoints >= cls.auto_min_points
+            and cls.unsupported_reason(scene) is None
+            and cls.unavailable_reason() is None
+        ]
+        if not usable:
+            raise ConfigurationError("no registered engine can evaluate this scene")
+        return max(usable, key=lambda cls: cls.auto_min_points or 0)
     cls = ENGINES.get(backend)
     if cls is None:
-        raise ConfigurationError(f"backend must be one of {BACKENDS}, got {backend!r}")
+        raise ConfigurationError(f"backend must be one of {backends()}, got {backend!r}")
     why = cls.unsupported_reason(scene)
     if why is not None:
         raise ConfigurationError(f"backend={backend!r} cannot evaluate this scene: {why}")
     why = cls.unavailable_reason()
     if why is not None:
-        hint = " install it with 'pip install numba', or use backend='numpy'"
-        raise ConfigurationError(f"backend={backend!r} cannot run here: {why};{hint}")
+        raise ConfigurationError(f"backend={backend!r} cannot run here: {why}")
     return cls
 
 

@@ -42,7 +42,7 @@ from __future__ import annotations
 import contextlib
 import importlib
 import math
-from typing import Any, NamedTuple
+from typing import Any, Final, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -52,9 +52,9 @@ from dexplan.mechanics import (
     QUANTITIES,
     Friction,
     Tolerances,
+    contact_offsets,
     external_wrench,
 )
-from dexplan.mechanics.pose import contact_offsets
 from dexplan.model import PALM, Scene
 
 __all__ = [
@@ -133,6 +133,8 @@ _TWO_PI = 2.0 * math.pi
 _numba: Any = None
 with contextlib.suppress(ImportError):
     _numba = importlib.import_module("numba")
+#: Whether numba imported (else the kernels are plain Python, for doctests and tools).
+NUMBA_AVAILABLE: Final = _numba is not None
 
 
 def _jit(f: Any) -> Any:

@@ -198,6 +198,9 @@ class Engine(ABC):
     name: ClassVar[str]
     #: Evaluations kept per point by :meth:`directional` (:data:`MAX_SLOTS`).
     max_slots: ClassVar[int] = MAX_SLOTS
+    #: ``backend="auto"`` considers this engine for work of at least this many points
+    #: (None: never; among those considered, the largest threshold wins).
+    auto_min_points: ClassVar[int | None] = None
 
     def __init__(self, scene: Scene, *, friction: Friction, tol: Tolerances) -> None:
         self.scene = scene

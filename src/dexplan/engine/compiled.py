@@ -58,6 +58,12 @@ class CompiledEngine(Engine):
     """The numba kernels of :mod:`dexplan.engine._kernel` behind the engine interface."""
 
     name = "compiled"
+    #: "auto" uses it from this many grid points (512 x 512) on. Its first use in a
+    #: process costs ~0.5 s (importing numba, which initialises its NumPy support and with
+    #: it scipy.linalg, and loading the cached machine code): what the NumPy path (~2.3 us
+    #: per point on 2 cores, ~0.2 us compiled) spends on about this many points. Smaller
+    #: maps stay bit-for-bit the reference's.
+    auto_min_points = 512 * 512
 
     def __init__(self, scene: Scene, *, friction: Friction, tol: Tolerances) -> None:
         super().__init__(scene, friction=friction, tol=tol)
@@ -66,8 +72,11 @@ class CompiledEngine(Engine):
 
     @classmethod
     def unavailable_reason(cls) -> str | None:
-        if _kernel()._numba is None:
-            return "it needs numba, which is not installed (or does not import)"
+        if not _kernel().NUMBA_AVAILABLE:
+            return (
+                "it needs numba, which is not installed (or does not import): install it "
+                "with 'pip install numba', or use backend='numpy'"
+            )
         return None
 
     @classmethod

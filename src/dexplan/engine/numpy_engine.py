@@ -53,6 +53,7 @@ class NumpyEngine(Engine):
     """:mod:`dexplan.mechanics` itself: the reference the other engines are tested against."""
 
     name = "numpy"
+    auto_min_points = 0  # the reference: "auto" falls back to it for any work
 
     def labels(self, theta: Array, sheet: Sheet) -> NDArray[np.int8]:
         return np.asarray(grasp_labels(self.scene, theta, sheet=sheet, tol=self.tol))

@@ -16,7 +16,7 @@ Examples
 True
 """
 
-from dexplan.engine import AUTO_COMPILED_MIN_POINTS, BACKENDS
+from dexplan.engine import AUTO_COMPILED_MIN_POINTS, BACKENDS, backends
 from dexplan.maps.compute import FLOAT64_MAX_POINTS, compute_maps, resolve_dtype
 from dexplan.maps.grid import GRID_UNIFORMITY_TOL, Grid, fmt_deg, grid_axes
 from dexplan.maps.mapset import MapSet, SheetMaps, load_maps
@@ -31,6 +31,7 @@ __all__ = [
     "MapSet",
     "SheetMaps",
     "ValidRegion",
+    "backends",
     "compute_maps",
     "fmt_deg",
     "grid_axes",

@@ -22,6 +22,7 @@ from typing import Final
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from dexplan._arrays import frozen_copy
 from dexplan.errors import ConfigurationError, PlanningError
 from dexplan.model import Scene
 
@@ -38,12 +39,6 @@ def fmt_deg(theta: ArrayLike) -> str:
     """``(105, 75)``: joint angles (degrees) as messages print them."""
     t = np.asarray(theta, dtype=np.float64)
     return f"({t[0]:.6g}, {t[1]:.6g})"
-
-
-def _frozen(a: ArrayLike) -> Array:
-    arr = np.array(a, dtype=np.float64)
-    arr.setflags(write=False)
-    return arr
 
 
 def grid_axes(
@@ -83,7 +78,7 @@ class Grid:
     @classmethod
     def of_axes(cls, theta1_deg: ArrayLike, theta2_deg: ArrayLike) -> Grid:
         """A grid from its two axes (copied, read-only)."""
-        return cls(_frozen(theta1_deg), _frozen(theta2_deg))
+        return cls(frozen_copy(theta1_deg), frozen_copy(theta2_deg))
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -105,7 +100,7 @@ class Grid:
             if ax.size < 2 or np.ptp(dd) > GRID_UNIFORMITY_TOL * abs(float(dd.mean())):
                 raise ConfigurationError(f"the maps' {name} axis is not a uniform grid")
             steps.append(float(dd.mean()))
-        return _frozen(steps)
+        return frozen_copy(steps)
 
     @property
     def origin(self) -> Array:

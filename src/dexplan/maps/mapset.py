@@ -21,14 +21,17 @@ Examples
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from functools import cached_property
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from dexplan._arrays import read_only_view
 from dexplan._io import atomic_path
 from dexplan.maps.grid import Grid
 from dexplan.maps.topology import ValidRegion
@@ -39,13 +42,6 @@ __all__ = ["MapSet", "SheetMaps", "load_maps"]
 Array = NDArray[np.float64]
 
 
-def _read_only(a: NDArray[Any]) -> NDArray[Any]:
-    if a.flags.writeable:
-        a = a.view()
-        a.setflags(write=False)
-    return a
-
-
 @dataclass(frozen=True, eq=False)
 class SheetMaps(QuantityFields):
     """All maps of one sheet: the :class:`~dexplan.mechanics.QuantityFields` as read-only
@@ -54,7 +50,7 @@ class SheetMaps(QuantityFields):
 
     def __post_init__(self) -> None:
         for f in fields(self):
-            object.__setattr__(self, f.name, _read_only(np.asarray(getattr(self, f.name))))
+            object.__setattr__(self, f.name, read_only_view(np.asarray(getattr(self, f.name))))
 
     @property
     def valid(self) -> NDArray[np.bool_]:
@@ -96,13 +92,14 @@ class MapSet:
     contact_links: tuple[str, ...]
     contact_vertices: tuple[int, ...]
     finger_names: tuple[str, ...]
-    sheets: dict[str, SheetMaps]
+    sheets: Mapping[str, SheetMaps]
 
     def __post_init__(self) -> None:
         for name in ("theta1_deg", "theta2_deg", "friction", "joint_velocity"):
             arr = np.asarray(getattr(self, name), dtype=np.float64)
-            object.__setattr__(self, name, _read_only(arr))
-        object.__setattr__(self, "sheets", {Sheet(k): v for k, v in self.sheets.items()})
+            object.__setattr__(self, name, read_only_view(arr))
+        sheets = MappingProxyType({Sheet(k): v for k, v in self.sheets.items()})
+        object.__setattr__(self, "sheets", sheets)  # read-only, like every array here
 
     @property
     def mu(self) -> float:

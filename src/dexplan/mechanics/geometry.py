@@ -65,6 +65,11 @@ class Sheet(StrEnum):
         """The sign of det W_n on this sheet."""
         return 1.0 if self is Sheet.POS else -1.0
 
+    @property
+    def det_relation(self) -> str:
+        """``"det W_n > 0"`` or ``"det W_n < 0"``: the sheet in words, for figures."""
+        return f"det W_n {'>' if self is Sheet.POS else '<'} 0"
+
 
 #: Both sheets, in ordinal order.
 SHEETS: tuple[Sheet, Sheet] = (Sheet.POS, Sheet.NEG)
@@ -72,7 +77,7 @@ SHEETS: tuple[Sheet, Sheet] = (Sheet.POS, Sheet.NEG)
 
 def check_sheet(sheet: Any) -> Sheet:
     """``sheet`` as a :class:`Sheet` ("+" or "-"), else raise ConfigurationError."""
-    if isinstance(sheet, str) and sheet in ("+", "-"):
+    if isinstance(sheet, str) and sheet in SHEETS:
         return Sheet(sheet)
     raise ConfigurationError(f"sheet must be '+' or '-', got {sheet!r}")
 

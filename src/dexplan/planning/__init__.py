@@ -76,9 +76,7 @@ from dexplan.planning.measures import (
     path_measures,
 )
 from dexplan.planning.objectives import (
-    CONSTRAINT_NAMES,
     CONSTRAINTS,
-    OBJECTIVE_NAMES,
     OBJECTIVES,
     PATH_QUANTITIES,
     Constraint,
@@ -95,13 +93,8 @@ from dexplan.planning.planner import MAX_REPLANS, Planner, PlanRequest, plan_pat
 from dexplan.planning.result import Plan, json_float, summary_keys
 from dexplan.planning.verification import DEFAULT_SAMPLES_PER_STEP, PathChecker
 
-#: The bottleneck objectives by name (of the registry as loaded).
-BOTTLENECK_OBJECTIVES = {n: o for n, o in OBJECTIVES.items() if o.kind is Kind.BOTTLENECK}
-
 __all__ = [
-    "BOTTLENECK_OBJECTIVES",
     "CONSTRAINTS",
-    "CONSTRAINT_NAMES",
     "DEFAULT_CONNECTIVITY",
     "DEFAULT_SAMPLES_PER_STEP",
     "DIRECTION_MODES",
@@ -110,7 +103,6 @@ __all__ = [
     "MOVES",
     "MOVES_8",
     "OBJECTIVES",
-    "OBJECTIVE_NAMES",
     "PATH_QUANTITIES",
     "Adjacency",
     "Constraint",

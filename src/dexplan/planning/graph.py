@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from dexplan._arrays import read_only_view
 from dexplan.errors import ConfigurationError, NoPathError
 from dexplan.planning.objectives import (
     Kind,
@@ -50,10 +51,8 @@ Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 
-def _frozen(a: NDArray[Any]) -> NDArray[Any]:
-    out = np.ascontiguousarray(a)
-    out.setflags(write=False)
-    return out
+def _frozen_contiguous(a: NDArray[Any]) -> NDArray[Any]:
+    return read_only_view(np.ascontiguousarray(a))
 
 
 def nan_edge_value(name: str) -> float:
@@ -128,9 +127,9 @@ def sorted_graph(
     cols = {}
     for name, a in {"length": length, **values}.items():
         nan = np.isnan(a)
-        cols[name] = _frozen(np.where(nan, nan_edge_value(name), a) if nan.any() else a)
+        cols[name] = _frozen_contiguous(np.where(nan, nan_edge_value(name), a) if nan.any() else a)
     length_c = cols.pop("length")
-    return RouteGraph(n, _frozen(src), _frozen(dst), length_c, cols)
+    return RouteGraph(n, _frozen_contiguous(src), _frozen_contiguous(dst), length_c, cols)
 
 
 def route_graph(

@@ -26,11 +26,13 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
+from types import MappingProxyType
 from typing import Any, Final, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from dexplan._arrays import frozen_copy
 from dexplan.engine import Engine, NumpyEngine
 from dexplan.errors import ConfigurationError
 from dexplan.mechanics import (
@@ -64,12 +66,6 @@ def check_direction(direction: str) -> DirectionMode:
     raise ConfigurationError(
         f"direction must be one of {', '.join(DIRECTION_MODES)}, got {direction!r}"
     )
-
-
-def _frozen(a: ArrayLike) -> Array:
-    arr = np.array(a, dtype=np.float64)
-    arr.setflags(write=False)
-    return arr
 
 
 @dataclass(frozen=True, eq=False)
@@ -138,7 +134,9 @@ def measure_path(engine: Engine, th_deg: Array, *, sheet: Sheet, direction: str)
     pose = np.array(arr.pose, dtype=np.float64)
     pose[:, 2] = np.degrees(pose[:, 2])
 
-    values = {name: _frozen(q.worse(q.at(arr), q.at(lea))) for name, q in PATH_QUANTITIES.items()}
+    values = {
+        name: frozen_copy(q.worse(q.at(arr), q.at(lea))) for name, q in PATH_QUANTITIES.items()
+    }
     seg_len = np.hypot(*np.diff(th_deg, axis=0).T) if k > 1 else np.zeros(0)
     length = float(seg_len.sum())
     summary: dict[str, float] = {"length_deg": length}
@@ -159,15 +157,15 @@ def measure_path(engine: Engine, th_deg: Array, *, sheet: Sheet, direction: str)
             else:
                 summary[f.summary] = 0.0
     return PathMeasures(
-        theta_deg=_frozen(th_deg),
-        pose=_frozen(pose),
-        normal_forces=_frozen(normal),
-        tangential_forces=_frozen(tangential),
+        theta_deg=frozen_copy(th_deg),
+        pose=frozen_copy(pose),
+        normal_forces=frozen_copy(normal),
+        tangential_forces=frozen_copy(tangential),
         mu_max=mu_max,
         velocity_margin_deg=values["velocity_margin_deg"],
-        joint_torques=_frozen(torques),
-        values=values,
-        summary=summary,
+        joint_torques=frozen_copy(torques),
+        values=MappingProxyType(values),
+        summary=MappingProxyType(summary),
     )
 
 

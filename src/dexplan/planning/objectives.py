@@ -12,7 +12,7 @@ objective is one :func:`register_objective` call (with its quantity) and its tes
 
 Examples
 --------
->>> OBJECTIVE_NAMES
+>>> tuple(OBJECTIVES)
 ('length', 'mu', 'mean-mu', 'margin', 'force', 'torque', 'grip')
 >>> o = objective("grip")
 >>> o.kind.value, o.quantity.name, o.quantity.sign, o.summary
@@ -26,7 +26,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from enum import Enum
-from typing import Any, Final, Protocol
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -35,9 +35,7 @@ from dexplan.errors import ConfigurationError
 
 __all__ = [
     "CONSTRAINTS",
-    "CONSTRAINT_NAMES",
     "OBJECTIVES",
-    "OBJECTIVE_NAMES",
     "PATH_QUANTITIES",
     "Constraint",
     "Integrand",
@@ -429,9 +427,3 @@ def integrands() -> dict[str, Integrand]:
 def edge_value_names() -> tuple[str, ...]:
     """Every edge value a grid graph can carry: each path quantity, each integrand."""
     return (*PATH_QUANTITIES, *integrands())
-
-
-#: The objectives' names, in the order the command line lists them.
-OBJECTIVE_NAMES: Final = tuple(OBJECTIVES)
-#: The constraints' names.
-CONSTRAINT_NAMES: Final = tuple(CONSTRAINTS)

@@ -31,6 +31,7 @@ from typing import Any, Final
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from dexplan._arrays import frozen_copy
 from dexplan.engine import Engine, make_engine
 from dexplan.errors import ConfigurationError, NoPathError, PlanningError, VerificationError
 from dexplan.maps import MapSet, compute_maps, fmt_deg
@@ -373,31 +374,17 @@ class Planner:
             mu=self.friction.scale,
             direction_mode=self.request.direction,
             constraints=self.request.limits,
-            start_deg=_frozen(self.start),
-            goal_deg=_frozen(self.goal),
+            start_deg=frozen_copy(self.start),
+            goal_deg=frozen_copy(self.goal),
             start_cell=(int(cells[0, 0]), int(cells[0, 1])),
             goal_cell=(int(cells[-1, 0]), int(cells[-1, 1])),
             cells=cells,
-            theta_deg=m.theta_deg,
-            pose=m.pose,
-            normal_forces=m.normal_forces,
-            tangential_forces=m.tangential_forces,
-            mu_max=m.mu_max,
-            velocity_margin_deg=m.velocity_margin_deg,
-            joint_torques=m.joint_torques,
-            values=m.values,
-            summary=m.summary,
+            measures=m,
             objective_value=float(m.summary[obj.summary]),
             verified_samples=samples,
             replans=replans,
             smoothed=self.request.smooth and th_deg.shape[0] > 2,
         )
-
-
-def _frozen(a: ArrayLike) -> Array:
-    arr = np.array(a, dtype=np.float64)
-    arr.setflags(write=False)
-    return arr
 
 
 def plan_paths(

@@ -19,11 +19,13 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from dexplan.planning.measures import PathMeasures
 from dexplan.planning.objectives import PATH_QUANTITIES, integrands
 
 __all__ = ["Plan", "json_float", "summary_keys"]
@@ -64,24 +66,19 @@ class Plan:
     mu : float
         Friction coefficient of ``normal_forces``, ``tangential_forces``, ``joint_torques``.
     direction_mode : {"move", "nominal"}
-    constraints : dict
+    constraints : mapping of str to float (read-only)
         The constraints that were imposed, by name (``min_mu``, ``max_force``, ...).
     start_deg, goal_deg : (2,) the requested start and goal
     start_cell, goal_cell : (int, int) grid indices of the first and last waypoint
     cells : int (k, 2) grid indices of every waypoint (of its nearest cell when smoothed)
-    theta_deg : (k, 2)
-    pose : (k, 3) x, y, phi (degrees)
-    normal_forces, tangential_forces : (k, n_contacts)
-    mu_max : (k,) inf where unbounded
-    velocity_margin_deg : (k,)
-    joint_torques : (k, n_joints)
-    values : mapping of str to (k,)
-        Every path quantity's waypoint values (the worse of arriving and leaving).
-    summary : mapping of str to float
-        The path's numbers (:func:`summary_keys`): ``length_deg``, ``mean_mu_max`` and,
-        per path quantity, its worst value (``min_mu_max``, ``max_normal_force``,
-        ``min_normal_force``, ...), per integrand its integral (``integral_inverse_mu``).
-        Each is also an attribute: ``plan.min_mu_max``.
+    measures : PathMeasures
+        The mechanics along the path; its fields are the plan's own: ``theta_deg`` (k,
+        2), ``pose`` (k, 3) x, y, phi (degrees), ``normal_forces`` and
+        ``tangential_forces`` (k, n_contacts), ``mu_max`` (k,) inf where unbounded,
+        ``velocity_margin_deg`` (k,), ``joint_torques`` (k, n_joints); ``values``: every
+        path quantity's waypoint values (the worse of arriving and leaving: their worst
+        is the summary's); ``summary``: the path's numbers (:func:`summary_keys`), each
+        also an attribute (``plan.min_mu_max``).
     objective_value : float
         The objective's value (the summary field that the objective optimises).
     verified_samples : int
@@ -98,31 +95,73 @@ class Plan:
     objective: str
     mu: float
     direction_mode: str
-    constraints: dict[str, float]
+    constraints: Mapping[str, float]
     start_deg: Array
     goal_deg: Array
     start_cell: tuple[int, int]
     goal_cell: tuple[int, int]
     cells: IntArray
-    theta_deg: Array
-    pose: Array
-    normal_forces: Array
-    tangential_forces: Array
-    mu_max: Array
-    velocity_margin_deg: Array
-    joint_torques: Array
-    values: Mapping[str, Array]
-    summary: Mapping[str, float]
+    measures: PathMeasures
     objective_value: float
     verified_samples: int
     replans: int = 0
     smoothed: bool = False
 
-    def __getattr__(self, name: str) -> float:
-        summary = self.__dict__.get("summary", {})
-        if name in summary:
-            return float(summary[name])
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "constraints", MappingProxyType(dict(self.constraints)))
+
+    def __getattr__(self, name: str) -> Any:
+        # the measures' fields and summary numbers (called only for names not found)
+        measures = self.__dict__.get("measures")
+        if measures is not None and not name.startswith("__"):
+            return getattr(measures, name)
         raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+
+    @property
+    def theta_deg(self) -> Array:
+        """Joint angles of the waypoints, degrees (k, 2)."""
+        return self.measures.theta_deg
+
+    @property
+    def pose(self) -> Array:
+        """Object pose at the waypoints (k, 3): x, y, phi (degrees)."""
+        return self.measures.pose
+
+    @property
+    def tangential_forces(self) -> Array:
+        """Tangential contact forces (k, n_contacts), of the same move as the normal ones."""
+        return self.measures.tangential_forces
+
+    @property
+    def normal_forces(self) -> Array:
+        """Normal contact forces (k, n_contacts): at each waypoint those of the move
+        (arriving or leaving) whose largest force is larger."""
+        return self.measures.normal_forces
+
+    @property
+    def mu_max(self) -> Array:
+        """mu_max at the waypoints (k,), the smaller of arriving and leaving."""
+        return self.measures.mu_max
+
+    @property
+    def velocity_margin_deg(self) -> Array:
+        """Velocity margin at the waypoints (k,), degrees, the smaller of the two moves."""
+        return self.measures.velocity_margin_deg
+
+    @property
+    def joint_torques(self) -> Array:
+        """Joint torques (k, n_joints): those of the move whose largest one is larger."""
+        return self.measures.joint_torques
+
+    @property
+    def values(self) -> Mapping[str, Array]:
+        """Every path quantity's waypoint values (read-only mapping)."""
+        return self.measures.values
+
+    @property
+    def summary(self) -> Mapping[str, float]:
+        """The path's numbers (read-only mapping; :func:`summary_keys`)."""
+        return self.measures.summary
 
     @property
     def length_deg(self) -> float:
@@ -153,6 +192,11 @@ class Plan:
                     "mu_max": json_float(float(self.mu_max[k])),
                     "velocity_margin_deg": json_float(float(self.velocity_margin_deg[k])),
                     "joint_torques": self.joint_torques[k].tolist(),
+                    # the worse of the two moves, per path quantity: the summary's worst
+                    # values are these waypoints' worst
+                    "path_values": {
+                        name: json_float(float(v[k])) for name, v in self.values.items()
+                    },
                 }
             )
         return {

@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 
 from dexplan.errors import ConfigurationError
 from dexplan.maps import MapSet, SheetMaps, region_summary
-from dexplan.mechanics import SHEETS, check_sheet
+from dexplan.mechanics import SHEETS, Sheet, check_sheet
 from dexplan.plotting._common import (
     FONT_LABEL,
     FONT_LEGEND,
@@ -115,7 +115,7 @@ def fold_field(det_wn: Array) -> Array:
 
 
 def _sheet_title(sheet: str) -> str:
-    return f"sheet {sheet} (det W_n {'>' if sheet == '+' else '<'} 0)"
+    return f"sheet {sheet} ({Sheet(sheet).det_relation})"
 
 
 def _vec(v: Array) -> str:

@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 
 from dexplan.errors import ConfigurationError
 from dexplan.maps import MapSet, SheetMaps
-from dexplan.mechanics import analyse, check_sheet
+from dexplan.mechanics import Sheet, analyse, check_sheet
 from dexplan.model import Scene
 from dexplan.planning import OBJECTIVES, PATH_QUANTITIES, Plan
 from dexplan.plotting._common import (
@@ -258,7 +258,7 @@ def plot_paths_on_labels(maps: MapSet, paths: Sequence[Plan]) -> Figure:
     """The label map (paper fig. 2) with the paths drawn on their sheet's panel."""
     ps = _check_paths(paths)
     fig = plot_labels(maps)
-    ax = fig.axes[0 if ps[0].sheet == "+" else 1]
+    ax = fig.axes[Sheet(ps[0].sheet).ordinal]  # plot_labels: one panel per sheet, in order
     _legend_with_figure(
         fig, draw_paths(ax, ps, legend=False, labels=[path_label(p, short=True) for p in ps])
     )

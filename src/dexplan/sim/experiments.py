@@ -36,7 +36,7 @@ from dexplan.mechanics import (
 )
 from dexplan.model import Scene
 from dexplan.planning import Plan
-from dexplan.sim.mjcf import _as_config
+from dexplan.sim.mjcf import as_configuration
 from dexplan.sim.results import Motion, MuBracket, Settle
 from dexplan.sim.settings import (
     BRACKET_RTOL,
@@ -193,7 +193,7 @@ def settle(
     """
     require_mujoco()
     sh = check_sheet(sheet)
-    th = _as_config(scene, theta)
+    th = as_configuration(scene, theta)
     sim, pose = _start(scene, th, sh, settings, tol)
     smp = sim.measure()
     predicted = analyse(scene, th, sheet=sh).frictionless_normal_forces
@@ -508,7 +508,7 @@ def slide(
     """
     require_mujoco()
     sh = check_sheet(sheet)
-    th = _as_config(scene, theta)
+    th = as_configuration(scene, theta)
     m = _check_mu(mu)
     w = _direction(scene, joint_velocity)
     dist = _check_positive(distance, "slide distance")
@@ -703,7 +703,7 @@ def bracket_mu_max(
     """
     require_mujoco()
     sh = check_sheet(sheet)
-    th = _as_config(scene, theta)
+    th = as_configuration(scene, theta)
     w = _direction(scene, joint_velocity)
     v = _check_speed(speed)
     width = _check_positive(tol, "bracket tolerance tol")

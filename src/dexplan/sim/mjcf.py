@@ -34,7 +34,7 @@ from dexplan.mechanics import SheetGeometry, check_sheet, sheet_geometry, world_
 from dexplan.model import PALM, Scene
 from dexplan.sim.settings import DEFAULT_SETTINGS, SimSettings
 
-__all__ = ["MIN_INERTIA", "MIN_LINK_MASS", "model_xml"]
+__all__ = ["MIN_INERTIA", "MIN_LINK_MASS", "as_configuration", "model_xml"]
 
 Array = NDArray[np.float64]
 
@@ -48,7 +48,7 @@ MIN_LINK_MASS: Final = 1e-6
 MIN_INERTIA: Final = 1e-12
 
 
-def _as_config(scene: Scene, theta: ArrayLike) -> Array:
+def as_configuration(scene: Scene, theta: ArrayLike) -> Array:
     """``theta`` as one configuration of ``scene`` (radians), else ConfigurationError."""
     t = np.asarray(theta, dtype=np.float64)
     if t.shape != (scene.n_joints,) or not np.all(np.isfinite(t)):
@@ -275,7 +275,7 @@ def model_xml(
     >>> xml.count("<pair "), xml.count('axis="0 -1 0"')
     (3, 3)
     """
-    th = _as_config(scene, theta)
+    th = as_configuration(scene, theta)
     g = sheet_geometry(scene, th, sheet=check_sheet(sheet))
     if not bool(g.solvable):
         raise ConfigurationError(f"no pose on sheet '{sheet}' at theta = {np.degrees(th)} deg")
