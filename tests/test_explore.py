@@ -11,6 +11,7 @@ from __future__ import annotations
 import base64
 import json
 import re
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -230,6 +231,17 @@ def test_html_header_names_a_coarser_page_grid(scene: Scene, maps41: MapSet) -> 
     text = explorer.explorer_html(scene, maps41, page_grid=11, title="A <b> title")
     assert "page grid 11 &times; 11 (every 4 points of the 41 &times; 41 map grid)" in text
     assert "<h1>A &lt;b&gt; title</h1>" in text
+
+
+def test_html_names_that_look_like_markers_stay_names(scene: Scene) -> None:
+    """A scene named like a template marker is text on the page, not a place to cut it."""
+    pytest.importorskip("plotly")
+    odd = replace(scene, name="@@DATA@@ @@APP@@")
+    maps = compute_maps(odd, grid=11)
+    text = explorer.explorer_html(odd, maps, title="@@PLOTLY@@")
+    assert text.count("<script") == 3
+    assert _page_data(text) == explorer.explorer_data(odd, maps)
+    assert "<h1>@@PLOTLY@@</h1>" in text
 
 
 def test_html_size_at_the_default_page_grid(scene: Scene) -> None:

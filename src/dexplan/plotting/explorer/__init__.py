@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import html
 import json
+import re
 from collections.abc import Sequence
 from functools import cache
 from importlib.resources import files
@@ -145,6 +146,10 @@ def _header(doc: dict[str, Any]) -> str:
     )
 
 
+#: A placeholder of the page template (page.html).
+_MARKER = re.compile(r"(@@[A-Z_]+@@)")
+
+
 def explorer_html(
     scene: Scene,
     maps: MapSet,
@@ -172,19 +177,19 @@ def explorer_html(
     doc = explorer_data(scene, maps, paths, page_grid=page_grid, sheet=sheet, map_key=map_key)
     plotly_js = _plotly_js()
     head = html.escape(title if title is not None else "dexplan explorer")
-    page = page_template()
-    for key, value in (
-        ("@@TITLE@@", head),
-        ("@@DOC_TITLE@@", html.escape(f"{title or 'dexplan explorer'}: {scene.name}")),
-        ("@@HEADER@@", _header(doc)),
-        ("@@CSS@@", _resource("style.css")),
-    ):
-        page = page.replace(key, value)
-    # the large parts last, so that no replacement scans them
-    before, rest = page.split("@@PLOTLY@@")
-    middle, after = rest.split("@@DATA@@")
-    mid2, end = after.split("@@APP@@")
-    return "".join([before, plotly_js, middle, _script_json(doc), mid2, _resource("app.js"), end])
+    values = {
+        "@@TITLE@@": head,
+        "@@DOC_TITLE@@": html.escape(f"{title or 'dexplan explorer'}: {scene.name}"),
+        "@@HEADER@@": _header(doc),
+        "@@CSS@@": _resource("style.css"),
+        "@@PLOTLY@@": plotly_js,
+        "@@DATA@@": _script_json(doc),
+        "@@APP@@": _resource("app.js"),
+    }
+    # the template is cut at its markers first, so that no value (a scene or finger name
+    # that happens to read "@@DATA@@", plotly.js, the data) is ever scanned for one
+    parts = _MARKER.split(page_template())
+    return "".join(values[p] if k % 2 else p for k, p in enumerate(parts))
 
 
 def write_explorer(
