@@ -86,7 +86,8 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
             type=float,
             default=None,
             metavar="X",
-            help=f"keep the {c.what} {c.relation} X{unit} everywhere along the path",
+            help=f"keep the {c.what.removesuffix(f' ({c.quantity.unit})')} {c.relation} X{unit} "
+            "everywhere along the path",
         )
     p.add_argument("--grid", type=int, default=None, help="points per axis (default: scene's)")
     p.add_argument(
@@ -116,7 +117,8 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
     p.add_argument(
         "--no-smooth",
         action="store_true",
-        help="return the exact optimum on the 8-connected grid, without straightening it",
+        help="return the exact optimum on the grid graph (see --connectivity), without "
+        "straightening or refining it",
     )
     p.add_argument(
         "--speed",
