@@ -39,7 +39,7 @@ def load_example(name: str) -> ExampleCase:
 
 @pytest.fixture(scope="session")
 def scene() -> Scene:
-    """The default scene (MECHANICS.md section 11)."""
+    """The default scene (docs/mechanics.md, "The default scene and the worked example")."""
     return default_scene()
 
 

@@ -1,9 +1,9 @@
 """Shared test helpers: Hypothesis strategies for random scenes, and reference computations.
 
-The reference functions here recompute MECHANICS.md quantities one configuration at a
+The reference functions here recompute docs/mechanics.md quantities one configuration at a
 time, straight from the scene's parts (link frames, object vertices, gravity), with plain
-NumPy linear algebra. They deliberately share no code with ``dexplan.kinematics`` or
-``dexplan.mechanics`` so that agreement means something.
+NumPy linear algebra. They deliberately share no code with ``dexplan.model.hand`` (link
+frames and point Jacobians) or ``dexplan.mechanics`` so that agreement means something.
 """
 
 from __future__ import annotations

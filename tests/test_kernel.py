@@ -208,7 +208,8 @@ def test_kernel_matches_numpy_on_random_scenes(scene: Scene, mu: float, vel: flo
 
 
 def test_worked_example_point(scene: Scene) -> None:
-    """MECHANICS.md section 11 at (105, 75), as grid point (0, 0) of a tiny window."""
+    """The worked example of docs/mechanics.md at (105, 75), as grid point (0, 0) of a tiny
+    window."""
     ms = compute_maps(
         scene, grid=2, theta1=(105.0, 106.0), theta2=(75.0, 76.0), mu=0.3, backend="compiled"
     )

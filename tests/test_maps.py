@@ -284,6 +284,7 @@ def test_region_summary_of_default_maps(scene: Scene) -> None:
         lab = ms.sheets[sheet].label
         assert sum(v["count"] for v in s["labels"].values()) == lab.size
         assert sum(c["cells"] for c in s["components"]) == int((lab == VALID).sum())
-    # MECHANICS section 11: the valid region is a band on sheet "+"
+    # docs/mechanics.md, "The default scene and the worked example": the valid region is a
+    # band on sheet "+"
     plus = res["sheets"]["+"]
     assert plus["n_components"] >= 1 and plus["labels"]["valid"]["count"] > 50

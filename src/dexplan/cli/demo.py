@@ -15,7 +15,7 @@ from dexplan.cli.map_cmd import write_map_outputs
 from dexplan.mechanics import LABEL_NAMES, analyse
 from dexplan.model import default_scene
 
-#: Configurations drawn by the demo: the MECHANICS worked example on both sheets
+#: Configurations drawn by the demo: the worked example of docs/mechanics.md on both sheets
 #: (valid on "+", unstable on "-") and one outside the solvable set.
 DEMO_DRAWINGS = (
     ("draw_valid.png", (105.0, 75.0), "+"),

@@ -6,7 +6,8 @@ dexplan's numbers come from a quasi-static model. This package builds any
 contacts and Coulomb friction), places the object at dexplan's pose and
 
 - :func:`settle`: lets it settle without friction and compares the normal forces
-  with dexplan's frictionless ones (MECHANICS section 5);
+  with dexplan's frictionless ones (docs/mechanics.md, "Wrench matrices, external
+  wrench, frictionless forces");
 - :func:`slide`: drives the joints slowly along a direction at a friction
   coefficient mu and reports per contact slide (with the sign of its sliding
   velocity) / stick / separate, the normal and friction forces, and dexplan's
@@ -33,12 +34,11 @@ The model (see :func:`model_xml`): MuJoCo is 3-D, so dexplan's plane (x, y) is
 MuJoCo's (x, z), gravity points along the scene's direction in that plane, and every
 hinge turns about -y (a positive angle is counter-clockwise in dexplan's plane, as
 theta and phi are). The palm and the fingers are thin boxes whose contact faces lie
-on the link lines through the joints, on the free side n of MECHANICS section 2; the
-object is a planar body on x/z slides and a hinge, its polygon a prism (drawn, not
-colliding); each contact is an explicit contact pair between its link and a tiny
-sphere whose lowest point is the contacting vertex, so nothing else collides. The
-fingers follow the commanded joint path through stiff velocity servos on heavy
-armature.
+on the link lines through the joints, on the free side n of docs/mechanics.md, "Frames
+and bodies"; the object is a planar body on x/z slides and a hinge, its polygon a prism
+(drawn, not colliding); each contact is an explicit contact pair between its link and a
+tiny sphere whose lowest point is the contacting vertex, so nothing else collides. The
+fingers follow the commanded joint path through stiff velocity servos on heavy armature.
 
 The settings that make MuJoCo reproduce the quasi-static model are not its
 defaults (:class:`SimSettings`): a 1e-4 s time step, the Newton solver at

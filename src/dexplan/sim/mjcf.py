@@ -4,11 +4,11 @@ MuJoCo is 3-D, so dexplan's plane (x, y) is MuJoCo's (x, z), gravity points alon
 scene's direction in that plane, and every hinge turns about -y (a positive angle is
 counter-clockwise in dexplan's plane, as theta and phi are). The palm and the fingers
 are thin boxes whose contact faces lie on the link lines through the joints, on the
-free side n of MECHANICS section 2; the object is a planar body on x/z slides and a
-hinge, its polygon a prism (drawn, not colliding); each contact is an explicit contact
-pair between its link and a tiny sphere whose lowest point is the contacting vertex, so
-nothing else collides. The fingers follow the commanded joint path through stiff
-velocity servos on heavy armature.
+free side n of docs/mechanics.md, "Frames and bodies"; the object is a planar body on
+x/z slides and a hinge, its polygon a prism (drawn, not colliding); each contact is an
+explicit contact pair between its link and a tiny sphere whose lowest point is the
+contacting vertex, so nothing else collides. The fingers follow the commanded joint path
+through stiff velocity servos on heavy armature.
 
 Building the text needs no MuJoCo.
 

@@ -168,7 +168,7 @@ class Motion:
         changed) and a velocity margin of at least ``mode_tol.margin_deg``
     pose, predicted_pose : (k, 3)
     normal_forces, tangential_forces : (k, n_contacts) simulated c_n and c_t (the
-        friction force along t, MECHANICS section 10)
+        friction force along t, docs/mechanics.md, "Forces and torques with friction")
     xi : (k, n_contacts) simulated sliding velocity per unit joint speed (dexplan's xi)
     contact_points : (k, n_contacts) int, points MuJoCo reports per pair
     modes : (k, n_contacts) int, simulated mode (:data:`~dexplan.sim.MODE_NAMES`)
@@ -386,7 +386,8 @@ class MuBracket:
     bias : float
         Estimated amount by which the engine's separating push on a sliding contact
         (:attr:`Motion.separating_push`) lowers the simulated switch: the push divided
-        by how fast the vanishing normal force falls with mu (MECHANICS section 8).
+        by how fast the vanishing normal force falls with mu (docs/mechanics.md, "The
+        friction bound mu_max").
     tested_mu : (n,) every mu simulated, in order
     sliding_fraction : (n,) fraction of judged samples with every contact sliding with
         dexplan's signs

@@ -247,10 +247,10 @@ class ModeTolerances:
         tolerance; 1e-3 leaves room for that and for the damping of a sample taken
         mid-transition, while a stuck contact stays well inside (0.9 and less).
     margin_deg : float
-        Samples where dexplan's velocity margin (MECHANICS section 9) is below this many
-        degrees are not judged: there a predicted sliding velocity passes through zero,
-        the contact rolls, and the mode is undefined in any engine (MuJoCo's friction is
-        also viscous, not Coulomb, at such low sliding speeds).
+        Samples where dexplan's velocity margin (docs/mechanics.md, "Velocity margin")
+        is below this many degrees are not judged: there a predicted sliding velocity
+        passes through zero, the contact rolls, and the mode is undefined in any engine
+        (MuJoCo's friction is also viscous, not Coulomb, at such low sliding speeds).
     """
 
     separation: float = 1e-5
