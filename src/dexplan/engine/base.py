@@ -7,9 +7,10 @@ nodes) and blocks of a map grid. :class:`~dexplan.engine.numpy_engine.NumpyEngin
 reference; :class:`~dexplan.engine.compiled.CompiledEngine` runs the same formulas in
 numba kernels. Both return the same types, equal to rounding.
 
-:func:`run_chunks` is the one thread-pool driver of the code base: the maps and the
+:func:`run_chunks` is the one driver of chunked numerical work: the maps and the
 planner's node values both run their chunks through it (NumPy and the kernels release
-the GIL, so threads use every core).
+the GIL, so threads use every core). The only other thread pool, in ``cli/map_cmd.py``,
+overlaps writing ``maps.npz`` with the summary.
 
 Examples
 --------
