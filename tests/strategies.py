@@ -170,7 +170,7 @@ class LinkFrame:
 
 
 def link_frame(scene: Scene, theta: Array, i: int) -> LinkFrame:
-    """Frame of the link that contact ``i`` touches, from MECHANICS section 2."""
+    """Frame of the link that contact ``i`` touches, from docs/mechanics.md, frames and bodies."""
     link = scene.contacts[i].link
     if link == PALM:
         start, end = np.asarray(scene.palm.start), np.asarray(scene.palm.end)
@@ -213,7 +213,7 @@ class RefGeometry:
 
 
 def ref_geometry(scene: Scene, theta: Array, pose: Array) -> RefGeometry:
-    """Contact points and W_n, W_t (MECHANICS section 5) at a given pose."""
+    """Contact points and W_n, W_t (docs/mechanics.md, wrench matrices) at a given pose."""
     wv = world_vertices(scene, pose)
     frames = [link_frame(scene, theta, i) for i in range(scene.n_contacts)]
     pts = np.array([wv[c.vertex] for c in scene.contacts])
@@ -243,7 +243,7 @@ def ref_torques(
     """tau_j = sum_i (c_i - b_j) x f_i - m_j l_j (u_j x g_vec), f_i = c_n n + c_t t.
 
     (The last term is the joint holding its link's weight; for g_vec = (0, -|g|) it is
-    MECHANICS section 10's m_j |g| l_j cos(theta_j).)
+    m_j |g| l_j cos(theta_j) of docs/mechanics.md, forces and torques with friction.)
     """
     g = np.asarray(scene.gravity.vector) if gravity is None else np.asarray(gravity)
     tau = np.zeros(scene.n_joints)

@@ -141,7 +141,7 @@ def test_contact_points_and_frames_match_reference(any_scene: Scene) -> None:
                 np.testing.assert_allclose(fr.direction[k, i], lf.u, atol=1e-15)
                 np.testing.assert_allclose(fr.base[k, i], lf.p, atol=1e-15)
                 assert fr.length[i] == pytest.approx(lf.length, rel=1e-15)
-            # W_n and W_t against MECHANICS section 5 built from the parts
+            # W_n and W_t against docs/mechanics.md, wrench matrices built from the parts
             np.testing.assert_allclose(
                 normal_wrench_matrix(any_scene, th[k], sheet=sheet), ref.wn, atol=1e-12
             )

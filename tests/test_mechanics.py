@@ -109,7 +109,7 @@ def solvable_samples(scene: Scene, n: int, seed: int, min_det: float = 0.0) -> n
 
 
 def ref_sliding_matrix(scene: Scene, theta: np.ndarray, pose: np.ndarray) -> np.ndarray:
-    """K = W_t^T W_n^{-T} J_n - J_t (MECHANICS section 7)."""
+    """K = W_t^T W_n^{-T} J_n - J_t (docs/mechanics.md, sliding velocities)."""
     geo = ref_geometry(scene, theta, pose)
     jn = np.zeros((3, 2))
     jt = np.zeros((3, 2))
@@ -168,7 +168,7 @@ def ref_normal_forces(geo, sign_xi: np.ndarray, gext: np.ndarray, mu: float) -> 
 
 
 # ----------------------------------------------------------------------------
-# 1. the worked example of MECHANICS.md
+# 1. the worked example of docs/mechanics.md
 # ----------------------------------------------------------------------------
 
 
@@ -497,7 +497,7 @@ _FLOAT_FIELDS = (
 
 
 def ref_labels(scene: Scene, r: GraspAnalysis, tol: Tolerances = DEFAULT_TOLERANCES):
-    """Labels 1-4 by MECHANICS section 6 from the C-functions, the link frames, the
+    """Labels 1-4 by docs/mechanics.md, labels from the C-functions, the link frames, the
     columns of W_n and the frictionless forces (NaN compares False: unsolvable -> 1)."""
     fr = contact_frames(scene, r.theta)
     f = c_functions(scene, r.theta, r.pose)
@@ -586,7 +586,7 @@ def test_random_graspable_scenes_are_total(scene, extra, mu, velocity_angle) -> 
 
 
 def test_labels_with_a_wide_singular_tolerance(scene) -> None:
-    """tol.det decides label 2 exactly as MECHANICS section 6 says, below label 1."""
+    """tol.det decides label 2 exactly as docs/mechanics.md, labels says, below label 1."""
     th = torus_grid(90)
     counts = np.zeros(5, dtype=int)
     for det_tol in (1e-9, 0.02, 0.2):
@@ -754,7 +754,7 @@ def test_xi_finite_differences(any_scene, valid_points) -> None:
                 r = analyse(any_scene, th, sheet=sheet, joint_velocity=w)
                 np.testing.assert_allclose(r.xi, (vel * t).sum(-1), atol=1e-6)
                 np.testing.assert_allclose((vel * n).sum(-1), 0.0, atol=1e-6)
-                # and the matrix K against MECHANICS section 7 built from the parts
+                # and the matrix K against docs/mechanics.md (sliding velocities), from the parts
                 k_ref = ref_sliding_matrix(any_scene, th, r.pose)
                 k = sliding_velocity_matrix(any_scene, th, sheet=sheet)
                 np.testing.assert_allclose(k, k_ref, rtol=1e-9, atol=1e-10)
@@ -841,7 +841,8 @@ def test_force_balance_random_scenes(scene, seed, mu) -> None:
 
 
 def test_link_weight_term_default_gravity(scene) -> None:
-    """With g = (0, -|g|) the weight term is MECHANICS section 10's m |g| l cos(theta)."""
+    """With g = (0, -|g|) the weight term is m |g| l cos(theta) (docs/mechanics.md, forces
+    and torques with friction)."""
     r = analyse(scene, THETA_WORKED, sheet="+")
     geo = ref_geometry(scene, THETA_WORKED, r.pose)
     contact = np.zeros(2)

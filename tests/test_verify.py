@@ -24,7 +24,7 @@ from dexplan.model import default_scene
 from dexplan.sim import experiments
 
 DEFAULT_THETA = np.radians([105.0, 75.0])
-# MECHANICS section 11, theta = (105, 75), sheet "+"
+# docs/mechanics.md, the worked example, theta = (105, 75), sheet "+"
 MU_MAX = 0.4948
 XI_SIGNS = (-1, 1, -1)
 
@@ -90,7 +90,7 @@ def test_bound_kind_tells_a_vanishing_force_from_a_pole():
     w = np.array([1.0, 1.0]) / math.sqrt(2.0)
     mm = float(analyse(scene, DEFAULT_THETA, sheet="+").mu_max)
     kind, contact, bias = experiments._bound_kind(scene, DEFAULT_THETA, "+", w, mm, 5e-4, 0.6)
-    # MECHANICS section 11: finger2's force (contact 3) is the one that vanishes
+    # docs/mechanics.md, the worked example: finger2's force (contact 3) is the one that vanishes
     assert (kind, contact) == ("zero", 2)
     assert 0 < bias < 1e-4
     ex2 = _example("example2")

@@ -394,8 +394,9 @@ def run_plan_demo(
     Returns
     -------
     dict
-        ``{"files": [...], "lines": [...], "summary": {objective: summary}}``: the files
-        written, lines for the demo to print and each path's summary measures.
+        ``{"files": [...], "lines": [...], "summary": {objective: summary}, "paths":
+        {objective: Plan}}``: the files written, lines for the demo to print, each path's
+        summary measures and the plans themselves.
     """
     from dexplan.maps import compute_maps
     from dexplan.planning import plan_paths

@@ -467,14 +467,15 @@ def run_verify(args: argparse.Namespace) -> int:
         settle, slides, bracket = _point_experiments(args, scene, note)
     replays = _replays(args, scene, note) if replaying else []
     doc = verify_document(scene, settle=settle, slides=slides, bracket=bracket, replays=replays)
-    if args.out is not None:
-        _write_outputs(Path(args.out), doc, slides, bracket, replays)
+    written = (
+        [] if args.out is None else _write_outputs(Path(args.out), doc, slides, bracket, replays)
+    )
     if args.json:
         print(json_text(doc), end="")
     else:
         print(_report(scene, doc, settle, slides, bracket, replays))
         if args.out is not None:
-            info(args, f"wrote {args.out}/verify.json and figures")
+            info(args, f"wrote {', '.join(written)} into {args.out}/")
     return 0 if doc["agrees"] else 1
 
 
@@ -484,15 +485,20 @@ def _write_outputs(
     slides: list[Motion],
     bracket: MuBracket | None,
     replays: list[Motion],
-) -> None:
+) -> list[str]:
+    """Write verify.json and the figures into ``out``; return the file names."""
     from dexplan import plotting
     from dexplan.plotting import verify as vplot
 
     out.mkdir(parents=True, exist_ok=True)
     write_json(out / "verify.json", doc)
-    for m in slides:
-        plotting.save_figure(vplot.plot_motion(m), out / f"slide_mu{m.mu:g}.png")
-    for m in replays:
-        plotting.save_figure(vplot.plot_motion(m), out / f"replay_mu{m.mu:g}.png")
+    written = ["verify.json"]
+    figures = [(f"slide_mu{m.mu:g}.png", m) for m in slides]
+    figures += [(f"replay_mu{m.mu:g}.png", m) for m in replays]
+    for name, m in figures:
+        plotting.save_figure(vplot.plot_motion(m), out / name)
+        written.append(name)
     if bracket is not None:
         plotting.save_figure(vplot.plot_bracket(bracket), out / "bracket.png")
+        written.append("bracket.png")
+    return written
