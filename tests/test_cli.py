@@ -160,7 +160,12 @@ def test_map_writes_npz_and_summary(capsys: pytest.CaptureFixture[str], tmp_path
     counts = sum(v["count"] for v in summary["sheets"]["+"]["labels"].values())
     assert counts == 21 * 21
     assert summary["sheets"]["+"]["labels"]["valid"]["count"] > 0
-    assert not list(out.glob(".*"))  # no temporary files left
+    # no temporary files left, inside or beside the folder; the set's manifest lists it all
+    assert [p.name for p in out.glob(".*")] == [".dexplan-set"]
+    assert [p.name for p in out.parent.glob(".*")] == []
+    manifest = json.loads((out / ".dexplan-set").read_text())
+    assert manifest["command"] == "map"
+    assert manifest["files"] == sorted(p.name for p in out.iterdir() if p.name != ".dexplan-set")
 
 
 def test_map_engine_choices_are_the_library_s() -> None:

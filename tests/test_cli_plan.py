@@ -106,7 +106,7 @@ def test_plan_compare_writes_every_figure(
         "comparison.png",
     }
     assert expected <= names
-    assert not any(n.startswith(".") for n in names)  # no temporary files left
+    assert {n for n in names if n.startswith(".")} == {".dexplan-set"}  # no temporary files
     for n in expected:
         if n.endswith(".png"):
             assert (out / n).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -12,7 +12,9 @@ from __future__ import annotations
 __all__ = [
     "ConfigurationError",
     "DexplanError",
+    "MemoryLimitError",
     "NoPathError",
+    "OutputError",
     "PlanningError",
     "SceneError",
     "VerificationError",
@@ -47,3 +49,13 @@ class NoPathError(PlanningError):
 
 class VerificationError(PlanningError):
     """A computed path failed its dense re-check with the closed-form engine."""
+
+
+class OutputError(DexplanError, OSError):
+    """An output cannot be written as asked: the folder is being written by another run,
+    holds files dexplan did not write, or an output file name is unusable."""
+
+
+class MemoryLimitError(DexplanError, MemoryError):
+    """A command would need more memory than the machine has available (checked before
+    any work; ``--no-memory-check`` goes ahead anyway)."""

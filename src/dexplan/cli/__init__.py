@@ -22,7 +22,7 @@ import argparse
 import importlib
 import sys
 from collections.abc import Sequence
-from typing import NoReturn
+from typing import Any, NoReturn
 
 from dexplan.errors import DexplanError
 
@@ -49,7 +49,19 @@ SUBCOMMANDS = tuple(dict.fromkeys(COMMANDS.values()))
 
 
 class _Parser(argparse.ArgumentParser):
-    """An ArgumentParser whose usage errors are one line and exit code 2."""
+    """An ArgumentParser whose usage errors are one line and exit code 2, and which reads
+    every negative number as a value, not an option: ``-75``, ``-1.5``, ``-1e5``,
+    ``-1.5e-3``, ``-inf``, ``-nan`` (argparse itself knows only the first two; the
+    commands' float types then refuse what is not finite, naming the option)."""
+
+    #: What argparse takes for a negative number (and so a value, as no option looks so).
+    NEGATIVE_NUMBER: str = r"^-(?:(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|inf(?:inity)?|nan)$"
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        import re
+
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = re.compile(self.NEGATIVE_NUMBER, re.IGNORECASE)
 
     def error(self, message: str) -> NoReturn:
         self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
@@ -87,31 +99,80 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     return parser
 
 
+class _Terminated(BaseException):
+    """SIGTERM, raised in the main thread so that output folders are cleaned up."""
+
+
+def _on_sigterm(signum: int, frame: object) -> None:
+    raise _Terminated
+
+
+def _note_warning(command: str) -> Any:
+    """A ``warnings.showwarning`` that prints each warning as one line, without source."""
+
+    def show(message: Any, category: Any, filename: str, lineno: int, *a: Any, **k: Any) -> None:
+        print(f"dexplan {command}: note: {message}", file=sys.stderr)
+
+    return show
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the command line; returns the exit code (0 success, 2 bad input)."""
+    """Run the command line; returns the exit code.
+
+    0 success, 1 a check that did not pass (``verify``), 2 bad input or an output that
+    cannot be written, 3 an internal error (a bug: one line, and the traceback with
+    ``DEXPLAN_TRACEBACK=1``), 130 interrupted (SIGINT), 143 terminated (SIGTERM).
+    """
+    import os
+    import signal
+    import threading
+    import warnings
+
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser(argv[0] if argv and argv[0] in COMMANDS else None)
     args = parser.parse_args(argv)
+    command = str(args.command)
+    in_main_thread = threading.current_thread() is threading.main_thread()
+    old_term = signal.signal(signal.SIGTERM, _on_sigterm) if in_main_thread else None
+    old_show = warnings.showwarning
+    warnings.showwarning = _note_warning(command)
     try:
         return int(args.run(args))
     except DexplanError as exc:
-        print(f"dexplan {args.command}: error: {exc}", file=sys.stderr)
+        print(f"dexplan {command}: error: {exc}", file=sys.stderr)
         return 2
     except BrokenPipeError:  # e.g. `dexplan demo | head`: the reader has gone, not an error
-        import os
-
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    except MemoryError:
+        print(f"dexplan {command}: error: out of memory (try a smaller --grid)", file=sys.stderr)
+        return 2
     except OSError as exc:
         where = f" {exc.filename}" if getattr(exc, "filename", None) else ""
         print(
-            f"dexplan {args.command}: error: cannot write{where}: {exc.strerror or exc}",
+            f"dexplan {command}: error: cannot write{where}: {exc.strerror or exc}",
             file=sys.stderr,
         )
         return 2
     except KeyboardInterrupt:
-        print(f"dexplan {args.command}: interrupted", file=sys.stderr)
+        print(f"dexplan {command}: interrupted", file=sys.stderr)
         return 130
+    except _Terminated:
+        print(f"dexplan {command}: terminated", file=sys.stderr)
+        return 143
+    except Exception as exc:  # a bug: one line, never a traceback unless asked for
+        if os.environ.get("DEXPLAN_TRACEBACK"):
+            raise
+        print(
+            f"dexplan {command}: internal error: {type(exc).__name__}: {exc} "
+            "(please report it; DEXPLAN_TRACEBACK=1 shows where)",
+            file=sys.stderr,
+        )
+        return 3
+    finally:
+        warnings.showwarning = old_show
+        if old_term is not None:
+            signal.signal(signal.SIGTERM, old_term)
 
 
 if __name__ == "__main__":  # pragma: no cover

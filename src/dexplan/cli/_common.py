@@ -16,10 +16,13 @@ from dexplan._io import write_text_atomic
 from dexplan.model import Scene, default_scene, load_scene
 
 __all__ = [
+    "add_memory_check_argument",
     "add_scene_argument",
     "add_start_goal_arguments",
     "add_theta_argument",
     "add_velocity_mu_arguments",
+    "check_command_memory",
+    "finite_float",
     "info",
     "json_text",
     "jsonable",
@@ -27,6 +30,21 @@ __all__ = [
     "scene_from_args",
     "write_json",
 ]
+
+
+def finite_float(text: str) -> float:
+    """An argparse ``type``: a finite float (``inf`` and ``nan`` are refused).
+
+    argparse names the option in its one-line error: ``argument --theta: must be a
+    finite number, got '-inf'``.
+    """
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}")
+    return value
 
 
 def add_scene_argument(p: argparse.ArgumentParser) -> None:
@@ -44,7 +62,7 @@ def add_theta_argument(p: argparse.ArgumentParser, *, name: str = "--theta") -> 
     p.add_argument(
         name,
         nargs=2,
-        type=float,
+        type=finite_float,
         metavar=("T1", "T2"),
         required=True,
         help="joint angles in degrees (T1: first finger listed in the scene)",
@@ -59,7 +77,7 @@ def add_start_goal_arguments(
         p.add_argument(
             name,
             nargs=2,
-            type=float,
+            type=finite_float,
             metavar=("T1", "T2"),
             required=required,
             default=None,
@@ -71,17 +89,79 @@ def add_velocity_mu_arguments(p: argparse.ArgumentParser) -> None:
     """``--mu`` and ``--velocity``."""
     p.add_argument(
         "--mu",
-        type=float,
+        type=finite_float,
         default=0.0,
         help="friction coefficient for contact forces and joint torques (default 0)",
     )
     p.add_argument(
         "--velocity",
         nargs=2,
-        type=float,
+        type=finite_float,
         metavar=("V1", "V2"),
         default=None,
         help="joint-velocity direction (default: the scene's nominal_joint_velocity)",
+    )
+
+
+def add_memory_check_argument(p: argparse.ArgumentParser) -> None:
+    """``--no-memory-check``: go ahead even if the memory estimate does not fit."""
+    p.add_argument(
+        "--no-memory-check",
+        action="store_true",
+        help="go ahead even if the estimated peak memory exceeds the available memory",
+    )
+
+
+def check_command_memory(
+    args: argparse.Namespace,
+    scene: Scene,
+    command: str,
+    *,
+    dtype: Any = "auto",
+    figures: bool = True,
+    plans: int = 1,
+) -> None:
+    """Refuse a command whose estimated peak memory does not fit, before any work.
+
+    The grid is the effective one: ``--grid`` if given, else the one of ``--maps`` (a
+    maps.npz, from its header) if given, else the scene's ``analysis.grid``. Nothing
+    happens with ``--no-memory-check``.
+
+    Raises
+    ------
+    dexplan.errors.MemoryLimitError
+        One line: the work, the memory it needs, the memory available, what to do.
+    """
+    if getattr(args, "no_memory_check", False):
+        return
+    from dexplan.maps import memory
+
+    grid = getattr(args, "grid", None)
+    shape: tuple[int, int] | None = None
+    if grid is not None:
+        shape, where = (int(grid), int(grid)), f"--grid {grid}"
+    elif getattr(args, "maps", None) is not None:
+        shape = memory.npz_grid_shape(args.maps)
+        where = f"--maps {args.maps}"
+    if shape is None:
+        n = int(scene.window.grid)
+        shape, where = (n, n), f"analysis.grid = {n} of scene {scene.name!r}"
+    if min(shape) < 2:  # compute_maps refuses it with its own message
+        return
+    needed = memory.estimate_peak_bytes(
+        command,  # type: ignore[arg-type]
+        shape,
+        n_contacts=scene.n_contacts,
+        n_joints=scene.n_joints,
+        dtype=dtype,
+        figures=figures,
+        plans=plans,
+    )
+    npts = shape[0] * shape[1]
+    memory.check_memory(
+        needed,
+        f"{command} on the {shape[0]} x {shape[1]} grid ({npts:.3g} points) of {where}",
+        hint="use a smaller --grid, or --no-memory-check to go ahead anyway",
     )
 
 

@@ -3,14 +3,19 @@
 from __future__ import annotations
 
 import argparse
-import importlib
 import importlib.util
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from dexplan.cli._common import info, progress_callback
+from dexplan._io import output_folder
+from dexplan.cli._common import (
+    add_memory_check_argument,
+    check_command_memory,
+    info,
+    progress_callback,
+)
 from dexplan.cli.map_cmd import write_map_outputs
 from dexplan.mechanics import LABEL_NAMES, analyse
 from dexplan.model import default_scene
@@ -35,6 +40,7 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
     )
     p.add_argument("--out", default="dexplan-demo", metavar="DIR", help="output folder")
     p.add_argument("--grid", type=int, default=None, help="points per axis (default: scene's)")
+    add_memory_check_argument(p)
     p.set_defaults(run=run)
 
 
@@ -50,43 +56,39 @@ def _range_line(name: str, r: Any, unit: str = "") -> str:
 def run(args: argparse.Namespace) -> int:
     """Run ``dexplan demo``."""
     from dexplan import plotting
+    from dexplan.cli import plan as plan_cli
     from dexplan.maps import compute_maps
 
     scene = default_scene()
+    check_command_memory(args, scene, "demo")
     out = Path(args.out)
-    cb, close = progress_callback(args, "demo map")
-    try:
-        maps = compute_maps(scene, grid=args.grid, progress=cb)
-    finally:
-        close()
-    summary = write_map_outputs(maps, out, scene=scene)
-    files = list(summary["files"])
-    for fname, theta_deg, sheet in DEMO_DRAWINGS:
-        r = analyse(scene, np.radians(theta_deg), sheet=sheet)
-        plotting.save_figure(plotting.draw_configuration(scene, r), out / fname)
-        files.append(fname)
+    # Everything is computed before anything is written, and written as one set: a plan
+    # that fails (no valid cell on a coarse --grid) leaves the folder as it was.
+    with output_folder(out, command="demo") as folder:
+        cb, close = progress_callback(args, "demo map")
+        try:
+            maps = compute_maps(scene, grid=args.grid, progress=cb)
+        finally:
+            close()
+        paths = plan_cli.plan_demo_paths(scene, maps)
+        summary = write_map_outputs(maps, folder.path, scene=scene)
+        files = list(summary["files"])
+        for fname, theta_deg, sheet in DEMO_DRAWINGS:
+            r = analyse(scene, np.radians(theta_deg), sheet=sheet)
+            plotting.save_figure(plotting.draw_configuration(scene, r), folder.path / fname)
+            files.append(fname)
+        plan_summary = plan_cli.run_plan_demo(scene, folder.path, maps=maps, paths=paths)
+        files.extend(plan_summary["files"])
+        plan_lines = list(plan_summary["lines"])
+        if importlib.util.find_spec("plotly") is not None:  # the optional 'explore' extra
+            from dexplan.plotting.explorer import write_explorer
 
-    plan_lines: list[str] = []
-    try:
-        plan_cli = importlib.import_module("dexplan.cli.plan")
-    except ModuleNotFoundError:
-        plan_cli = None
-    if plan_cli is not None and hasattr(plan_cli, "run_plan_demo"):
-        plan_summary = plan_cli.run_plan_demo(scene, out, maps=maps, quiet=args.quiet)
-        files.extend(plan_summary.get("files", []))
-        plan_lines = list(plan_summary.get("lines", []))
-        demo_paths = list(plan_summary.get("paths", {}).values())
-    else:
-        demo_paths = []
-    if importlib.util.find_spec("plotly") is not None:  # the optional 'explore' extra
-        from dexplan.plotting.explorer import write_explorer
-
-        write_explorer(out / "explorer.html", scene, maps, demo_paths)
-        files.append("explorer.html")
-    else:
-        plan_lines.append(
-            "  (explorer.html skipped: pip install 'dexplan[explore]' for the interactive page)"
-        )
+            write_explorer(folder.path / "explorer.html", scene, maps, list(paths.values()))
+            files.append("explorer.html")
+        else:
+            plan_lines.append(
+                "  (explorer.html skipped: pip install 'dexplan[explore]' for the interactive page)"
+            )
 
     n1, n2 = maps.shape
     print(f"dexplan demo: scene {scene.name!r}, {n1} x {n2} grid, both sheets -> {out}/")

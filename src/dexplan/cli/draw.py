@@ -30,7 +30,12 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
     add_theta_argument(d)
     d.add_argument("--sheet", choices=SHEETS, default="+", help="pose sheet (default +)")
     add_velocity_mu_arguments(d)
-    d.add_argument("--out", default="draw.png", metavar="FILE.png", help="output PNG")
+    d.add_argument(
+        "--out",
+        default="draw.png",
+        metavar="FILE",
+        help="output image; the suffix names the format: png (default), pdf, svg, jpg, ...",
+    )
     d.set_defaults(run=run_draw)
 
 
@@ -40,7 +45,9 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
 def run_draw(args: argparse.Namespace) -> int:
     """Run ``dexplan draw``."""
     from dexplan import plotting
+    from dexplan.plotting._common import figure_format
 
+    figure_format(args.out, "--out")  # an unknown suffix fails before any work
     scene = scene_from_args(args)
     theta = np.radians(np.asarray(args.theta, dtype=np.float64))
     r = analyse(scene, theta, sheet=args.sheet, mu=args.mu, joint_velocity=args.velocity)

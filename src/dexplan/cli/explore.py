@@ -9,9 +9,11 @@ from pathlib import Path
 from typing import Any
 
 from dexplan.cli._common import (
+    add_memory_check_argument,
     add_scene_argument,
     add_start_goal_arguments,
     add_velocity_mu_arguments,
+    check_command_memory,
     info,
     progress_callback,
     scene_from_args,
@@ -97,6 +99,7 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
         "joint_torque_J",
     )
     e.add_argument("--out", default="explorer.html", metavar="FILE.html", help="output file")
+    add_memory_check_argument(e)
     e.set_defaults(run=run_explore)
 
     a = sub.add_parser(
@@ -137,6 +140,7 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
         "--dpi", type=float, default=dpi, help=f"frame resolution, dots per inch (default {dpi:g})"
     )
     a.add_argument("--out", default="plan.gif", metavar="FILE.gif", help="output (.gif or .mp4)")
+    add_memory_check_argument(a)
     a.set_defaults(run=run_animate)
 
 
@@ -164,6 +168,17 @@ def _path_line(p: Plan, prefix: str = "") -> str:
     )
 
 
+def _note_plan_warnings(paths: list[Plan]) -> None:
+    """Each plan's warnings (e.g. --mu above its mu_max) as one note line each."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")
+        for p in paths:
+            for text in p.warnings:
+                warnings.warn(f"{p.objective} plan: {text}", UserWarning, stacklevel=1)
+
+
 def run_explore(args: argparse.Namespace) -> int:
     """Run ``dexplan explore``."""
     from dexplan.plotting.explorer import write_explorer
@@ -173,6 +188,7 @@ def run_explore(args: argparse.Namespace) -> int:
     if args.page_grid < 2:
         raise ConfigurationError(f"--page-grid must be at least 2, got {args.page_grid}")
     scene = scene_from_args(args)
+    check_command_memory(args, scene, "explore", figures=False, plans=len(args.plan or ()))
     keys = ["label", "mu_max", "velocity_margin_deg"]
     keys += [f"normal_force_{i + 1}" for i in range(scene.n_contacts)]
     keys += [f"joint_torque_{j + 1}" for j in range(scene.n_joints)]
@@ -194,6 +210,7 @@ def run_explore(args: argparse.Namespace) -> int:
                 mu=args.mu,
             )
             paths.extend(planned.values())
+        _note_plan_warnings(paths)
     out = write_explorer(
         args.out, scene, maps, paths, page_grid=args.page_grid, sheet=args.sheet, map_key=args.map
     )
@@ -223,6 +240,7 @@ def run_animate(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.dpi) and args.dpi > 0):
         raise ConfigurationError(f"--dpi must be positive, got {args.dpi:g}")
     scene = scene_from_args(args)
+    check_command_memory(args, scene, "animate")
     maps = _maps(args, scene, mu=args.mu)
     path = plan_path(
         scene,
@@ -243,5 +261,6 @@ def run_animate(args: argparse.Namespace) -> int:
         f"frames at {result.fps} fps ({result.duration_s:.1f} s) -> {result.path} "
         f"({_size(result.path)})",
     )
+    _note_plan_warnings([path])
     info(args, _path_line(path))
     return 0

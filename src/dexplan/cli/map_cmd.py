@@ -3,14 +3,18 @@
 from __future__ import annotations
 
 import argparse
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from dexplan._io import OutputFolder, file_stems, output_folder
 from dexplan.cli._common import (
+    add_memory_check_argument,
     add_scene_argument,
     add_velocity_mu_arguments,
+    check_command_memory,
     info,
     progress_callback,
     scene_from_args,
@@ -20,7 +24,14 @@ from dexplan.engine import backends
 from dexplan.mechanics import SHEETS
 from dexplan.model import Scene
 
-__all__ = ["quantity_ranges", "register", "run_map", "safe_name", "write_map_outputs"]
+__all__ = [
+    "map_output_names",
+    "quantity_ranges",
+    "register",
+    "run_map",
+    "safe_name",
+    "write_map_outputs",
+]
 
 
 def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentParser]) -> None:
@@ -58,6 +69,7 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
         help="map engine: the compiled kernels (numba), the NumPy reference, or auto "
         "(compiled for large grids when numba is installed)",
     )
+    add_memory_check_argument(m)
     m.set_defaults(run=run_map)
 
 
@@ -104,6 +116,27 @@ def safe_name(name: str) -> str:
     return "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in name)
 
 
+def _figure_names(contact_links: Sequence[str], finger_names: Sequence[str]) -> list[str]:
+    """The per-contact and per-finger figure names, in contact then finger order."""
+    return [f"contact_force_{stem}.png" for stem in file_stems(contact_links)] + [
+        f"joint_torque_{stem}.png" for stem in file_stems(finger_names)
+    ]
+
+
+def map_output_names(
+    contact_links: Sequence[str], finger_names: Sequence[str], *, figures: bool = True
+) -> list[str]:
+    """Every file ``dexplan map`` writes for a scene with these links and fingers.
+
+    Commands check these names (:meth:`OutputFolder.check_names`) before computing.
+    """
+    names = ["maps.npz", "summary.json"]
+    if figures:
+        names += ["labels.png", "valid_region.png", "mu_max.png", "velocity_margin.png"]
+        names += _figure_names(contact_links, finger_names)
+    return names
+
+
 def write_map_outputs(
     maps: Any,
     out: Path,
@@ -113,7 +146,8 @@ def write_map_outputs(
     compress: bool = False,
     scene: Scene | None = None,
 ) -> dict[str, Any]:
-    """Write maps.npz, summary.json and (optionally) the figures; return the summary."""
+    """Write maps.npz, summary.json and (optionally) the figures into the folder ``out``;
+    return the summary (its ``"files"``: the names written)."""
     from concurrent.futures import ThreadPoolExecutor
 
     from dexplan.maps import region_summary
@@ -145,17 +179,19 @@ def write_map_outputs(
                 plotting.plot_quantity(maps, "velocity_margin_deg", sheet=fig_sheet),
             ),
         ]
-        for i, link in enumerate(maps.contact_links):
+        per_item = _figure_names(maps.contact_links, maps.finger_names)
+        n_links = len(maps.contact_links)
+        for i in range(n_links):
             figs.append(
                 (
-                    f"contact_force_{safe_name(link)}.png",
+                    per_item[i],
                     plotting.plot_quantity(maps, "normal_force", sheet=fig_sheet, index=i),
                 )
             )
-        for j, name in enumerate(maps.finger_names):
+        for j in range(len(maps.finger_names)):
             figs.append(
                 (
-                    f"joint_torque_{safe_name(name)}.png",
+                    per_item[n_links + j],
                     plotting.plot_quantity(maps, "joint_torque", sheet=fig_sheet, index=j),
                 )
             )
@@ -172,23 +208,31 @@ def run_map(args: argparse.Namespace) -> int:
     from dexplan.maps import compute_maps
 
     scene = scene_from_args(args)
-    cb, close = progress_callback(args, "map")
-    try:
-        maps = compute_maps(
-            scene,
-            grid=args.grid,
-            mu=args.mu,
-            joint_velocity=args.velocity,
-            progress=cb,
-            backend=args.backend,
-            dtype=args.dtype,
+    check_command_memory(args, scene, "map", dtype=args.dtype, figures=not args.no_figures)
+    figures = not args.no_figures
+    OutputFolder.check_names(
+        map_output_names(
+            [c.link for c in scene.contacts], [f.name for f in scene.fingers], figures=figures
         )
-    finally:
-        close()
-    out = Path(args.out)
-    summary = write_map_outputs(
-        maps, out, sheet=args.sheet, figures=not args.no_figures, compress=args.compress
     )
+    out = Path(args.out)
+    with output_folder(out, command="map") as folder:
+        cb, close = progress_callback(args, "map")
+        try:
+            maps = compute_maps(
+                scene,
+                grid=args.grid,
+                mu=args.mu,
+                joint_velocity=args.velocity,
+                progress=cb,
+                backend=args.backend,
+                dtype=args.dtype,
+            )
+        finally:
+            close()
+        summary = write_map_outputs(
+            maps, folder.path, sheet=args.sheet, figures=figures, compress=args.compress
+        )
     n1, n2 = maps.shape
     info(args, f"map of scene {scene.name!r}: {n1} x {n2} grid, both sheets -> {out}/")
     for s, d in summary["sheets"].items():

@@ -9,16 +9,19 @@ import argparse
 import csv
 import io
 import math
+import warnings
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from dexplan._io import write_text_atomic
+from dexplan._io import OutputFolder, file_stems, output_folder, write_text_atomic
 from dexplan.cli._common import (
+    add_memory_check_argument,
     add_scene_argument,
     add_start_goal_arguments,
+    check_command_memory,
     info,
     json_text,
     progress_callback,
@@ -27,7 +30,7 @@ from dexplan.cli._common import (
 )
 from dexplan.cli.map_cmd import safe_name
 from dexplan.engine import backends
-from dexplan.errors import ConfigurationError
+from dexplan.errors import ConfigurationError, DexplanError
 from dexplan.maps import MapSet
 from dexplan.mechanics import SHEETS
 from dexplan.model import Scene
@@ -43,7 +46,9 @@ __all__ = [
     "DEFAULT_SPEED_DEG_S",
     "DEMO_GOAL",
     "DEMO_START",
+    "plan_demo_paths",
     "plan_document",
+    "plan_output_names",
     "register",
     "run_plan",
     "run_plan_demo",
@@ -100,6 +105,11 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
         default=0.0,
         help="friction coefficient for contact forces and joint torques (default 0)",
     )
+    p.add_argument(
+        "--strict",
+        action="store_true",
+        help="refuse a plan whose --mu is above its mu_max at some waypoint (default: a note)",
+    )
     p.add_argument("--sheet", choices=SHEETS, default=None, help="sheet (default: the start's)")
     p.add_argument(
         "--direction",
@@ -145,6 +155,7 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
     p.add_argument("--out", default="dexplan-plan", metavar="DIR", help="output folder")
     p.add_argument("--json", action="store_true", help="print the plan.json document")
     p.add_argument("--no-figures", action="store_true", help="write plan.json and CSV only")
+    add_memory_check_argument(p)
     p.set_defaults(run=run_plan)
 
 
@@ -206,6 +217,36 @@ def trajectory_csv(scene: Scene, path: Plan, *, speed: float) -> str:
     return buf.getvalue()
 
 
+def _per_item_figures(scene: Scene) -> list[str]:
+    return [f"paths_contact_force_{s}.png" for s in file_stems(c.link for c in scene.contacts)] + [
+        f"paths_joint_torque_{s}.png" for s in file_stems(f.name for f in scene.fingers)
+    ]
+
+
+def _trajectory_names(others: Sequence[str]) -> list[str]:
+    return [f"trajectory_{s}.csv" for s in file_stems(others)]
+
+
+def plan_output_names(
+    scene: Scene,
+    objectives: Sequence[str],
+    *,
+    primary: str,
+    figures: bool = True,
+    comparison: bool = False,
+) -> list[str]:
+    """Every file :func:`write_plan_outputs` writes (checked before planning)."""
+    names = ["plan.json", "trajectory.csv"]
+    if comparison:
+        names += _trajectory_names([o for o in objectives if o != primary])
+    if figures:
+        names += ["paths_labels.png", "paths_region.png", "paths_mu_max.png"]
+        names += ["paths_velocity_margin.png", *_per_item_figures(scene), "hand_strip.png"]
+        if comparison:
+            names.append("comparison.png")
+    return names
+
+
 def write_plan_outputs(
     scene: Scene,
     maps: MapSet,
@@ -223,7 +264,6 @@ def write_plan_outputs(
     ``figure_objectives`` are the paths drawn on the map figures (two, like the paper);
     ``comparison`` adds comparison.png with every path and a table of measures.
     """
-    out.mkdir(parents=True, exist_ok=True)
     main = paths[primary]
     others = [p for o, p in paths.items() if o != primary]
     doc = plan_document(main, others, speed=speed)
@@ -232,8 +272,7 @@ def write_plan_outputs(
     write_text_atomic(out / "trajectory.csv", trajectory_csv(scene, main, speed=speed))
     written.append("trajectory.csv")
     if comparison:
-        for p in others:
-            name = f"trajectory_{safe_name(p.objective)}.csv"
+        for name, p in zip(_trajectory_names([p.objective for p in others]), others, strict=True):
             write_text_atomic(out / name, trajectory_csv(scene, p, speed=speed))
             written.append(name)
     if not figures:
@@ -252,17 +291,19 @@ def write_plan_outputs(
             lambda: pplot.plot_paths_on_quantity(maps, shown, "velocity_margin_deg"),
         ),
     ]
-    for i, c in enumerate(scene.contacts):
+    per_item = _per_item_figures(scene)
+    n_contacts = len(scene.contacts)
+    for i in range(n_contacts):
         figs.append(
             (
-                f"paths_contact_force_{safe_name(c.link)}.png",
+                per_item[i],
                 lambda i=i: pplot.plot_paths_on_quantity(maps, shown, "normal_force", index=i),
             )
         )
-    for j, f in enumerate(scene.fingers):
+    for j in range(len(scene.fingers)):
         figs.append(
             (
-                f"paths_joint_torque_{safe_name(f.name)}.png",
+                per_item[n_contacts + j],
                 lambda j=j: pplot.plot_paths_on_quantity(maps, shown, "joint_torque", index=j),
             )
         )
@@ -290,8 +331,8 @@ def _summary_lines(paths: Mapping[str, Plan], primary: str) -> list[str]:
     heads.append(f"{'mean mu_max':>11}")
     heads.append(f"{'verified':>9}")
     lines = [
-        f"  sheet {main.sheet}: start cell ({main.theta_deg[0, 0]:.6g}, "
-        f"{main.theta_deg[0, 1]:.6g}), goal cell ({main.theta_deg[-1, 0]:.6g}, "
+        f"  sheet {main.sheet}: start ({main.theta_deg[0, 0]:.6g}, "
+        f"{main.theta_deg[0, 1]:.6g}), goal ({main.theta_deg[-1, 0]:.6g}, "
         f"{main.theta_deg[-1, 1]:.6g}) deg, mu = {main.mu:g}, mechanics per "
         f"{'move direction' if main.direction_mode == 'move' else 'nominal direction'}",
         "  " + " ".join(heads),
@@ -318,16 +359,34 @@ def _figure_objectives(primary: str, compare: Sequence[str] | None) -> list[str]
 
 
 def run_plan(args: argparse.Namespace) -> int:
-    """Run ``dexplan plan``."""
-    from dexplan.maps import compute_maps, load_maps
-    from dexplan.planning import plan_paths
-
+    """Run ``dexplan plan``: check the arguments and the output names, then plan and write
+    the outputs as one set into ``--out``."""
     if not (math.isfinite(args.speed) and args.speed > 0):
         raise ConfigurationError(f"--speed must be a positive number of deg/s, got {args.speed!r}")
     scene = scene_from_args(args)
+    check_command_memory(args, scene, "plan", figures=not args.no_figures)
+    OutputFolder.check_names(
+        plan_output_names(
+            scene,
+            _figure_objectives(args.objective, args.compare),
+            primary=args.objective,
+            figures=not args.no_figures,
+            comparison=bool(args.compare),
+        )
+    )
+    with output_folder(args.out, command="plan") as folder:
+        return _plan_into(args, scene, folder)
+
+
+def _plan_into(args: argparse.Namespace, scene: Scene, folder: OutputFolder) -> int:
+    from dexplan.maps import compute_maps, load_maps
+    from dexplan.planning import plan_paths
+
     if args.maps is not None:
         try:
             maps = load_maps(args.maps)
+        except DexplanError as exc:  # not a maps file: one line naming the path
+            raise ConfigurationError(f"--maps: {exc}") from None
         except (OSError, KeyError, ValueError) as exc:
             raise ConfigurationError(f"--maps {args.maps}: cannot read maps ({exc})") from None
     else:
@@ -353,14 +412,20 @@ def run_plan(args: argparse.Namespace) -> int:
         smooth=not args.no_smooth,
         connectivity=args.connectivity,
         backend=args.backend,
+        strict=args.strict,
         **{name: getattr(args, name) for name in CONSTRAINTS},
     )
+    with warnings.catch_warnings():  # e.g. --mu above the path's mu_max: a note line each
+        warnings.simplefilter("always")
+        for p in paths.values():
+            for text in p.warnings:
+                warnings.warn(f"{p.objective} plan: {text}", UserWarning, stacklevel=1)
     out = Path(args.out)
     doc, files = write_plan_outputs(
         scene,
         maps,
         paths,
-        out,
+        folder.path,
         primary=primary,
         figure_objectives=objectives,
         speed=args.speed,
@@ -382,14 +447,29 @@ def run_plan(args: argparse.Namespace) -> int:
     return 0
 
 
+def plan_demo_paths(scene: Scene, maps: MapSet) -> dict[str, Plan]:
+    """The demo's plans (``mu`` and ``length`` from :data:`DEMO_START` to :data:`DEMO_GOAL`)."""
+    from dexplan.planning import plan_paths
+
+    return plan_paths(
+        scene, maps, start_deg=DEMO_START, goal_deg=DEMO_GOAL, objectives=["mu", "length"]
+    )
+
+
 def run_plan_demo(
-    scene: Scene, out: Path, *, maps: MapSet | None = None, quiet: bool = False
+    scene: Scene,
+    out: Path,
+    *,
+    maps: MapSet | None = None,
+    paths: Mapping[str, Plan] | None = None,
+    quiet: bool = False,
 ) -> dict[str, Any]:
     """The demo's plan: ``length`` and ``mu`` from :data:`DEMO_START` to :data:`DEMO_GOAL`.
 
     Writes plan.json (the ``mu`` path, with the ``length`` path under "compared"),
-    trajectory CSVs, the path figures and comparison.png into ``out``. Nothing is
-    printed (``quiet`` is accepted for the demo's convenience).
+    trajectory CSVs, the path figures and comparison.png into the folder ``out``; ``paths``
+    are the plans of :func:`plan_demo_paths` if already made. Nothing is printed
+    (``quiet`` is accepted for the demo's convenience).
 
     Returns
     -------
@@ -399,12 +479,11 @@ def run_plan_demo(
         summary measures and the plans themselves.
     """
     from dexplan.maps import compute_maps
-    from dexplan.planning import plan_paths
 
     if maps is None:
         maps = compute_maps(scene)
-    objectives = ["mu", "length"]
-    paths = plan_paths(scene, maps, start_deg=DEMO_START, goal_deg=DEMO_GOAL, objectives=objectives)
+    if paths is None:
+        paths = plan_demo_paths(scene, maps)
     _, files = write_plan_outputs(
         scene,
         maps,

@@ -21,6 +21,15 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
     ssub = p.add_subparsers(dest="scene_action", metavar="ACTION", parser_class=type(p))
     c = ssub.add_parser("check", help="validate a scene file and describe it")
     c.add_argument("file", metavar="FILE", help="scene file (TOML)")
+    # -q after "check" as well as before it; SUPPRESS keeps an earlier "scene -q check"
+    # (the subparser's own default would overwrite it)
+    c.add_argument(
+        "-q",
+        "--quiet",
+        action="store_true",
+        default=argparse.SUPPRESS,
+        help="print nothing when the file is valid (the exit code says it)",
+    )
     p.set_defaults(run=run)
 
 
@@ -28,8 +37,9 @@ def run(args: argparse.Namespace) -> int:
     """Run ``dexplan scene``."""
     if args.scene_action == "check":
         scene = load_scene(args.file)
-        print(f"{args.file}: OK")
-        print(describe_scene(scene))
+        if not getattr(args, "quiet", False):
+            print(f"{args.file}: OK")
+            print(describe_scene(scene))
         return 0
     if args.default:
         sys.stdout.write(DEFAULT_SCENE_TOML)

@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, Any, Final
 
 import numpy as np
 
+from dexplan._io import output_folder
 from dexplan.cli._common import (
     add_scene_argument,
     add_start_goal_arguments,
@@ -467,9 +468,10 @@ def run_verify(args: argparse.Namespace) -> int:
         settle, slides, bracket = _point_experiments(args, scene, note)
     replays = _replays(args, scene, note) if replaying else []
     doc = verify_document(scene, settle=settle, slides=slides, bracket=bracket, replays=replays)
-    written = (
-        [] if args.out is None else _write_outputs(Path(args.out), doc, slides, bracket, replays)
-    )
+    written: list[str] = []
+    if args.out is not None:
+        with output_folder(args.out, command="verify") as folder:
+            written = _write_outputs(folder.path, doc, slides, bracket, replays)
     if args.json:
         print(json_text(doc), end="")
     else:
@@ -490,7 +492,6 @@ def _write_outputs(
     from dexplan import plotting
     from dexplan.plotting import verify as vplot
 
-    out.mkdir(parents=True, exist_ok=True)
     write_json(out / "verify.json", doc)
     written = ["verify.json"]
     figures = [(f"slide_mu{m.mu:g}.png", m) for m in slides]

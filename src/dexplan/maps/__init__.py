@@ -17,6 +17,7 @@ True
 """
 
 from dexplan.engine import AUTO_COMPILED_MIN_POINTS, BACKENDS, backends
+from dexplan.maps import memory as memory  # estimates and limits: dexplan.maps.memory
 from dexplan.maps.compute import FLOAT64_MAX_POINTS, compute_maps, resolve_dtype
 from dexplan.maps.grid import GRID_UNIFORMITY_TOL, Grid, fmt_deg, grid_axes
 from dexplan.maps.mapset import MapSet, SheetMaps, load_maps

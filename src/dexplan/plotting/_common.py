@@ -8,6 +8,9 @@ backend, and nothing touches matplotlib's global state.
 from __future__ import annotations
 
 import math
+import re
+import warnings
+from functools import cache
 from pathlib import Path
 from typing import Any, Final
 
@@ -16,9 +19,11 @@ from matplotlib.axes import Axes
 from matplotlib.collections import LineCollection
 from matplotlib.contour import ContourSet
 from matplotlib.figure import Figure
+from matplotlib.text import Text
 from numpy.typing import NDArray
 
 from dexplan._io import atomic_path
+from dexplan.errors import ConfigurationError
 from dexplan.maps import MapSet
 
 __all__ = [
@@ -31,15 +36,18 @@ __all__ = [
     "NOT_VALID_COLOUR",
     "NO_POSE_COLOUR",
     "VALID_COLOUR",
+    "MissingGlyphWarning",
     "angle_axes",
     "cell_outline",
     "contour_at",
+    "figure_format",
     "grid_extent",
     "message",
     "new_figure",
     "nice_step",
     "save_figure",
     "show_grid",
+    "supported_figure_formats",
 ]
 
 #: Font sizes (points). Nothing smaller than 9 pt is ever drawn.
@@ -76,8 +84,96 @@ def new_figure(width: float, height: float) -> Figure:
     return fig
 
 
+class MissingGlyphWarning(UserWarning):
+    """Some characters of a figure's text (a scene, link or finger name) are in none of
+    the installed fonts that matplotlib knows: they are drawn as boxes."""
+
+
+#: matplotlib's own warning, one per missing character and text drawn.
+_GLYPH_WARNING = re.compile(r"Glyph (\d+) \(.*\) missing from font\(s\) (.+)\.$")
+
+
+def supported_figure_formats() -> tuple[str, ...]:
+    """The file formats (suffixes without the dot) that matplotlib's ``savefig`` writes:
+    png, pdf, svg, jpg, jpeg, eps, ps, tif, tiff, webp, ..."""
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    return tuple(sorted(FigureCanvasBase.get_supported_filetypes()))
+
+
+def figure_format(path: str | Path, what: str = "figure") -> str:
+    """The format a figure file's suffix names (``"png"`` without a suffix).
+
+    Parameters
+    ----------
+    path : str or Path
+    what : str
+        What names the file in the message (``"--out"``).
+
+    Raises
+    ------
+    ConfigurationError
+        If matplotlib cannot write that format: one line naming the suffix and the
+        supported ones.
+    """
+    suffix = Path(path).suffix
+    fmt = suffix[1:].lower() if suffix else "png"
+    supported = supported_figure_formats()
+    if fmt not in supported:
+        raise ConfigurationError(
+            f"{what} {path}: cannot write a figure as {suffix!r}; the suffix must name one "
+            f"of the formats {', '.join(supported)}"
+        )
+    return fmt
+
+
+@cache
+def _font_with_glyphs(chars: str) -> str | None:
+    """The family name of an installed font that has every one of ``chars``, if any."""
+    from matplotlib import font_manager
+    from matplotlib.ft2font import FT2Font
+
+    codes = {ord(c) for c in chars}
+    for entry in font_manager.fontManager.ttflist:
+        if entry.name.startswith("Last Resort"):  # it has every code point, as a box
+            continue
+        try:
+            charmap = FT2Font(entry.fname).get_charmap()
+        except (OSError, RuntimeError, ValueError):
+            continue
+        if codes <= charmap.keys():
+            return str(entry.name)
+    return None
+
+
+def _savefig(fig: Figure, path: Path, fmt: str, dpi: float) -> tuple[str, str]:
+    """Save ``fig``, holding back matplotlib's missing-glyph warnings; return the missing
+    characters and the fonts they are missing from (empty strings if none)."""
+    missing: dict[str, None] = {}
+    fonts = ""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        # "tight": legends and tables below the axes grow with their text (scene, link and
+        # path names); the saved image grows with them instead of cutting them off
+        fig.savefig(path, format=fmt, dpi=dpi, bbox_inches="tight", pad_inches=0.15)
+    for w in caught:
+        m = _GLYPH_WARNING.match(str(w.message))
+        if m is not None:
+            missing[chr(int(m.group(1)))] = None
+            fonts = m.group(2)
+        else:  # anything else goes on as it came
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno, source=w.source)
+    return "".join(missing), fonts
+
+
 def save_figure(fig: Figure, path: str | Path, *, dpi: float = 150) -> Path:
-    """Write ``fig`` as a PNG file atomically (temporary file, then rename).
+    """Write ``fig`` atomically (temporary file, then rename) in the format its suffix
+    names: png, pdf, svg, jpg, ... (:func:`supported_figure_formats`; png without one).
+
+    Characters that the default font lacks (e.g. CJK finger names) are drawn with an
+    installed font that has them, if there is one; otherwise one
+    :class:`MissingGlyphWarning` names them (they are drawn as boxes) instead of
+    matplotlib's warning per character and text.
 
     Parameters
     ----------
@@ -91,12 +187,29 @@ def save_figure(fig: Figure, path: str | Path, *, dpi: float = 150) -> Path:
     -------
     Path
         ``path`` as a Path.
+
+    Raises
+    ------
+    ConfigurationError
+        If the suffix names no format matplotlib writes (before anything is written).
     """
     dest = Path(path)
-    with atomic_path(dest, suffix=".png") as tmp:
-        # "tight": legends and tables below the axes grow with their text (scene, link and
-        # path names); the saved image grows with them instead of cutting them off
-        fig.savefig(tmp, format="png", dpi=dpi, bbox_inches="tight", pad_inches=0.15)
+    fmt = figure_format(dest)
+    with atomic_path(dest, suffix=f".{fmt}") as tmp:
+        missing, fonts = _savefig(fig, tmp, fmt, dpi)
+        fallback = _font_with_glyphs(missing) if missing else None
+        if fallback is not None:
+            for text in fig.findobj(Text):
+                assert isinstance(text, Text)
+                text.set_fontfamily([*text.get_fontfamily(), fallback])
+            missing, fonts = _savefig(fig, tmp, fmt, dpi)
+    if missing:
+        warnings.warn(
+            f"the characters {' '.join(missing)} are missing from the font(s) {fonts}: "
+            "they are drawn as boxes",
+            MissingGlyphWarning,
+            stacklevel=2,
+        )
     return dest
 
 
