@@ -127,7 +127,7 @@ def test_plan_reads_maps_from_a_file(
     capsys: pytest.CaptureFixture[str], tmp_path: Path, scene: Scene
 ) -> None:
     maps = compute_maps(scene, grid=61)
-    maps.save(tmp_path / "maps.npz")
+    maps.save(tmp_path / "maps.npz", scene=scene)  # with the scene's fingerprint (issue 11)
     code, stdout, err = run(
         capsys, "plan", *START, "--maps", str(tmp_path / "maps.npz"), "--json",
         "--no-figures", "--out", str(tmp_path / "o"),
@@ -209,9 +209,12 @@ def test_plan_objective_grip_reports_the_smallest_normal_force(
         capsys, *argv, "--objective", "grip", "--compare", "length", "--mu", "0.1",
         "--out", str(tmp_path / "g"), "--json", "--no-figures", "--quiet",
     )  # fmt: skip
-    assert code == 0 and err == ""
+    # mu = 0.1 is above the length plan's mu_max at its start (0.097): a note says so
+    assert code == 0 and err.count("\n") == 1
+    assert err.startswith("dexplan plan: note: length plan: friction mu = 0.1 is above mu_max")
     doc = json.loads(stdout)
-    assert doc["objective"] == "grip"
+    assert doc["objective"] == "grip" and doc["warnings"] == []
+    assert doc["compared"][0]["warnings"] == [err.split("length plan: ", 1)[1].rstrip("\n")]
     assert doc["objective_value"] == doc["min_normal_force"] > 0
     other = doc["compared"][0]
     assert other["objective"] == "length" and other["min_normal_force"] < doc["min_normal_force"]

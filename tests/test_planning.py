@@ -372,17 +372,26 @@ def test_plan_paths_shares_work_but_equals_plan_path(scene: Scene, small_maps: M
 
 
 def test_start_equal_to_goal_is_a_one_waypoint_path(scene: Scene, small_maps: MapSet) -> None:
-    p = plan_path(scene, small_maps, start_deg=START, goal_deg=(105.3, 74.6), objective="mu")
+    p = plan_path(scene, small_maps, start_deg=START, goal_deg=START, objective="mu")
     assert p.n_waypoints == 1 and p.length_deg == 0.0
     assert p.theta_deg.tolist() == [list(START)]
     assert p.verified_samples == 1
     r = analyse(scene, np.radians(START), sheet="+")
     assert p.min_mu_max == pytest.approx(float(r.mu_max), rel=1e-12)
+    # a goal in the start's cell is no longer the start's cell (issue 11): the plan ends
+    # exactly at it, by a straight piece of its own direction
+    q = plan_path(scene, small_maps, start_deg=START, goal_deg=(105.3, 74.6), objective="mu")
+    assert q.theta_deg.tolist() == [list(START), [105.3, 74.6]]
+    assert q.length_deg == pytest.approx(0.5, rel=1e-12)
+    assert q.verified_samples == 11  # 10 per grid step and the last point
 
 
-def test_start_and_goal_snap_to_the_nearest_valid_cells(scene: Scene, small_maps: MapSet) -> None:
+def test_plans_end_exactly_at_the_requested_start_and_goal(
+    scene: Scene, small_maps: MapSet
+) -> None:
+    """Formerly the path ran between the nearest valid cells, (105, 75) and (130, 110)."""
     p = plan_path(scene, small_maps, start_deg=(105.9, 75.4), goal_deg=(129.2, 110.8))
-    assert p.theta_deg[0].tolist() == [105.0, 75.0] and p.theta_deg[-1].tolist() == [130.0, 110.0]
+    assert p.theta_deg[0].tolist() == [105.9, 75.4] and p.theta_deg[-1].tolist() == [129.2, 110.8]
     assert p.start_deg.tolist() == [105.9, 75.4]
     # angles are on a torus: 360 degrees more is the same configuration
     q = plan_path(scene, small_maps, start_deg=(465.0, 75.0), goal_deg=GOAL)
@@ -548,8 +557,19 @@ def test_different_components_is_no_path(scene: Scene) -> None:
     small = int(np.argmin(np.where(np.arange(n + 1) == 0, 10**9, sizes)))
     i, j = np.argwhere(comp == small)[0]
     start = (maps.theta1_deg[i], maps.theta2_deg[j])
+    # The smallest component is a one-cell fragment of a thin sliver that the straight
+    # piece joining the exact start to the grid (checked densely in closed form) crosses
+    # into the main component: formerly a NoPathError of the grid alone, now a plan.
+    p = plan_path(scene, maps, start_deg=start, goal_deg=GOAL)
+    assert p.theta_deg[0].tolist() == [float(start[0]), float(start[1])]
+    assert p.theta_deg[-1].tolist() == list(GOAL)
+    # a wall of cells that the maps (not the engine) call unstable cuts the grid in two
+    plus = maps.sheets["+"]
+    label = np.array(plus.label)
+    label[(maps.theta1_deg > 117.0) & (maps.theta1_deg < 119.0)] = 3
+    walled = replace(maps, sheets={"+": replace(plus, label=label), "-": maps.sheets["-"]})
     with pytest.raises(NoPathError, match="different connected components"):
-        plan_path(scene, maps, start_deg=start, goal_deg=GOAL)
+        plan_path(scene, walled, start_deg=START, goal_deg=GOAL)
 
 
 # ----------------------------------------------------------------------------

@@ -14,6 +14,7 @@ from dexplan.cli._common import (
     add_start_goal_arguments,
     add_velocity_mu_arguments,
     check_command_memory,
+    finite_float,
     info,
     progress_callback,
     scene_from_args,
@@ -61,7 +62,7 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
     e.add_argument(
         "--plan",
         nargs=4,
-        type=float,
+        type=finite_float,
         action="append",
         metavar=("T1", "T2", "G1", "G2"),
         default=None,
@@ -124,7 +125,7 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
     a.add_argument("--grid", type=int, default=None, help="map points per axis (default: scene's)")
     a.add_argument(
         "--mu",
-        type=float,
+        type=finite_float,
         default=0.0,
         help="friction coefficient for contact forces and joint torques (default 0)",
     )
@@ -137,7 +138,10 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
     )
     a.add_argument("--fps", type=int, default=fps, help=f"frames per second (default {fps})")
     a.add_argument(
-        "--dpi", type=float, default=dpi, help=f"frame resolution, dots per inch (default {dpi:g})"
+        "--dpi",
+        type=finite_float,
+        default=dpi,
+        help=f"frame resolution, dots per inch (default {dpi:g})",
     )
     a.add_argument("--out", default="plan.gif", metavar="FILE.gif", help="output (.gif or .mp4)")
     add_memory_check_argument(a)

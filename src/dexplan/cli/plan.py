@@ -22,6 +22,7 @@ from dexplan.cli._common import (
     add_scene_argument,
     add_start_goal_arguments,
     check_command_memory,
+    finite_float,
     info,
     json_text,
     progress_callback,
@@ -89,7 +90,7 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
         p.add_argument(
             c.option,
             dest=c.name,
-            type=float,
+            type=finite_float,
             default=None,
             metavar="X",
             help=f"keep the {c.what.removesuffix(f' ({c.quantity.unit})')} {c.relation} X{unit} "
@@ -101,7 +102,7 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
     )
     p.add_argument(
         "--mu",
-        type=float,
+        type=finite_float,
         default=0.0,
         help="friction coefficient for contact forces and joint torques (default 0)",
     )
@@ -133,7 +134,7 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
     )
     p.add_argument(
         "--speed",
-        type=float,
+        type=finite_float,
         default=DEFAULT_SPEED_DEG_S,
         metavar="DEG_PER_S",
         help=f"joint-space speed for the time column of the CSV (default {DEFAULT_SPEED_DEG_S:g})",

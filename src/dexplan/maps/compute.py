@@ -19,7 +19,7 @@ from numpy.typing import ArrayLike, NDArray
 from dexplan.engine import DEFAULT_CHUNK, MapBlock, make_engine, run_chunks
 from dexplan.errors import ConfigurationError
 from dexplan.maps.grid import grid_axes
-from dexplan.maps.mapset import MapSet, SheetMaps
+from dexplan.maps.mapset import MapSet, SheetMaps, scene_fingerprint
 from dexplan.mechanics import (
     DEFAULT_TOLERANCES,
     QUANTITIES,
@@ -146,6 +146,7 @@ def compute_maps(
     }
     return MapSet(
         scene_name=scene.name,
+        scene_fingerprint=scene_fingerprint(scene),
         theta1_deg=t1,
         theta2_deg=t2,
         friction=friction.coefficients,

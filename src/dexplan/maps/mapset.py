@@ -5,9 +5,12 @@ Every array of a :class:`MapSet` is read-only, so what derives from the labels a
 is computed once and kept on the map set itself: every plan on the same maps shares it.
 Use :func:`dataclasses.replace` to make a changed copy.
 
-``maps.npz`` holds the grid axes, the friction, the joint velocity, the scene's name, its
-contact and finger names and, per sheet ``s`` in {``pos``, ``neg``}, one array per
-quantity named ``<quantity>_<s>`` (the pose's phi in degrees).
+``maps.npz`` holds the grid axes, the friction, the joint velocity, the scene's name and
+fingerprint (:func:`scene_fingerprint`), its contact and finger names and, per sheet ``s``
+in {``pos``, ``neg``}, one array per quantity named ``<quantity>_<s>`` (the pose's phi in
+degrees). :meth:`MapSet.check_scene` refuses maps of another scene (the name alone is not
+enough: two different scenes may share one), and maps files written before the
+fingerprint was stored.
 
 Examples
 --------
@@ -21,25 +24,48 @@ Examples
 
 from __future__ import annotations
 
+import hashlib
+import zipfile
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from functools import cached_property
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any
+from typing import Any, Final
 
 import numpy as np
 from numpy.typing import NDArray
 
 from dexplan._arrays import read_only_view
 from dexplan._io import atomic_path
+from dexplan.errors import ConfigurationError
 from dexplan.maps.grid import Grid
 from dexplan.maps.topology import ValidRegion
 from dexplan.mechanics import QUANTITIES, SHEETS, QuantityFields, Sheet
+from dexplan.model import Scene, scene_to_toml
 
-__all__ = ["MapSet", "SheetMaps", "load_maps"]
+__all__ = ["FINGERPRINT_SHORT", "MapSet", "SheetMaps", "load_maps", "scene_fingerprint"]
 
 Array = NDArray[np.float64]
+
+#: Hex digits of a fingerprint shown in messages.
+FINGERPRINT_SHORT: Final = 12
+
+
+def scene_fingerprint(scene: Scene) -> str:
+    """The sha256 (64 hex digits) of the scene's canonical TOML
+    (:func:`~dexplan.model.scene_to_toml`): equal for equal scenes however their files
+    were written (comments, order, defaults left out), different for scenes that differ
+    in anything, the name included.
+
+    Examples
+    --------
+    >>> from dexplan.model import default_scene
+    >>> fp = scene_fingerprint(default_scene())
+    >>> len(fp), fp == scene_fingerprint(default_scene())
+    (64, True)
+    """
+    return hashlib.sha256(scene_to_toml(scene).encode("utf-8")).hexdigest()
 
 
 @dataclass(frozen=True, eq=False)
@@ -82,6 +108,12 @@ class MapSet:
     finger_names : tuple of str
     sheets : dict {"+": SheetMaps, "-": SheetMaps} (keys are :class:`Sheet`, equal to
         their text)
+    scene_fingerprint : str or None
+        :func:`scene_fingerprint` of the scene the maps are of (None: not known, as in
+        maps files written before it was stored).
+    source : str or None
+        The file the maps were read from (:func:`load_maps`), for messages; None for maps
+        computed in this process.
     """
 
     scene_name: str
@@ -93,6 +125,8 @@ class MapSet:
     contact_vertices: tuple[int, ...]
     finger_names: tuple[str, ...]
     sheets: Mapping[str, SheetMaps]
+    scene_fingerprint: str | None = None
+    source: str | None = None
 
     def __post_init__(self) -> None:
         for name in ("theta1_deg", "theta2_deg", "friction", "joint_velocity"):
@@ -110,6 +144,39 @@ class MapSet:
     def grid(self) -> Grid:
         """The grid of the maps."""
         return Grid(self.theta1_deg, self.theta2_deg)
+
+    def check_scene(self, scene: Scene) -> None:
+        """Refuse maps that are not of ``scene``.
+
+        Raises
+        ------
+        ConfigurationError
+            The maps' fingerprint is not the scene's (the message names both, short, and
+            the file), the maps were read from a file without a fingerprint (written by
+            an older dexplan), or, for maps without a fingerprint computed in this
+            process, the scene names differ.
+        """
+        where = f"the maps of {self.source}" if self.source is not None else "the maps"
+        if self.scene_fingerprint is None:
+            if self.source is not None:
+                raise ConfigurationError(
+                    f"{where} have no scene fingerprint (written by an older dexplan), so "
+                    f"they cannot be matched to scene {scene.name!r}: recompute them with "
+                    "dexplan map"
+                )
+            if self.scene_name != scene.name:
+                raise ConfigurationError(
+                    f"{where} are of scene {self.scene_name!r}, not of scene {scene.name!r}"
+                )
+            return
+        fp = scene_fingerprint(scene)
+        if self.scene_fingerprint != fp:
+            n = FINGERPRINT_SHORT
+            raise ConfigurationError(
+                f"{where} are of another scene: scene fingerprint "
+                f"{self.scene_fingerprint[:n]} (scene {self.scene_name!r}) in the maps, "
+                f"{fp[:n]} of scene {scene.name!r}; recompute them with dexplan map"
+            )
 
     def contact_label(self, i: int) -> str:
         """Human-readable name of contact ``i``, e.g. ``'vertex 1 on finger1'``."""
@@ -138,15 +205,29 @@ class MapSet:
             "contact_vertices": np.asarray(self.contact_vertices),
             "finger_names": np.asarray(self.finger_names),
         }
+        if self.scene_fingerprint is not None:
+            out["scene_fingerprint"] = np.asarray(self.scene_fingerprint)
         for sheet, maps in self.sheets.items():
             key = Sheet(sheet).file_key
             for name, arr in maps.as_dict().items():
                 out[f"{name}_{key}"] = arr
         return out
 
-    def save(self, path: str | Path, *, compress: bool = False) -> None:
-        """Write ``maps.npz`` atomically (temporary file, then rename)."""
+    def save(self, path: str | Path, *, compress: bool = False, scene: Scene | None = None) -> None:
+        """Write ``maps.npz`` atomically (temporary file, then rename).
+
+        ``scene``: the scene of the maps, whose :func:`scene_fingerprint` is stored
+        (default: the map set's own :attr:`scene_fingerprint`; a file without one is
+        refused by :meth:`check_scene` once read back).
+        """
         arrays = self.to_arrays()
+        if scene is not None:
+            fp = scene_fingerprint(scene)
+            if scene.name != self.scene_name or self.scene_fingerprint not in (None, fp):
+                raise ConfigurationError(
+                    f"scene {scene.name!r} is not the scene of the maps ({self.scene_name!r})"
+                )
+            arrays["scene_fingerprint"] = np.asarray(fp)
         with atomic_path(path, suffix=".npz") as tmp:
             if compress:
                 np.savez_compressed(tmp, **arrays)  # type: ignore[arg-type]
@@ -154,23 +235,57 @@ class MapSet:
                 np.savez(tmp, **arrays)  # type: ignore[arg-type]
 
 
+def _not_maps(path: str | Path, why: str) -> ConfigurationError:
+    return ConfigurationError(
+        f"{path} is not a dexplan maps file ({why}; write one with dexplan map)"
+    )
+
+
 def load_maps(path: str | Path) -> MapSet:
-    """Read a ``maps.npz`` written by :meth:`MapSet.save`."""
-    with np.load(path, allow_pickle=False) as z:
-        sheets: dict[str, SheetMaps] = {
-            sheet: SheetMaps(**{q.name: z[f"{q.name}_{sheet.file_key}"] for q in QUANTITIES})
-            for sheet in SHEETS
-        }
-        links = tuple(str(s) for s in z["contact_links"])
-        friction = z["friction"] if "friction" in z.files else np.full(len(links), float(z["mu"]))
-        return MapSet(
-            scene_name=str(z["scene_name"]),
-            theta1_deg=z["theta1_deg"],
-            theta2_deg=z["theta2_deg"],
-            friction=friction,
-            joint_velocity=z["joint_velocity"],
-            contact_links=links,
-            contact_vertices=tuple(int(v) for v in z["contact_vertices"]),
-            finger_names=tuple(str(s) for s in z["finger_names"]),
-            sheets=sheets,
-        )
+    """Read a ``maps.npz`` written by :meth:`MapSet.save`.
+
+    Raises
+    ------
+    OSError
+        The file cannot be read (it does not exist, ...).
+    ConfigurationError
+        The file is not a maps file: not an ``.npz`` archive, or one without the arrays
+        of a map set.
+    """
+    with open(path, "rb"):  # a missing or unreadable file: its own OSError
+        pass
+    if not zipfile.is_zipfile(path):
+        raise _not_maps(path, "not an .npz archive")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            return _read_maps(z, path)
+    except KeyError as exc:
+        raise _not_maps(
+            path, f"no array {exc.args[0]!r}" if exc.args else "arrays missing"
+        ) from None
+    except (ValueError, zipfile.BadZipFile, EOFError) as exc:
+        raise _not_maps(path, f"unreadable: {exc}") from None
+
+
+def _read_maps(z: Any, path: str | Path) -> MapSet:
+    """The map set of an open ``maps.npz``."""
+    sheets: dict[str, SheetMaps] = {
+        sheet: SheetMaps(**{q.name: z[f"{q.name}_{sheet.file_key}"] for q in QUANTITIES})
+        for sheet in SHEETS
+    }
+    links = tuple(str(s) for s in z["contact_links"])
+    friction = z["friction"] if "friction" in z.files else np.full(len(links), float(z["mu"]))
+    fingerprint = str(z["scene_fingerprint"]) if "scene_fingerprint" in z.files else None
+    return MapSet(
+        scene_name=str(z["scene_name"]),
+        theta1_deg=z["theta1_deg"],
+        theta2_deg=z["theta2_deg"],
+        friction=friction,
+        joint_velocity=z["joint_velocity"],
+        contact_links=links,
+        contact_vertices=tuple(int(v) for v in z["contact_vertices"]),
+        finger_names=tuple(str(s) for s in z["finger_names"]),
+        sheets=sheets,
+        scene_fingerprint=fingerprint,
+        source=str(path),
+    )

@@ -310,9 +310,22 @@ def route_value(graph: RouteGraph, obj: str | Objective, edges: IntArray) -> flo
 
 
 def solve_route(
-    adj: Adjacency, obj: str | Objective, start: int, goal: int, allowed: NDArray[np.bool_]
+    adj: Adjacency,
+    obj: str | Objective,
+    start: int,
+    goal: int,
+    allowed: NDArray[np.bool_],
+    *,
+    cap: float = np.inf,
 ) -> Route:
-    """:func:`best_route` on the graph of ``adj`` (edges ``allowed``, checked)."""
+    """:func:`best_route` on the graph of ``adj`` (edges ``allowed``, checked).
+
+    ``cap`` (bottleneck objectives; the maximised form ``sign * value``): a bound on the
+    value of the whole path set from outside the graph, e.g. by straight pieces joining
+    the route to off-grid ends. No route can make the path better than it, so a route
+    whose bottleneck is at least ``cap`` is as good as the best one and the shortest of
+    those is returned (the lexicographic optimum of the whole path).
+    """
     graph = adj.graph
     o = objective(obj)
     if start == goal:
@@ -334,7 +347,10 @@ def solve_route(
         if o.kind is Kind.BOTTLENECK:
             assert o.quantity is not None
             key = o.quantity.sign * graph.value(o.quantity.name)
-            best = best_bottleneck(adj, key, mask, start, goal)
+            if cap < np.inf and reachable(adj, mask & (key >= cap), start, goal):
+                best = cap  # the best bottleneck is at least the cap: no need to find it
+            else:
+                best = best_bottleneck(adj, key, mask, start, goal)
             mask = mask & (key >= best)
             weights = graph.length
     nodes = shortest_route(adj, mask, weights, start, goal)

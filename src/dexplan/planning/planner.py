@@ -46,7 +46,15 @@ from dexplan.planning.result import Plan
 from dexplan.planning.smoothing import SHORTCUT_PASSES, refine, shortcut
 from dexplan.planning.verification import DEFAULT_SAMPLES_PER_STEP, PathChecker
 
-__all__ = ["MAX_REPLANS", "PlanRequest", "Planner", "plan_path", "plan_paths"]
+__all__ = [
+    "JOIN_CANDIDATES",
+    "JOIN_SNAP",
+    "MAX_REPLANS",
+    "PlanRequest",
+    "Planner",
+    "plan_path",
+    "plan_paths",
+]
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -55,6 +63,15 @@ IntArray = NDArray[np.int64]
 #: cell the last path's dense check found invalid); a thin invalid sliver crossed by a
 #: path is normally avoided after one or two rounds.
 MAX_REPLANS: Final = 25
+
+#: The valid grid cells nearest to an off-grid start or goal that are tried, nearest
+#: first, for the straight piece joining the end to the grid path.
+JOIN_CANDIDATES: Final = 16
+
+#: An end this close to its cell (relative to the grid step) is that cell's waypoint
+#: moved onto the end rather than joined by a piece (a piece so short has no reliable
+#: direction of motion).
+JOIN_SNAP: Final = 1e-9
 
 
 def _as_point(value: ArrayLike, name: str) -> Array:
@@ -88,6 +105,7 @@ class PlanRequest:
     connectivity: int = DEFAULT_CONNECTIVITY
     workers: int | None = None
     backend: str = "auto"
+    strict: bool = False
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -142,10 +160,7 @@ class Planner:
                 backend=request.backend,
             )
         else:
-            if maps.scene_name != scene.name:
-                raise ConfigurationError(
-                    f"the maps are of scene {maps.scene_name!r}, not of scene {scene.name!r}"
-                )
+            maps.check_scene(scene)
             g = request.grid
             if g is not None and maps.shape != (int(g), int(g)):
                 raise ConfigurationError(f"grid={g} does not match the maps' grid {maps.shape}")
@@ -160,9 +175,14 @@ class Planner:
         self.goal = self.grid.wrap_into_window(request.goal_deg, "goal")
         self.sheet = choose_sheet(self.engine, maps, self.start, self.goal, request.sheet)
         self.region = maps.sheets[self.sheet].region
-        cells = self.region.cells
-        self._s_cell = self._nearest_cell(self.start, cells)
-        self._g_cell = self._nearest_cell(self.goal, cells)
+        if self.region.cells.shape[0] == 0:
+            raise PlanningError(
+                f"no valid cell on sheet '{self.sheet}' of the {n1}x{n2} grid (theta1 "
+                f"{self.grid.theta1_deg[0]:g} to {self.grid.theta1_deg[-1]:g}, theta2 "
+                f"{self.grid.theta2_deg[0]:g} to {self.grid.theta2_deg[-1]:g} deg), though "
+                f"start and goal are valid grasps: the grid is too coarse to plan on; try a "
+                "finer grid (--grid)"
+            )
         self.checker = PathChecker(
             self.engine,
             sheet=self.sheet,
@@ -174,11 +194,136 @@ class Planner:
         )
         self._graph: GridGraph | None = None
         self._allowed: NDArray[np.bool_] | None = None
+        self._s_cell, self._g_cell = self._join_cells()
 
-    def _nearest_cell(self, theta: Array, cells: IntArray) -> int:
+    # -- the ends -----------------------------------------------------------------
+
+    def _candidates(self, theta: Array) -> IntArray:
+        """The :data:`JOIN_CANDIDATES` valid cells nearest to ``theta`` (indices into
+        ``region.cells``), nearest first, ties in cell order."""
+        cells = self.region.cells
         t1, t2 = self.grid.theta1_deg, self.grid.theta2_deg
         d2 = (t1[cells[:, 0]] - theta[0]) ** 2 + (t2[cells[:, 1]] - theta[1]) ** 2
-        return int(np.argmin(d2))
+        k = min(JOIN_CANDIDATES, d2.size)
+        idx = np.argpartition(d2, k - 1)[:k]
+        return np.asarray(idx[np.lexsort((idx, d2[idx]))], dtype=np.int64)
+
+    def _join_error(
+        self, name: str, theta: Array, cand: IntArray, valid: NDArray[np.bool_]
+    ) -> PlanningError:
+        """No straight piece joins this end to any of its candidate cells."""
+        near = self.grid.points_deg(self.region.cells[cand[0]])
+        if valid.any():
+            names = ", ".join(f"{k}={v:g}" for k, v in self.request.limits.items())
+            why = f"breaks the constraints ({names}) on every piece that stays valid"
+        else:
+            why = "leaves the valid region on every one"
+        n1, n2 = self.grid.shape
+        return PlanningError(
+            f"{name} {fmt_deg(theta)} cannot be joined to the {n1}x{n2} grid on sheet "
+            f"'{self.sheet}': the straight piece to each of its {cand.size} nearest valid "
+            f"cells (the nearest {fmt_deg(near)}, "
+            f"{float(np.hypot(*(near - theta))):.3g} deg away) {why}; a finer grid may help"
+        )
+
+    def _join_cells(self) -> tuple[int, int]:
+        """The valid cells (indices into ``region.cells``) the exact start and goal are
+        joined to by straight pieces: of the nearest cells whose piece is valid
+        everywhere and meets every constraint (:meth:`PathChecker.joins_ok`, each piece
+        checked for its own direction: from the start to its cell, from its cell to the
+        goal), the nearest start cell that has such a goal cell in its component, and
+        the nearest such goal cell.
+
+        Raises
+        ------
+        PlanningError
+            No candidate piece of an end passes.
+        """
+        cells = self.region.cells
+        s_cand, g_cand = self._candidates(self.start), self._candidates(self.goal)
+        s_pts = self.grid.points_deg(cells[s_cand])
+        g_pts = self.grid.points_deg(cells[g_cand])
+        m = s_cand.size
+        a = np.concatenate([np.broadcast_to(self.start, s_pts.shape), g_pts])
+        b = np.concatenate([s_pts, np.broadcast_to(self.goal, g_pts.shape)])
+        valid, meets = self.checker.joins_ok(a, b)
+        ok = valid & meets
+        for name, theta, cand, sl in (
+            ("start", self.start, s_cand, slice(0, m)),
+            ("goal", self.goal, g_cand, slice(m, None)),
+        ):
+            if not ok[sl].any():
+                raise self._join_error(name, theta, cand, valid[sl])
+        s_ok, g_ok = s_cand[ok[:m]], g_cand[ok[m:]]
+        self._s_ok, self._g_ok = s_ok, g_ok
+        comp = self.region.component_of_cell
+        for s in s_ok:  # a loop over at most JOIN_CANDIDATES cells
+            same = g_ok[comp[g_ok] == comp[s]]
+            if same.size:
+                return int(s), int(same[0])
+        return int(s_ok[0]), int(g_ok[0])  # different components: the graph says so
+
+    def _with_joins(self, th: Array) -> Array:
+        """A grid path (degrees, from the start cell to the goal cell) with the exact
+        start and goal joined to its ends by straight pieces (waypoints at most one grid
+        step apart); an end within :data:`JOIN_SNAP` grid steps of its cell replaces
+        the cell's waypoint."""
+        snap = JOIN_SNAP * float(self.grid.step.min())
+        th = np.array(th, dtype=np.float64)
+        parts = []
+        if float(np.hypot(*(th[0] - self.start))) <= snap:
+            th[0] = self.start
+        else:
+            parts.append(self.checker.piece(self.start, th[0])[:-1])
+        parts.append(th)
+        if float(np.hypot(*(th[-1] - self.goal))) <= snap:
+            th[-1] = self.goal
+        else:
+            parts.append(self.checker.piece(th[-1], self.goal)[1:])
+        return np.concatenate(parts, axis=0)
+
+    def _ends(self, obj: Objective) -> tuple[int, int, float]:
+        """The graph nodes of the cells the ends are joined to for one objective, and
+        the joins' worst value ``sign * value`` (inf for a sum objective, or without
+        pieces): no grid route can make the plan better than this
+        (:func:`~dexplan.planning.graph.solve_route`).
+
+        For a sum objective the nearest cells (:meth:`_join_cells`). For a bottleneck
+        objective the direction of a join matters (the mechanics are those of the
+        direction of motion), so of the candidate cells whose pieces passed, in the
+        graph's component, the one whose piece has the best bottleneck is taken (the
+        nearest of equal ones; a zero-length join is the best).
+        """
+        gg = self.graph
+        comp = self.region.component_of_cell
+        keep = comp == comp[self._s_cell]
+
+        def node(c: int) -> int:
+            return int(np.count_nonzero(keep[:c]))
+
+        if obj.kind is not Kind.BOTTLENECK:
+            return gg.s_node, gg.g_node, math.inf
+        s_c, g_c = self._s_ok[keep[self._s_ok]], self._g_ok[keep[self._g_ok]]
+        vs, vg = self._join_values(obj, s_c, g_c)
+        i, j = int(np.argmax(vs)), int(np.argmax(vg))  # the first: the nearest of ties
+        return node(int(s_c[i])), node(int(g_c[j])), float(min(vs[i], vg[j]))
+
+    def _join_values(self, obj: Objective, s_c: IntArray, g_c: IntArray) -> tuple[Array, Array]:
+        """The bottleneck ``sign * value`` of the pieces joining the start to the cells
+        ``s_c`` and the cells ``g_c`` to the goal (indices into ``region.cells``; inf for
+        a zero-length join)."""
+        cells = self.region.cells
+        s_pts, g_pts = self.grid.points_deg(cells[s_c]), self.grid.points_deg(cells[g_c])
+        a = np.concatenate([np.broadcast_to(self.start, s_pts.shape), g_pts])
+        b = np.concatenate([s_pts, np.broadcast_to(self.goal, g_pts.shape)])
+        snap = JOIN_SNAP * float(self.grid.step.min())
+        moving = np.hypot(*(b - a).T) > snap
+        values = np.full(a.shape[0], np.inf)
+        if moving.any():
+            values[moving], _ = self.checker.piece_values(
+                obj, a[moving], b[moving], grid_check=False
+            )
+        return values[: s_c.size], values[s_c.size :]
 
     # -- the graph ----------------------------------------------------------------
 
@@ -253,15 +398,11 @@ class Planner:
     # -- solving ------------------------------------------------------------------
 
     def _straight(self, obj: Objective) -> Plan | None:
-        """The straight segment from the start cell to the goal cell when it is valid and
-        meets every constraint: then it is the exact shortest path (no grid needed)."""
+        """The straight segment from the start to the goal when it is valid and meets
+        every constraint: then it is the exact shortest path (no grid needed)."""
         if obj.kind is not Kind.SUM or obj.integrand is not None or not self.request.smooth:
             return None
-        cells = self.region.cells
-        a = self.grid.points_deg(cells[self._s_cell])
-        b = self.grid.points_deg(cells[self._g_cell])
-        if np.array_equal(a, b):
-            return None
+        a, b = self.start, self.goal
         # cheap tests and constraints first; the dense check is the path's verification
         if not self.checker.pieces_ok(obj, a[None], b[None], math.inf, np.zeros(1), labels=False)[
             0
@@ -286,29 +427,41 @@ class Planner:
                 samples, bad_pt, bad_seg = self.checker.verify(refined)
                 if not bad_pt.any() and not bad_seg.any():
                     return self._make_plan(obj, refined, samples, replans, measures=measures)
+        return self._verified(obj, th, replans)
+
+    def _verified(self, obj: Objective, th: Array, replans: int) -> Plan:
+        """The plan of a path whose pieces were all checked: checked densely once more as
+        a whole (``verified_samples`` counts every sample of it)."""
         samples, bad_pt, bad_seg = self.checker.verify(th)
         if bad_pt.any() or bad_seg.any():  # cannot happen: every piece was checked
             raise VerificationError(
-                f"the shortened path failed its dense check on sheet '{self.sheet}'"
+                f"the planned path failed its dense check on sheet '{self.sheet}'"
             )
         return self._make_plan(obj, th, samples, replans)
 
     def solve(self, name: str | Objective) -> Plan:
         """The optimal plan for one objective (see :func:`plan_path`)."""
         obj = objective(name)
+        if np.array_equal(self.start, self.goal):
+            return self._verified(obj, self.start[None], 0)
         straight = self._straight(obj)
         if straight is not None:
             return straight
         gg = self.graph
-        s, g = gg.s_node, gg.g_node
+        s, g, cap = self._ends(obj)
         if not reachable(gg.adj, self.allowed, s, g):
-            raise self._constraint_error()
+            s, g, cap = gg.s_node, gg.g_node, math.inf  # the nearest ends
+            if obj.kind is Kind.BOTTLENECK:
+                pair = np.array([self._s_cell]), np.array([self._g_cell])
+                cap = float(min(v[0] for v in self._join_values(obj, *pair)))
+            if not reachable(gg.adj, self.allowed, s, g):
+                raise self._constraint_error()
         allowed = self.allowed.copy()
         replans = 0
         n1, n2 = self.grid.shape
         while True:
             try:
-                route = solve_route(gg.adj, obj, s, g, allowed)
+                route = solve_route(gg.adj, obj, s, g, allowed, cap=cap)
             except NoPathError as exc:
                 if replans == 0:
                     raise PlanningError(
@@ -321,11 +474,17 @@ class Planner:
                     "a finer grid may help"
                 ) from None
             th = gg.theta_deg(self.grid, route.nodes)
-            samples, bad_pt, bad_seg = self.checker.verify(th)
+            _, bad_pt, bad_seg = self.checker.verify(th)
             if not bad_pt.any() and not bad_seg.any():
+                th = self._with_joins(th)  # the joins were checked when they were chosen
                 if self.request.smooth and th.shape[0] > 2:
-                    return self._smoothed(obj, th, route.value, replans)
-                return self._make_plan(obj, th, samples, replans)
+                    value = route.value
+                    if obj.kind is Kind.BOTTLENECK:  # the path's value: the joins' too
+                        assert obj.quantity is not None
+                        sign = obj.quantity.sign
+                        value = sign * min(sign * value, cap)
+                    return self._smoothed(obj, th, value, replans)
+                return self._verified(obj, th, replans)
             if replans >= self.request.max_replans or bad_pt[0] or bad_pt[-1]:
                 where = (
                     th[int(np.flatnonzero(bad_pt)[0])]
@@ -365,6 +524,9 @@ class Planner:
             if measures is None
             else measures
         )
+        warnings = self._friction_warnings(m)
+        if warnings and self.request.strict:
+            raise PlanningError(f"objective {obj.name}: {warnings[0]} (refused: strict)")
         cells = self.grid.nearest_index(th_deg)
         cells.setflags(write=False)
         return Plan(
@@ -384,6 +546,24 @@ class Planner:
             verified_samples=samples,
             replans=replans,
             smoothed=self.request.smooth and th_deg.shape[0] > 2,
+            warnings=warnings,
+        )
+
+    def _friction_warnings(self, m: PathMeasures) -> tuple[str, ...]:
+        """What a plan must say about its friction: the forces and torques are those of
+        the all-sliding mode at friction ``mu``, which is the planned motion only where
+        ``mu <= mu_max``; one sentence naming the first waypoint where it is not."""
+        mu = self.friction.scale
+        above = np.flatnonzero(m.mu_max < mu)  # NaN (no pose) cannot be on a valid path
+        if above.size == 0:
+            return ()
+        k = int(above[0])
+        return (
+            f"friction mu = {mu:g} is above mu_max at {above.size} of {m.mu_max.size} "
+            f"waypoints, first at waypoint {k}, theta = {fmt_deg(m.theta_deg[k])} deg, where "
+            f"mu_max = {float(m.mu_max[k]):.4g}: there the all-sliding forces and torques "
+            "are not those of the planned motion (a normal force may be negative); the "
+            f"constraint min_mu (--min-mu) {mu:g} keeps mu_max >= mu along the path",
         )
 
 
@@ -404,6 +584,7 @@ def plan_paths(
     smooth: bool = True,
     connectivity: int = DEFAULT_CONNECTIVITY,
     backend: str = "auto",
+    strict: bool = False,
     **constraints: float | None,
 ) -> dict[str, Plan]:
     """Plan with several objectives, sharing the graph and the direction-aware mechanics.
@@ -428,6 +609,7 @@ def plan_paths(
         smooth=smooth,
         connectivity=connectivity,
         backend=backend,
+        strict=strict,
     )
     planner = Planner(scene, maps, request)
     return {o: planner.solve(o) for o in objs}
@@ -450,6 +632,7 @@ def plan_path(
     smooth: bool = True,
     connectivity: int = DEFAULT_CONNECTIVITY,
     backend: str = "auto",
+    strict: bool = False,
     **constraints: float | None,
 ) -> Plan:
     """An optimal joint trajectory from ``start_deg`` to ``goal_deg`` in one sheet's valid
@@ -462,8 +645,11 @@ def plan_path(
         Maps of the scene (only their labels and grid are used). Default: computed with
         :func:`~dexplan.maps.compute_maps` on ``grid``.
     start_deg, goal_deg : (2,) joint angles in degrees
-        Both must be valid grasps; the path runs between the valid grid cells nearest to
-        them.
+        Both must be valid grasps; the path starts and ends exactly there. Each is
+        joined to the grid path by a straight piece to the nearest valid grid cell whose
+        piece is valid everywhere and meets every constraint (dense check, the piece's
+        own direction of motion; of the :data:`JOIN_CANDIDATES` nearest cells), and the
+        path's measures include these pieces.
     objective : str
         One of :data:`~dexplan.planning.objectives.OBJECTIVES`.
     sheet : {"+", "-"}, optional
@@ -494,6 +680,10 @@ def plan_path(
         The engine (:data:`dexplan.engine.BACKENDS`) of the plan and of the maps it
         computes when ``maps`` is None, chosen as :func:`~dexplan.maps.compute_maps`
         chooses.
+    strict : bool
+        Refuse a plan whose friction ``mu`` is above its mu_max at some waypoint
+        (PlanningError); by default such a plan is returned with a warning
+        (:attr:`Plan.warnings`).
     **constraints : float, optional
         Bounds that must hold everywhere along the path, by constraint name
         (:data:`~dexplan.planning.objectives.CONSTRAINTS`: ``min_mu``, ``min_margin``,
@@ -507,8 +697,12 @@ def plan_path(
     ------
     PlanningError
         Start or goal is not a valid grasp (the message gives its label, why, and the
-        nearest valid configuration), lies outside the map window, or the constraints
-        cannot be met (the message names the constraint and its best achievable value).
+        nearest valid configuration), lies outside the map window, or cannot be joined
+        to the grid by a valid straight piece; the grid has no valid cell on the sheet;
+        the constraints cannot be met (the message names the constraint and its best
+        achievable value); with ``strict``, ``mu`` is above the path's mu_max somewhere.
+    ConfigurationError
+        ``maps`` are not of ``scene`` (:meth:`~dexplan.maps.MapSet.check_scene`).
     NoPathError
         Start and goal are on different sheets or in different components.
     VerificationError
@@ -530,6 +724,7 @@ def plan_path(
         smooth=smooth,
         connectivity=connectivity,
         backend=backend,
+        strict=strict,
         **constraints,
     )
     return paths[objective]

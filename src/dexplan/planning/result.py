@@ -54,11 +54,13 @@ def summary_keys() -> tuple[str, ...]:
 class Plan:
     """A planned joint trajectory on one sheet and its mechanics.
 
-    Per-waypoint arrays have ``k = n_waypoints`` rows, from the start cell to the goal
-    cell: the centres of the grid cells of the optimal grid path, or, when ``smoothed``,
-    points of its straightened version at most one grid step apart. Each quantity is for
-    the direction of motion (see :mod:`dexplan.planning.measures` for waypoints where it
-    changes). Angles in degrees.
+    Per-waypoint arrays have ``k = n_waypoints`` rows, from the requested start exactly to
+    the requested goal exactly: the centres of the grid cells of the optimal grid path,
+    joined to the start and the goal by straight pieces (waypoints at most one grid step
+    apart), or, when ``smoothed``, points of its straightened version at most one grid
+    step apart. Each quantity is for the direction of motion (see
+    :mod:`dexplan.planning.measures` for waypoints where it changes), the joining pieces'
+    included. Angles in degrees.
 
     Attributes
     ----------
@@ -68,8 +70,10 @@ class Plan:
     direction_mode : {"move", "nominal"}
     constraints : mapping of str to float (read-only)
         The constraints that were imposed, by name (``min_mu``, ``max_force``, ...).
-    start_deg, goal_deg : (2,) the requested start and goal
-    start_cell, goal_cell : (int, int) grid indices of the first and last waypoint
+    start_deg, goal_deg : (2,) the requested start and goal (moved by whole turns into
+        the maps' window), the first and last waypoint
+    start_cell, goal_cell : (int, int) grid indices of the cells nearest to the first and
+        last waypoint
     cells : int (k, 2) grid indices of every waypoint (of its nearest cell when smoothed)
     measures : PathMeasures
         The mechanics along the path; its fields are the plan's own: ``theta_deg`` (k,
@@ -88,6 +92,10 @@ class Plan:
     smoothed : bool
         Whether the grid path was shortened by straight pieces and, for a bottleneck
         objective, refined off the grid.
+    warnings : tuple of str
+        What the plan's numbers do not show by themselves, one sentence each: a friction
+        ``mu`` above the path's mu_max at some waypoint (there the all-sliding forces and
+        torques are not those of the planned motion; the first such waypoint is named).
     """
 
     scene_name: str
@@ -106,9 +114,11 @@ class Plan:
     verified_samples: int
     replans: int = 0
     smoothed: bool = False
+    warnings: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "constraints", MappingProxyType(dict(self.constraints)))
+        object.__setattr__(self, "warnings", tuple(self.warnings))
 
     def __getattr__(self, name: str) -> Any:
         # the measures' fields and summary numbers (called only for names not found)
@@ -215,5 +225,6 @@ class Plan:
             "verified_samples": self.verified_samples,
             "replans": self.replans,
             "smoothed": self.smoothed,
+            "warnings": list(self.warnings),
             "waypoints": waypoints,
         }

@@ -5,7 +5,8 @@ density. :meth:`~PathChecker.verify` checks a polyline's labels densely (``sampl
 grid step); :meth:`~PathChecker.pieces_ok` answers, for a batch of straight pieces at once,
 whether each may replace part of a path (valid everywhere, every constraint met for its
 own direction, the objective not worse); :meth:`~PathChecker.piece_values` gives each
-piece's bottleneck. Every piece's answer depends on its own ends and sub-steps only, so a
+piece's bottleneck; :meth:`~PathChecker.joins_ok` checks the pieces that join off-grid
+ends to the grid. Every piece's answer depends on its own ends and sub-steps only, so a
 batch answers exactly as one call per piece would.
 """
 
@@ -236,12 +237,42 @@ class PathChecker:
         lab = self.engine.labels(np.radians(dense[sel]), self.sheet)
         return ok & all_of(lab == VALID, dense_piece[sel])
 
-    def piece_values(self, obj: Objective, a: Array, b: Array) -> tuple[Array, Array]:
+    def joins_ok(self, a: Array, b: Array) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
+        """For m straight pieces a[p] -> b[p] (degrees, (m, 2)) that join an off-grid end
+        of a plan to a grid cell: per piece, whether it is valid everywhere (``samples``
+        dense label checks per sub-step of :meth:`substeps`, no grid pre-check: an end
+        may lie where the grid has no valid cell) and whether every constraint holds at
+        its waypoints for the piece's own direction of motion. A zero-length piece is
+        both (there is nothing to join)."""
+        m = a.shape[0]
+        d = b - a
+        length = np.hypot(*d.T)
+        moving = length > 0.0
+        valid = np.ones(m, dtype=bool)
+        meets = np.ones(m, dtype=bool)
+        if not moving.any():
+            return valid, meets
+        am, dm = a[moving], d[moving]
+        n = self.substeps(length[moving])
+        dense_piece, _, _, dense = piece_points(am, dm, n * self.samples)
+        lab = self.engine.labels(np.radians(dense), self.sheet)
+        bad = np.bincount(dense_piece[lab != VALID], minlength=am.shape[0]) > 0
+        valid[moving] = ~bad
+        if self.constraints:
+            piece, _, _, pts = piece_points(am, dm, n)
+            r = self._analyse(pts, dm[piece])
+            miss = np.bincount(piece[~self.meets_constraints(r)], minlength=am.shape[0]) > 0
+            meets[moving] = ~miss
+        return valid, meets
+
+    def piece_values(
+        self, obj: Objective, a: Array, b: Array, *, grid_check: bool = True
+    ) -> tuple[Array, Array]:
         """For m straight pieces a[p] -> b[p] (degrees, (m, 2)), cut into sub-steps as
         :meth:`pieces_ok` cuts them: the objective's bottleneck over each piece's
         waypoints in the maximised form ``sign * value`` (-inf where a waypoint is not
-        valid or misses a constraint; no dense check), and where on the piece (0-1) it
-        is reached."""
+        valid or misses a constraint, or with ``grid_check`` is not on or next to a valid
+        grid cell; no dense check), and where on the piece (0-1) it is reached."""
         q = obj.quantity
         assert q is not None
         d = b - a
@@ -250,7 +281,9 @@ class PathChecker:
         empty = length == 0.0  # no direction: not a piece a path may take
         d_move = np.where(empty[:, None], 1.0, d)
         r = self._analyse(pts, d_move[piece])
-        good = (r.label == VALID) & self.on_valid_cells(pts) & ~empty[piece]
+        good = (r.label == VALID) & ~empty[piece]
+        if grid_check:
+            good &= self.on_valid_cells(pts)
         good &= self.meets_constraints(r)
         v = np.where(good, np.nan_to_num(q.sign * q.at(r), nan=-np.inf), -np.inf)
         order = np.lexsort((v, piece))  # per piece, its smallest value first
