@@ -33,7 +33,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dexplan.errors import ConfigurationError
-from dexplan.mechanics import Friction, QuantityFields, Sheet, Tolerances, unit_joint_velocity
+from dexplan.mechanics import (
+    Friction,
+    QuantityFields,
+    Sheet,
+    Tolerances,
+    modes,
+    unit_joint_velocity,
+)
+from dexplan.mechanics.modes import ModeInputs
 from dexplan.model import Scene
 
 __all__ = [
@@ -281,6 +289,14 @@ class Engine(ABC):
         return DirectionalValues(
             velocity_margin_deg, slot, mu, cn, tau, p.astype(np.int64), d.astype(np.int64), extra
         )
+
+    def mode_masks(
+        self, inputs: ModeInputs, w: Array, mu: Array
+    ) -> tuple[NDArray[np.uint64], NDArray[np.bool_]]:
+        """Contact-mode masks and reference flags at the points of ``inputs`` (any batch
+        shape) for the unit joint velocity ``w`` and friction ``mu`` (k,): the NumPy
+        closed forms of :func:`dexplan.mechanics.modes.mode_masks` (the reference)."""
+        return modes.mode_masks(modes.problem_of(inputs, w), mu)
 
     def prepare_map(self, block: MapBlock) -> None:  # noqa: B027 - optional hook
         """Called once before the chunks of a map run in threads (e.g. to compile)."""

@@ -33,6 +33,8 @@ from dexplan.engine.base import (
     worker_count,
 )
 from dexplan.mechanics import QUANTITIES, Friction, Sheet, Tolerances, unit_joint_velocity
+from dexplan.mechanics.modes import FORCE_TOL, KINEMATIC_TOL, ModeInputs
+from dexplan.mechanics.statics import DET_TOL, ROLLING_TOL
 from dexplan.model import Scene, VertexOnLink
 
 __all__ = ["CompiledEngine"]
@@ -158,3 +160,31 @@ class CompiledEngine(Engine):
 
         run_chunks(work, list(range(0, n, chunk)), workers=workers)
         return self._with_extra(theta, raw, sheet, margin, slot, (mu, cn, tau))
+
+    def mode_masks(
+        self, inputs: ModeInputs, w: Array, mu: Array
+    ) -> tuple[NDArray[np.uint64], NDArray[np.bool_]]:
+        """The masks of :meth:`Engine.mode_masks` from the kernel
+        :func:`dexplan.engine._mode_kernel.masks_chunk` (same flags, same tolerances)."""
+        from dexplan.engine import _mode_kernel
+
+        shape = inputs.solvable.shape
+        n = int(np.prod(shape))
+        k = inputs.wn.shape[-1]
+        nj = inputs.jn.shape[-1]
+        masks = np.zeros(n, dtype=np.uint64)
+        flags = np.zeros(n, dtype=np.bool_)
+        _mode_kernel.masks_chunk(
+            np.ascontiguousarray(inputs.wn.reshape(n, 3, k)),
+            np.ascontiguousarray(inputs.wt.reshape(n, 3, k)),
+            np.ascontiguousarray(inputs.jn.reshape(n, k, nj)),
+            np.ascontiguousarray(inputs.jt.reshape(n, k, nj)),
+            np.ascontiguousarray(inputs.solvable.reshape(n)),
+            np.ascontiguousarray(w, dtype=np.float64),
+            np.ascontiguousarray(inputs.g, dtype=np.float64),
+            np.ascontiguousarray(mu, dtype=np.float64),
+            np.array([KINEMATIC_TOL, FORCE_TOL, DET_TOL, ROLLING_TOL]),
+            masks,
+            flags,
+        )
+        return masks.reshape(shape), flags.reshape(shape)

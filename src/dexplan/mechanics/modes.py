@@ -72,15 +72,18 @@ __all__ = [
     "LETTERS",
     "NO_POSE",
     "ContactMode",
+    "ModeInputs",
     "ModeProblem",
     "ModeSet",
     "contact_modes",
     "mode_code",
     "mode_codes",
     "mode_index",
+    "mode_inputs",
     "mode_masks",
     "mode_problem",
     "mode_values",
+    "problem_of",
 ]
 
 Array = NDArray[np.float64]
@@ -194,14 +197,27 @@ def _hand_jacobians(scene: Scene, g: SheetGeometry) -> tuple[Array, Array]:
     return jn, jt
 
 
-def mode_problem(
-    scene: Scene, theta: ArrayLike, joint_velocity: ArrayLike | None = None, *, sheet: str
-) -> ModeProblem:
-    """The :class:`ModeProblem` at joint angles ``theta`` (radians, (..., n_joints)) for the
-    joint-velocity direction ``joint_velocity`` (default: the scene's nominal one)."""
+@dataclass(frozen=True)
+class ModeInputs:
+    """What the mode tests need at a batch of configurations, before the joint velocity
+    is applied: the scaled W_n, W_t (..., 3, k), the scaled hand Jacobians J_n, J_t
+    (..., k, n_joints), the scaled load g (3,), which points are regular, and the scales.
+    The compiled kernel (:mod:`dexplan.engine._mode_kernel`) takes exactly these."""
+
+    wn: Array
+    wt: Array
+    jn: Array
+    jt: Array
+    g: Array
+    solvable: NDArray[np.bool_]
+    length: float
+    load: float
+
+
+def mode_inputs(scene: Scene, theta: ArrayLike, *, sheet: str) -> ModeInputs:
+    """The :class:`ModeInputs` at joint angles ``theta`` (radians, (..., n_joints))."""
     s = check_sheet(sheet)
     th = as_joint_angles(theta, scene.n_joints)
-    w = unit_joint_velocity(scene, joint_velocity)
     g = sheet_geometry(scene, th, sheet=s)
     length = scene.length_scale
     gext = external_wrench(scene)
@@ -209,24 +225,45 @@ def mode_problem(
     if load == 0:
         raise ConfigurationError("contact modes need a load: the external wrench is zero")
     with np.errstate(invalid="ignore", divide="ignore"):
-        wn = g.normal_wrench_matrix.copy()
-        wt = g.tangential_wrench_matrix.copy()
+        wn = g.normal_wrench_matrix
+        wt = g.tangential_wrench_matrix
         wn[..., 2, :] /= length
         wt[..., 2, :] /= length
         jn, jt = _hand_jacobians(scene, g)
         jn /= length
         jt /= length
-        bn = (jn * w[..., None, :]).sum(-1)
-        bt = (jt * w[..., None, :]).sum(-1)
-        # K = W_t^T W_n^{-T} J_n - J_t, for |K_i| (the rolling test of docs/mechanics.md)
-        wn_inv_t = np.linalg.inv(np.where(g.solvable[..., None, None], wn, np.eye(3)))
-        wn_inv_t = np.swapaxes(wn_inv_t, -1, -2)
-        k_mat = np.swapaxes(wt, -1, -2) @ wn_inv_t @ jn - jt
-        k_norm = np.sqrt((k_mat * k_mat).sum(-1))
         colnorm = np.sqrt((wn * wn).sum(-2)).prod(-1)
-        regular = g.solvable & (np.abs(np.linalg.det(np.nan_to_num(wn))) > DET_TOL * colnorm)
+        det = (
+            wn[..., 0, 0] * (wn[..., 1, 1] * wn[..., 2, 2] - wn[..., 2, 1] * wn[..., 1, 2])
+            - wn[..., 0, 1] * (wn[..., 1, 0] * wn[..., 2, 2] - wn[..., 2, 0] * wn[..., 1, 2])
+            + wn[..., 0, 2] * (wn[..., 1, 0] * wn[..., 2, 1] - wn[..., 2, 0] * wn[..., 1, 1])
+        )
+        regular = g.solvable & (np.abs(det) > DET_TOL * colnorm)
     gn = np.array([gext[0], gext[1], gext[2] / length]) / load
-    return ModeProblem(wn, wt, bn, bt, k_norm, gn, regular, length, load)
+    return ModeInputs(wn, wt, jn, jt, gn, regular, length, load)
+
+
+def mode_problem(
+    scene: Scene, theta: ArrayLike, joint_velocity: ArrayLike | None = None, *, sheet: str
+) -> ModeProblem:
+    """The :class:`ModeProblem` at joint angles ``theta`` (radians, (..., n_joints)) for the
+    joint-velocity direction ``joint_velocity`` (default: the scene's nominal one)."""
+    w = unit_joint_velocity(scene, joint_velocity)
+    return problem_of(mode_inputs(scene, theta, sheet=sheet), w)
+
+
+def problem_of(mi: ModeInputs, w: Array) -> ModeProblem:
+    """The :class:`ModeProblem` of ``mi`` for the unit joint velocity ``w``."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        wn, wt = mi.wn, mi.wt
+        bn = (mi.jn * w[..., None, :]).sum(-1)
+        bt = (mi.jt * w[..., None, :]).sum(-1)
+        # K = W_t^T W_n^{-T} J_n - J_t, for |K_i| (the rolling test of docs/mechanics.md)
+        wn_inv_t = np.linalg.inv(np.where(mi.solvable[..., None, None], wn, np.eye(3)))
+        wn_inv_t = np.swapaxes(wn_inv_t, -1, -2)
+        k_mat = np.swapaxes(wt, -1, -2) @ wn_inv_t @ mi.jn - mi.jt
+        k_norm = np.sqrt((k_mat * k_mat).sum(-1))
+    return ModeProblem(wn, wt, bn, bt, k_norm, mi.g, mi.solvable, mi.length, mi.load)
 
 
 # ----------------------------------------------------------------------------
