@@ -17,12 +17,14 @@ from dexplan.model import Scene, default_scene, load_scene
 
 __all__ = [
     "add_memory_check_argument",
+    "add_mu_argument",
     "add_scene_argument",
     "add_start_goal_arguments",
     "add_theta_argument",
     "add_velocity_mu_arguments",
     "check_command_memory",
     "finite_float",
+    "fmt_mu",
     "info",
     "json_text",
     "jsonable",
@@ -85,14 +87,52 @@ def add_start_goal_arguments(
         )
 
 
-def add_velocity_mu_arguments(p: argparse.ArgumentParser) -> None:
-    """``--mu`` and ``--velocity``."""
+class _FrictionAction(argparse.Action):
+    """``--mu M`` (every contact) or ``--mu M1 M2 M3`` (one per contact, scene order):
+    stores a float or a list of finite floats."""
+
+    def __call__(
+        self,
+        parser: argparse.ArgumentParser,
+        namespace: argparse.Namespace,
+        values: Any,
+        option_string: str | None = None,
+    ) -> None:
+        vals = [float(v) for v in values]  # ranges are checked where they are used
+        setattr(namespace, self.dest, vals[0] if len(vals) == 1 else vals)
+
+
+def add_mu_argument(
+    p: argparse.ArgumentParser, *, what: str = "contact forces and joint torques"
+) -> None:
+    """``--mu M`` or ``--mu M1 .. Mk``: one friction coefficient, or one per contact."""
     p.add_argument(
         "--mu",
+        nargs="+",
         type=finite_float,
+        action=_FrictionAction,
         default=0.0,
-        help="friction coefficient for contact forces and joint torques (default 0)",
+        metavar="MU",
+        help=f"friction coefficient for {what}: one for every contact, or one per contact "
+        "in the scene's contact order (default 0)",
     )
+
+
+def fmt_mu(mu: Any) -> str:
+    """A friction value for a line of text: ``0.3``, or ``(0.1, 0.5, 0.3)`` per contact.
+
+    >>> fmt_mu(0.3), fmt_mu([0.1, 0.5, 0.3]), fmt_mu([0.2, 0.2, 0.2])
+    ('0.3', '(0.1, 0.5, 0.3)', '0.2')
+    """
+    a = np.atleast_1d(np.asarray(mu, dtype=np.float64))
+    if a.size == 1 or bool(np.all(a == a[0])):
+        return f"{float(a[0]):g}"
+    return "(" + ", ".join(f"{float(v):g}" for v in a) + ")"
+
+
+def add_velocity_mu_arguments(p: argparse.ArgumentParser) -> None:
+    """``--mu`` and ``--velocity``."""
+    add_mu_argument(p)
     p.add_argument(
         "--velocity",
         nargs=2,

@@ -10,11 +10,13 @@ from typing import Any
 
 from dexplan.cli._common import (
     add_memory_check_argument,
+    add_mu_argument,
     add_scene_argument,
     add_start_goal_arguments,
     add_velocity_mu_arguments,
     check_command_memory,
     finite_float,
+    fmt_mu,
     info,
     progress_callback,
     scene_from_args,
@@ -123,12 +125,7 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
         help=f"what to optimise ({', '.join(OBJECTIVES)}; default length)",
     )
     a.add_argument("--grid", type=int, default=None, help="map points per axis (default: scene's)")
-    a.add_argument(
-        "--mu",
-        type=finite_float,
-        default=0.0,
-        help="friction coefficient for contact forces and joint torques (default 0)",
-    )
+    add_mu_argument(a)
     a.add_argument("--sheet", choices=SHEETS, default=None, help="sheet (default: the start's)")
     a.add_argument(
         "--frames",
@@ -224,7 +221,7 @@ def run_explore(args: argparse.Namespace) -> int:
     info(
         args,
         f"explorer of scene {scene.name!r}: {n1} x {n2} map grid shown on a {m1} x {m2} page "
-        f"grid, mu = {maps.mu:g}, {len(paths)} path(s) -> {out} ({_size(out)})",
+        f"grid, mu = {fmt_mu(maps.friction)}, {len(paths)} path(s) -> {out} ({_size(out)})",
     )
     for p in paths:
         info(args, _path_line(p))

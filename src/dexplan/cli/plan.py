@@ -19,10 +19,12 @@ import numpy as np
 from dexplan._io import OutputFolder, file_stems, output_folder, write_text_atomic
 from dexplan.cli._common import (
     add_memory_check_argument,
+    add_mu_argument,
     add_scene_argument,
     add_start_goal_arguments,
     check_command_memory,
     finite_float,
+    fmt_mu,
     info,
     json_text,
     progress_callback,
@@ -100,12 +102,7 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
     p.add_argument(
         "--maps", default=None, metavar="FILE", help="use a maps.npz of 'dexplan map' instead"
     )
-    p.add_argument(
-        "--mu",
-        type=finite_float,
-        default=0.0,
-        help="friction coefficient for contact forces and joint torques (default 0)",
-    )
+    add_mu_argument(p)
     p.add_argument(
         "--strict",
         action="store_true",
@@ -334,7 +331,8 @@ def _summary_lines(paths: Mapping[str, Plan], primary: str) -> list[str]:
     lines = [
         f"  sheet {main.sheet}: start ({main.theta_deg[0, 0]:.6g}, "
         f"{main.theta_deg[0, 1]:.6g}), goal ({main.theta_deg[-1, 0]:.6g}, "
-        f"{main.theta_deg[-1, 1]:.6g}) deg, mu = {main.mu:g}, mechanics per "
+        f"{main.theta_deg[-1, 1]:.6g}) deg, mu = {fmt_mu(main.friction or main.mu)}, "
+        "mechanics per "
         f"{'move direction' if main.direction_mode == 'move' else 'nominal direction'}",
         "  " + " ".join(heads),
     ]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -11,10 +12,12 @@ from dexplan.cli._common import (
     add_scene_argument,
     add_theta_argument,
     add_velocity_mu_arguments,
+    fmt_mu,
     json_text,
     scene_from_args,
 )
-from dexplan.mechanics import LABEL_NAMES, SHEETS, GraspAnalysis, analyse
+from dexplan.mechanics import LABEL_NAMES, SHEETS, GraspAnalysis, analyse, as_friction
+from dexplan.mechanics.modes import MuMaxCause, consistent_codes, mu_max_cause
 from dexplan.model import Scene
 
 __all__ = ["point_document", "register", "run_point"]
@@ -39,7 +42,7 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
 # ----------------------------------------------------------------------------
 
 
-def _sheet_document(r: GraspAnalysis) -> dict[str, Any]:
+def _sheet_document(r: GraspAnalysis, cause: MuMaxCause, modes: tuple[str, ...]) -> dict[str, Any]:
     solvable = bool(r.solvable)
     label = int(r.label)
 
@@ -62,6 +65,11 @@ def _sheet_document(r: GraspAnalysis) -> dict[str, Any]:
         "mu_max": val(float(r.mu_max)),
         "velocity_margin_deg": val(float(r.velocity_margin_deg)),
         "joint_torques": val(r.joint_torques.tolist()),
+        # what happens at and beyond mu_max (docs/mechanics.md, contact modes)
+        "mu_max_cause": val(cause.cause),
+        "mu_max_contact": val(None if cause.contact is None else cause.contact + 1),
+        "modes_above_mu_max": val(list(cause.modes_above)),
+        "modes": val(list(modes)),
     }
 
 
@@ -69,23 +77,33 @@ def point_document(
     scene: Scene,
     theta_deg: tuple[float, float],
     *,
-    mu: float = 0.0,
+    mu: float | Sequence[float] = 0.0,
     joint_velocity: tuple[float, float] | None = None,
 ) -> dict[str, Any]:
-    """The ``dexplan point --json`` document (infinite mu_max becomes null in JSON)."""
+    """The ``dexplan point --json`` document (infinite mu_max becomes null in JSON).
+
+    Per sheet, beside the analysis: ``modes`` (the consistent contact modes at ``mu``),
+    ``mu_max_cause`` ("separation" of contact ``mu_max_contact``, "jam", "pole",
+    "rolling" or null when unbounded) and ``modes_above_mu_max`` (the consistent modes
+    just above mu_max along the friction ratio of ``mu``; [] for a jam).
+    """
     theta = np.radians(np.asarray(theta_deg, dtype=np.float64))
     vel = scene.window.nominal_joint_velocity if joint_velocity is None else joint_velocity
-    sheets = {s: analyse(scene, theta, sheet=s, mu=mu, joint_velocity=vel) for s in SHEETS}
+    friction = as_friction(mu, scene.n_contacts)
+    sheets = {s: analyse(scene, theta, sheet=s, mu=friction, joint_velocity=vel) for s in SHEETS}
+    causes = {s: mu_max_cause(scene, theta, vel, friction, sheet=s) for s in SHEETS}
+    modes = {s: consistent_codes(scene, theta, vel, friction, sheet=s) for s in SHEETS}
     unit = sheets[SHEETS[0]].joint_velocity
     return {
         "scene": scene.name,
         "theta_deg": [float(t) for t in theta_deg],
-        "mu": float(mu),
+        "mu": friction.scale,
+        "friction": friction.coefficients.tolist(),
         "joint_velocity": [float(v) for v in vel],
         "joint_velocity_unit": unit.tolist(),
         "fingers": [f.name for f in scene.fingers],
         "contacts": [c.to_table() for c in scene.contacts],
-        "sheets": {s: _sheet_document(r) for s, r in sheets.items()},
+        "sheets": {s: _sheet_document(r, causes[s], modes[s]) for s, r in sheets.items()},
     }
 
 
@@ -102,7 +120,7 @@ def _fmt(x: Any, nd: int = 4) -> str:
 def _point_table(doc: dict[str, Any]) -> str:
     lines = [
         f"scene {doc['scene']!r}   theta = ({doc['theta_deg'][0]:g}, {doc['theta_deg'][1]:g}) deg"
-        f"   mu = {doc['mu']:g}   joint velocity = ({doc['joint_velocity'][0]:g}, "
+        f"   mu = {fmt_mu(doc['friction'])}   joint velocity = ({doc['joint_velocity'][0]:g}, "
         f"{doc['joint_velocity'][1]:g})",
     ]
     for s, d in doc["sheets"].items():
@@ -118,6 +136,15 @@ def _point_table(doc: dict[str, Any]) -> str:
             f"  pose x = {x:.4f}, y = {y:.4f}, phi = {phi:.3f} deg   det W_n = {d['det_wn']:+.4f}"
         )
         lines.append(f"  mu_max = {mm_s}   velocity margin = {d['velocity_margin_deg']:.3f} deg")
+        cause = d["mu_max_cause"]
+        if cause is not None:
+            who = f" of contact {d['mu_max_contact']}" if d["mu_max_contact"] is not None else ""
+            above = ", ".join(d["modes_above_mu_max"]) or "none (no rigid mode)"
+            lines.append(f"  at mu_max: {cause}{who}; modes just above: {above}")
+        lines.append(
+            f"  contact modes at mu = {fmt_mu(doc['friction'])}: "
+            + (", ".join(d["modes"]) or "none (the grasp jams or is not held)")
+        )
         lines.append(
             "  torques ("
             + ", ".join(doc["fingers"])

@@ -65,6 +65,7 @@ from dexplan.mechanics.statics import DET_TOL, ROLLING_TOL, external_wrench
 from dexplan.model import Scene
 
 __all__ = [
+    "ABOVE_MU_MAX",
     "AMBIGUOUS",
     "FORCE_TOL",
     "JAM",
@@ -75,6 +76,8 @@ __all__ = [
     "ModeInputs",
     "ModeProblem",
     "ModeSet",
+    "MuMaxCause",
+    "consistent_codes",
     "contact_modes",
     "mode_code",
     "mode_codes",
@@ -83,6 +86,7 @@ __all__ = [
     "mode_masks",
     "mode_problem",
     "mode_values",
+    "mu_max_cause",
     "problem_of",
 ]
 
@@ -814,3 +818,120 @@ def _values_of(masks: NDArray[np.uint64], solvable: NDArray[np.bool_]) -> NDArra
         index = np.where(single, np.log2(np.where(single, m, 1).astype(np.float64)), 0)
     out = np.where(single, np.rint(index), np.where(m == 0, JAM, AMBIGUOUS)).astype(np.int16)
     return np.where(solvable, out, NO_POSE).astype(np.int16)
+
+
+# ----------------------------------------------------------------------------
+# what happens at mu_max
+
+#: "Just above mu_max": the friction scale mu_max * (1 + ABOVE_MU_MAX), far enough above
+#: the bound that rounding cannot put it below (mu_max is exact to ~1e-14 relative),
+#: close enough that no other breakpoint of the mode set lies in between at any point
+#: of the example scenes (their breakpoints are at least 1e-4 relative apart).
+ABOVE_MU_MAX: Final = 1e-6
+
+
+@dataclass(frozen=True)
+class MuMaxCause:
+    """Why the all-sliding mode ends at mu_max, and what follows it.
+
+    Attributes
+    ----------
+    mu_max : float
+        The bound (the friction scale along the friction ratio; inf if unbounded).
+    cause : str or None
+        "separation" (a normal force reaches zero: ``contact`` lets go), "jam" (a pole:
+        the forces pass through infinity and no rigid mode follows), "pole" (a pole after
+        which some mode is consistent), "rolling" (a contact rolls: mu_max = 0), or None
+        (unbounded, or no pose).
+    contact : int or None
+        The contact (0-based) that separates or rolls.
+    modes_above : tuple of str
+        The consistent modes just above mu_max (:data:`ABOVE_MU_MAX`); () for a jam.
+    """
+
+    mu_max: float
+    cause: str | None
+    contact: int | None
+    modes_above: tuple[str, ...]
+
+
+def mu_max_cause(
+    scene: Scene,
+    theta: ArrayLike,
+    joint_velocity: ArrayLike | None = None,
+    mu: float | ArrayLike | Friction = 0.0,
+    *,
+    sheet: str = "+",
+) -> MuMaxCause:
+    """Why mu_max ends the all-sliding mode at one configuration (for the ratio of ``mu``).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from dexplan.model import default_scene
+    >>> c = mu_max_cause(default_scene(), np.radians([105.0, 75.0]), [1, 1], sheet="+")
+    >>> round(c.mu_max, 6), c.cause, c.contact, c.modes_above
+    (0.494774, 'separation', 2, ('0+x',))
+    """
+    from dexplan.mechanics.analysis import analyse_geometry
+    from dexplan.mechanics.friction import (
+        friction_polynomials,
+        smallest_positive_root_cubic,
+        smallest_positive_root_quadratic,
+    )
+    from dexplan.mechanics.statics import DEFAULT_TOLERANCES
+
+    th = _check_point_theta(scene, theta)
+    friction = as_friction(mu, scene.n_contacts)
+    w = unit_joint_velocity(scene, joint_velocity)
+    g = sheet_geometry(scene, th, sheet=check_sheet(sheet))
+    r = analyse_geometry(scene, g, friction=friction, w=w, tol=DEFAULT_TOLERANCES)
+    mm = float(r.mu_max)
+    if not bool(r.solvable) or np.isnan(mm):
+        return MuMaxCause(float("nan"), None, None, ())
+    xi = np.asarray(r.xi)
+    if mm == 0.0:
+        k_rows = np.abs(xi)
+        return MuMaxCause(0.0, "rolling", int(np.argmin(k_rows)), ())
+    if np.isinf(mm):
+        return MuMaxCause(mm, None, None, ())
+    sign_xi = np.sign(xi)
+    with np.errstate(all="ignore"):
+        poly = friction_polynomials(g, sign_xi, external_wrench(scene), friction.ratio)
+        b0, b1, b2, b3 = (float(c) for c in poly.beta)
+        pole = float(smallest_positive_root_cubic(*(np.array(c) for c in (b0, b1, b2, b3))))
+        a0, a1, a2 = poly.alpha
+        zeros = [
+            float(smallest_positive_root_quadratic(a0[i], a1[i], a2[i]))
+            for i in range(scene.n_contacts)
+        ]
+    above = consistent_codes(
+        scene, th, w, friction.ratio * (mm * (1.0 + ABOVE_MU_MAX)), sheet=sheet
+    )
+    first = int(np.argmin(zeros))
+    if zeros[first] <= pole:
+        return MuMaxCause(mm, "separation", first, above)
+    return MuMaxCause(mm, "jam" if not above else "pole", None, above)
+
+
+def consistent_codes(
+    scene: Scene,
+    theta: ArrayLike,
+    joint_velocity: ArrayLike | None = None,
+    mu: float | ArrayLike | Friction = 0.0,
+    *,
+    sheet: str = "+",
+) -> tuple[str, ...]:
+    """The codes of the consistent modes at one configuration, in index order: the same
+    set as :func:`contact_modes` without the twists and forces (closed forms, the
+    reference only at a degenerate point), so much faster.
+
+    >>> import numpy as np
+    >>> from dexplan.model import default_scene
+    >>> consistent_codes(default_scene(), np.radians([105.0, 75.0]), [1, 1], 0.3)
+    ('-+-',)
+    """
+    th = _check_point_theta(scene, theta)
+    _, mask = mode_values(scene, th[None, :], joint_velocity, mu, sheet=sheet)
+    m = int(mask[0])
+    return tuple(mode_code(i, scene.n_contacts) for i in range(4**scene.n_contacts) if m >> i & 1)

@@ -534,6 +534,7 @@ class Planner:
             sheet=self.sheet,
             objective=obj.name,
             mu=self.friction.scale,
+            friction=tuple(float(c) for c in self.friction.coefficients),
             direction_mode=self.request.direction,
             constraints=self.request.limits,
             start_deg=frozen_copy(self.start),

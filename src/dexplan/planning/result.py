@@ -96,6 +96,9 @@ class Plan:
         What the plan's numbers do not show by themselves, one sentence each: a friction
         ``mu`` above the path's mu_max at some waypoint (there the all-sliding forces and
         torques are not those of the planned motion; the first such waypoint is named).
+    friction : tuple of float
+        The friction coefficient of each contact (``mu`` is the largest; mu_max along the
+        path is the bound on that scale for these ratios).
     """
 
     scene_name: str
@@ -115,6 +118,7 @@ class Plan:
     replans: int = 0
     smoothed: bool = False
     warnings: tuple[str, ...] = ()
+    friction: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "constraints", MappingProxyType(dict(self.constraints)))
@@ -214,6 +218,7 @@ class Plan:
             "sheet": str(self.sheet),
             "objective": self.objective,
             "mu": self.mu,
+            "friction": list(self.friction),
             "direction_mode": self.direction_mode,
             "constraints": dict(self.constraints),
             "start_deg": self.start_deg.tolist(),
