@@ -133,6 +133,7 @@ def map_output_names(
     names = ["maps.npz", "summary.json"]
     if figures:
         names += ["labels.png", "valid_region.png", "mu_max.png", "velocity_margin.png"]
+        names += ["modes.png"]
         names += _figure_names(contact_links, finger_names)
     return names
 
@@ -145,9 +146,12 @@ def write_map_outputs(
     figures: bool = True,
     compress: bool = False,
     scene: Scene | None = None,
+    mode_map: Any = None,
 ) -> dict[str, Any]:
     """Write maps.npz, summary.json and (optionally) the figures into the folder ``out``;
-    return the summary (its ``"files"``: the names written)."""
+    return the summary (its ``"files"``: the names written). ``mode_map`` (a
+    :class:`~dexplan.maps.modes.ModeMap` of the same grid) is kept in maps.npz, counted in
+    the summary under ``"modes"`` and drawn in modes.png."""
     from concurrent.futures import ThreadPoolExecutor
 
     from dexplan.maps import region_summary
@@ -155,7 +159,8 @@ def write_map_outputs(
     out.mkdir(parents=True, exist_ok=True)
     # Writing maps.npz is I/O and CRC work that releases the GIL: overlap it with the summary.
     with ThreadPoolExecutor(max_workers=1) as pool:
-        saving = pool.submit(maps.save, out / "maps.npz", compress=compress)
+        extra = None if mode_map is None else mode_map.to_arrays()
+        saving = pool.submit(maps.save, out / "maps.npz", compress=compress, extra=extra)
         summary = {
             "scene": maps.scene_name,
             "mu": maps.mu,
@@ -163,6 +168,12 @@ def write_map_outputs(
             **region_summary(maps),
             "ranges_over_valid_region": quantity_ranges(maps),
         }
+        if mode_map is not None:
+            summary["modes"] = {
+                "friction": mode_map.friction.tolist(),
+                "joint_velocity": mode_map.joint_velocity.tolist(),
+                "points": {s: mode_map.counts(s) for s in mode_map.sheets},
+            }
         saving.result()
     write_json(out / "summary.json", summary)
     written = ["maps.npz", "summary.json"]
@@ -179,6 +190,9 @@ def write_map_outputs(
                 plotting.plot_quantity(maps, "velocity_margin_deg", sheet=fig_sheet),
             ),
         ]
+        if mode_map is not None:
+            valid = {s: sm.valid for s, sm in maps.sheets.items()}
+            figs.append(("modes.png", plotting.plot_mode_map(mode_map, valid=valid)))
         per_item = _figure_names(maps.contact_links, maps.finger_names)
         n_links = len(maps.contact_links)
         for i in range(n_links):
@@ -206,6 +220,7 @@ def write_map_outputs(
 def run_map(args: argparse.Namespace) -> int:
     """Run ``dexplan map``."""
     from dexplan.maps import compute_maps
+    from dexplan.maps.modes import compute_mode_map
 
     scene = scene_from_args(args)
     check_command_memory(args, scene, "map", dtype=args.dtype, figures=not args.no_figures)
@@ -228,10 +243,22 @@ def run_map(args: argparse.Namespace) -> int:
                 backend=args.backend,
                 dtype=args.dtype,
             )
+            mode_map = compute_mode_map(
+                scene,
+                grid=args.grid,
+                mu=args.mu,
+                joint_velocity=args.velocity,
+                backend=args.backend,
+            )
         finally:
             close()
         summary = write_map_outputs(
-            maps, folder.path, sheet=args.sheet, figures=figures, compress=args.compress
+            maps,
+            folder.path,
+            sheet=args.sheet,
+            figures=figures,
+            compress=args.compress,
+            mode_map=mode_map,
         )
     n1, n2 = maps.shape
     info(args, f"map of scene {scene.name!r}: {n1} x {n2} grid, both sheets -> {out}/")

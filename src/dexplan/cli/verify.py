@@ -21,6 +21,7 @@ from dexplan._io import output_folder
 from dexplan.cli._common import (
     add_scene_argument,
     add_start_goal_arguments,
+    finite_float,
     info,
     json_text,
     scene_from_args,
@@ -31,7 +32,7 @@ from dexplan.mechanics import SHEETS
 from dexplan.model import Scene
 
 if TYPE_CHECKING:  # the package itself is imported only when a check runs
-    from dexplan.sim import Motion, MuBracket, Settle
+    from dexplan.sim import ModeCheck, Motion, MuBracket, Settle
 
 __all__ = ["MAX_JSON_SAMPLES", "register", "run_verify", "verify_document"]
 
@@ -64,7 +65,7 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
     p.add_argument(
         "--theta",
         nargs=2,
-        type=float,
+        type=finite_float,
         metavar=("T1", "T2"),
         default=None,
         help="joint angles in degrees of the configuration to check",
@@ -78,7 +79,7 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
     p.add_argument(
         "--mu",
         nargs="+",
-        type=float,
+        type=finite_float,
         default=[],
         metavar="MU",
         help="friction coefficients of the slides (with --theta) and plan replays",
@@ -86,7 +87,7 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
     p.add_argument(
         "--velocity",
         nargs=2,
-        type=float,
+        type=finite_float,
         metavar=("V1", "V2"),
         default=None,
         help="joint-velocity direction of the slides and the bracket "
@@ -94,14 +95,14 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
     )
     p.add_argument(
         "--degrees",
-        type=float,
+        type=finite_float,
         default=DEFAULT_SLIDE_DEG,
         metavar="D",
         help=f"joint-space distance of each slide in degrees (default {DEFAULT_SLIDE_DEG:g})",
     )
     p.add_argument(
         "--speed",
-        type=float,
+        type=finite_float,
         default=math.degrees(DEFAULT_SPEED),
         metavar="DEG_PER_S",
         help="joint-space speed of slides and replays in deg/s "
@@ -120,7 +121,7 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
     )
     p.add_argument(
         "--tol",
-        type=float,
+        type=finite_float,
         default=BRACKET_TOL,
         help=f"width of the final mu bracket (default {BRACKET_TOL:g})",
     )
@@ -134,6 +135,22 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
         "--objective", choices=tuple(OBJECTIVES), default="mu", help="objective of the plan (mu)"
     )
     p.add_argument("--grid", type=int, default=None, help="grid of the plan (default: scene's)")
+    p.add_argument(
+        "--modes",
+        action="store_true",
+        help="check the contact modes of the analysis (dexplan.mechanics.contact_modes) in "
+        "MuJoCo: with --theta at each --mu (and --contact-mu), else at the built-in points "
+        "of the default scene (dexplan.sim.DEFAULT_MODE_POINTS); replaces the settle/slides",
+    )
+    p.add_argument(
+        "--contact-mu",
+        nargs="+",
+        type=finite_float,
+        default=None,
+        metavar="MU_I",
+        help="with --modes and --theta: also check one friction coefficient per contact "
+        "(scene contact order)",
+    )
     p.add_argument("--json", action="store_true", help="print the JSON document")
     p.add_argument(
         "--out", default=None, metavar="DIR", help="write verify.json and the figures into DIR"
@@ -195,11 +212,13 @@ def verify_document(
     slides: list[Motion] | None = None,
     bracket: MuBracket | None = None,
     replays: list[Motion] | None = None,
+    modes: list[ModeCheck] | None = None,
 ) -> dict[str, Any]:
     """The ``dexplan verify --json`` document (also written as ``verify.json``)."""
     slides = slides or []
     replays = replays or []
     checks = [m.keeps_mode for m in [*slides, *replays]]
+    checks += [c.agrees for c in modes or []]
     if settle is not None:
         checks.append(settle.agrees())
     if bracket is not None:
@@ -213,6 +232,7 @@ def verify_document(
         "slides": [m.to_dict(every=_every(m.n_samples)) for m in slides],
         "bracket": None if bracket is None else bracket.to_dict(),
         "replays": [m.to_dict(every=_every(m.n_samples)) for m in replays],
+        "modes": None if modes is None else [c.to_dict() for c in modes],
     }
 
 
@@ -339,7 +359,7 @@ def _bracket_table(b: MuBracket) -> list[str]:
 
 def _check_args(args: argparse.Namespace) -> bool:
     """Refuse inconsistent options (one line each); returns whether a plan is replayed."""
-    if args.theta is None and args.plan is None and args.start is None:
+    if args.theta is None and args.plan is None and args.start is None and not args.modes:
         raise ConfigurationError("give --theta T1 T2, --plan FILE.json or --start/--goal")
     if (args.start is None) != (args.goal is None):
         raise ConfigurationError("--start and --goal go together")
@@ -464,10 +484,13 @@ def run_verify(args: argparse.Namespace) -> int:
     settle: Settle | None = None
     bracket: MuBracket | None = None
     slides: list[Motion] = []
-    if args.theta is not None:
+    modes = _mode_checks(args, scene, note) if args.modes else None
+    if args.theta is not None and not args.modes:
         settle, slides, bracket = _point_experiments(args, scene, note)
     replays = _replays(args, scene, note) if replaying else []
-    doc = verify_document(scene, settle=settle, slides=slides, bracket=bracket, replays=replays)
+    doc = verify_document(
+        scene, settle=settle, slides=slides, bracket=bracket, replays=replays, modes=modes
+    )
     written: list[str] = []
     if args.out is not None:
         with output_folder(args.out, command="verify") as folder:
@@ -475,7 +498,11 @@ def run_verify(args: argparse.Namespace) -> int:
     if args.json:
         print(json_text(doc), end="")
     else:
-        print(_report(scene, doc, settle, slides, bracket, replays))
+        report = _report(scene, doc, settle, slides, bracket, replays)
+        if modes is not None:
+            head, _, tail = report.rpartition("\n\n")
+            report = "\n".join([head, "", *_modes_table(modes), "", tail])
+        print(report)
         if args.out is not None:
             info(args, f"wrote {', '.join(written)} into {args.out}/")
     return 0 if doc["agrees"] else 1
@@ -503,3 +530,81 @@ def _write_outputs(
         plotting.save_figure(vplot.plot_bracket(bracket), out / "bracket.png")
         written.append("bracket.png")
     return written
+
+
+# ----------------------------------------------------------------------------
+# --modes
+# ----------------------------------------------------------------------------
+
+
+def _mode_checks(
+    args: argparse.Namespace, scene: Scene, note: Callable[[str], None]
+) -> list[ModeCheck]:
+    """The mode checks of ``--modes``: at --theta for each --mu (and --contact-mu), else
+    at :data:`dexplan.sim.DEFAULT_MODE_POINTS`."""
+    from dexplan import sim
+
+    if args.theta is not None:
+        mus: list[Any] = [float(m) for m in args.mu]
+        if args.contact_mu is not None:
+            mus.append([float(m) for m in args.contact_mu])
+        if not mus:
+            raise ConfigurationError("--modes with --theta needs --mu or --contact-mu")
+        sheet = args.sheet or "+"
+        points = [((args.theta[0], args.theta[1]), m) for m in mus]
+    else:
+        if args.contact_mu is not None:
+            raise ConfigurationError("--contact-mu needs --theta")
+        sheet = args.sheet or "+"
+        points = [(t, m if len(m) > 1 else m[0]) for t, m in sim.DEFAULT_MODE_POINTS]
+    velocity = args.velocity  # None: the scene's nominal direction ((1, 1) by default)
+    out = []
+    for theta_deg, mu in points:
+        note(f"contact modes at theta = ({theta_deg[0]:g}, {theta_deg[1]:g}) deg, mu = {mu} ...")
+        out.append(
+            sim.check_modes(
+                scene,
+                np.radians(np.asarray(theta_deg, dtype=np.float64)),
+                sheet=sheet,
+                mu=mu,
+                joint_velocity=velocity,
+            )
+        )
+    return out
+
+
+def _modes_table(checks: Sequence[ModeCheck]) -> list[str]:
+    """The ``--modes`` table: per point the analysis' modes, the engine's and the verdict."""
+    from dexplan.sim import MODE_FORCE_RTOL
+
+    lines = [
+        "contact modes: analysis (dexplan.mechanics.contact_modes) against MuJoCo; force "
+        f"error relative per contact, verdict within {MODE_FORCE_RTOL:g} at the simulated "
+        "state (at theta: dexplan's three-contact pose)",
+        f"  {'theta (deg)':<14} {'mu':<17} {'analysis':<10} {'MuJoCo':<12} "
+        f"{'err state':>9} {'err theta':>9}  verdict",
+    ]
+    for c in checks:
+        t1, t2 = np.degrees(c.theta)
+        mu = ",".join(f"{m:g}" for m in c.mu) if not np.all(c.mu == c.mu[0]) else f"{c.mu[0]:g}"
+        ana = ",".join(c.analysis_codes) or "jam"
+        obs = f"{c.observed} {100 * c.observed_fraction:.0f}%"
+        es = "-" if not math.isfinite(c.state_force_error) else f"{c.state_force_error:.1e}"
+        et = "-" if not math.isfinite(c.force_error) else f"{c.force_error:.1e}"
+        verdict = "agrees" if c.agrees else "DISAGREES"
+        if not c.friction_mapped:
+            verdict += " (friction not per contact)"
+        lines.append(
+            f"  ({t1:g}, {t2:g}){'':<{max(0, 14 - len(f'({t1:g}, {t2:g})'))}} {mu:<17} "
+            f"{ana:<10} {obs:<12} {es:>9} {et:>9}  {verdict}"
+        )
+        if c.jam or not c.mode_agrees:
+            lines.append(
+                f"    {'jam' if c.jam else 'no rigid mode seen'}: penetration "
+                f"{c.penetration_start:.2e} -> {c.penetration_end:.2e}, largest force "
+                f"{c.force_start:.1f} -> {c.force_end:.1f} N over the window "
+                f"(growth {100 * c.force_growth:+.1f}%, peak {c.force_peak:.1f} N, "
+                f"frictionless {c.frictionless_force:.2f} N), stuck-contact slip "
+                f"{c.compliant_slip:.2f} of the frictionless |xi|"
+            )
+    return lines

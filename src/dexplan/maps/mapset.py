@@ -213,14 +213,29 @@ class MapSet:
                 out[f"{name}_{key}"] = arr
         return out
 
-    def save(self, path: str | Path, *, compress: bool = False, scene: Scene | None = None) -> None:
+    def save(
+        self,
+        path: str | Path,
+        *,
+        compress: bool = False,
+        scene: Scene | None = None,
+        extra: Mapping[str, NDArray[Any]] | None = None,
+    ) -> None:
         """Write ``maps.npz`` atomically (temporary file, then rename).
+
+        ``extra``: more arrays to keep in the same file (the mode map's, see
+        :meth:`dexplan.maps.modes.ModeMap.to_arrays`); their names must not be the map
+        set's own.
 
         ``scene``: the scene of the maps, whose :func:`scene_fingerprint` is stored
         (default: the map set's own :attr:`scene_fingerprint`; a file without one is
         refused by :meth:`check_scene` once read back).
         """
         arrays = self.to_arrays()
+        clash = sorted(set(extra or {}) & set(arrays))
+        if clash:
+            raise ConfigurationError(f"extra arrays would replace the maps' own: {clash}")
+        arrays.update(extra or {})
         if scene is not None:
             fp = scene_fingerprint(scene)
             if scene.name != self.scene_name or self.scene_fingerprint not in (None, fp):

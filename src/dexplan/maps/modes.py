@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Final
 
 import numpy as np
@@ -27,7 +28,7 @@ from numpy.typing import ArrayLike, NDArray
 from dexplan.engine import make_engine, run_chunks, worker_count
 from dexplan.errors import ConfigurationError
 from dexplan.maps.grid import grid_axes
-from dexplan.mechanics import SHEETS, Friction, as_friction, unit_joint_velocity
+from dexplan.mechanics import SHEETS, Friction, Sheet, as_friction, unit_joint_velocity
 from dexplan.mechanics.modes import (
     AMBIGUOUS,
     JAM,
@@ -40,7 +41,14 @@ from dexplan.mechanics.modes import (
 )
 from dexplan.model import Scene
 
-__all__ = ["MODE_CHUNK_ROWS_POINTS", "ModeMap", "SheetModes", "compute_mode_map", "mode_label"]
+__all__ = [
+    "MODE_CHUNK_ROWS_POINTS",
+    "ModeMap",
+    "SheetModes",
+    "compute_mode_map",
+    "load_mode_map",
+    "mode_label",
+]
 
 #: Grid points per work item: large enough that NumPy's per-call overhead vanishes,
 #: small enough that a chunk's ~1 kB per point of temporaries stays in tens of MB.
@@ -81,6 +89,8 @@ class ModeMap:
     n_contacts: int
     sheets: dict[str, SheetModes]
     reference_points: int
+    contact_links: tuple[str, ...] = ()
+    finger_names: tuple[str, ...] = ()
 
     def counts(self, sheet: str) -> dict[str, int]:
         """Points per mode-map value of ``sheet``, by :func:`mode_label`, largest first."""
@@ -93,7 +103,7 @@ class ModeMap:
         ``mode_friction``, ``mode_joint_velocity``."""
         out: dict[str, NDArray[Any]] = {}
         for s, sm in self.sheets.items():
-            suffix = "pos" if s == "+" else "neg"
+            suffix = Sheet(s).file_key
             out[f"mode_{suffix}"] = np.asarray(sm.mode)
             out[f"mode_mask_{suffix}"] = np.asarray(sm.mask)
         out["mode_friction"] = np.asarray(self.friction)
@@ -185,4 +195,34 @@ def compute_mode_map(
         n_contacts=scene.n_contacts,
         sheets={s: SheetModes(mode[s.ordinal], mask[s.ordinal]) for s in SHEETS},
         reference_points=n_ref[0],
+        contact_links=tuple(c.link for c in scene.contacts),
+        finger_names=tuple(f.name for f in scene.fingers),
+    )
+
+
+def load_mode_map(path: str | Path) -> ModeMap | None:
+    """The mode map kept in a ``maps.npz`` by ``dexplan map``, or None if it has none."""
+    from dexplan.maps.mapset import load_maps
+
+    maps = load_maps(path)  # refuses files that are not maps files, in one line
+    with np.load(path, allow_pickle=False) as z:
+        if "mode_pos" not in z.files:
+            return None
+        sheets = {
+            str(s): SheetModes(z[f"mode_{s.file_key}"], z[f"mode_mask_{s.file_key}"])
+            for s in SHEETS
+        }
+        friction = z["mode_friction"]
+        w = z["mode_joint_velocity"]
+    return ModeMap(
+        scene_name=maps.scene_name,
+        theta1_deg=maps.theta1_deg,
+        theta2_deg=maps.theta2_deg,
+        friction=friction,
+        joint_velocity=w,
+        n_contacts=len(maps.contact_links),
+        sheets=sheets,
+        reference_points=0,
+        contact_links=maps.contact_links,
+        finger_names=maps.finger_names,
     )

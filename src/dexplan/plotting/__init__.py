@@ -25,11 +25,16 @@ Examples
 from dexplan.plotting._common import save_figure
 from dexplan.plotting.hand import draw_configuration
 from dexplan.plotting.maps import QUANTITIES, plot_labels, plot_quantity, plot_valid_region
+from dexplan.plotting.modes import plot_mode_map
+from dexplan.plotting.muspace import plot_equal_mu, plot_mu_slices
 
 __all__ = [
     "QUANTITIES",
     "draw_configuration",
+    "plot_equal_mu",
     "plot_labels",
+    "plot_mode_map",
+    "plot_mu_slices",
     "plot_quantity",
     "plot_valid_region",
     "save_figure",

@@ -14,6 +14,10 @@ contacts and Coulomb friction), places the object at dexplan's pose and
   prediction recomputed at every simulated joint state (sections 7 and 8);
 - :func:`bracket_mu_max`: bisects on mu for the value where the simulated mode
   leaves "all three contacts sliding", to compare with dexplan's mu_max;
+- :func:`check_modes`: drives the joints through a configuration with one friction
+  coefficient per contact (set per contact pair) and checks that the observed contact
+  mode is one :func:`dexplan.mechanics.contact_modes` calls consistent, with its forces
+  (``dexplan verify --modes``);
 - :func:`replay_path`: drives the joints along a planned path (for instance a
   :class:`dexplan.planning.Plan`) and reports whether the contacts keep the planned
   mode along the whole path, and where they first do not.
@@ -28,7 +32,8 @@ Modules by kind:
 * :mod:`.results` - :class:`Settle`, :class:`Motion`, :class:`MuBracket` (frozen, with
   read-only arrays and ``to_dict``);
 * :mod:`.experiments` - :func:`settle`, :func:`slide`, :func:`bracket_mu_max`,
-  :func:`replay_path`.
+  :func:`replay_path`;
+* :mod:`.modes` - :func:`check_modes`, :class:`ModeCheck`, per-pair friction.
 
 The model (see :func:`model_xml`): MuJoCo is 3-D, so dexplan's plane (x, y) is
 MuJoCo's (x, z), gravity points along the scene's direction in that plane, and every
@@ -82,6 +87,17 @@ Examples
 
 from dexplan.sim.experiments import bracket_mu_max, replay_path, settle, slide
 from dexplan.sim.mjcf import model_xml
+from dexplan.sim.modes import (
+    DEFAULT_MODE_POINTS,
+    JAM_GROWTH,
+    JAM_SLIP,
+    MODE_FORCE_RTOL,
+    MODE_SETTINGS,
+    ModeCheck,
+    check_modes,
+    contact_pairs,
+    set_contact_friction,
+)
 from dexplan.sim.results import Motion, MuBracket, Settle
 from dexplan.sim.settings import (
     BRACKET_SPEED,
@@ -109,14 +125,19 @@ from dexplan.sim.simulation import mujoco_available, require_mujoco
 __all__ = [
     "BRACKET_SPEED",
     "BRACKET_TOL",
+    "DEFAULT_MODE_POINTS",
     "DEFAULT_MODE_TOLERANCES",
     "DEFAULT_SETTINGS",
     "DEFAULT_SLIDE_DEG",
     "DEFAULT_SPEED",
     "FRICTIONLESS_LEAD",
+    "JAM_GROWTH",
+    "JAM_SLIP",
     "JUDGE_TIME",
     "MAX_EVALUATIONS",
+    "MODE_FORCE_RTOL",
     "MODE_NAMES",
+    "MODE_SETTINGS",
     "RAMP_DEG",
     "SEPARATE",
     "SETTLE_TOL",
@@ -124,16 +145,20 @@ __all__ = [
     "SLIDE_POSITIVE",
     "SLIDING_MAJORITY",
     "STICK",
+    "ModeCheck",
     "ModeTolerances",
     "Motion",
     "MuBracket",
     "Settle",
     "SimSettings",
     "bracket_mu_max",
+    "check_modes",
+    "contact_pairs",
     "model_xml",
     "mujoco_available",
     "replay_path",
     "require_mujoco",
+    "set_contact_friction",
     "settle",
     "slide",
 ]
