@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 TSTAMP := $(VENV)/.installed-test
 
-.PHONY: demo test test-slow test-browser lint typecheck unit bench docs-figures docs-explorer clean
+.PHONY: demo test test-slow test-browser lint typecheck unit fuzz bench docs-figures docs-explorer clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -38,6 +38,11 @@ test-slow: $(TSTAMP)
 	$(BIN)/python -m pytest -q -m slow
 
 test: lint typecheck unit
+
+# The long fuzz run of the scene reader and the analysis (tests/test_fuzz.py; make unit runs
+# it with its default of 200 inputs per test). FUZZ_EXAMPLES=N sets the inputs per test.
+fuzz: $(TSTAMP)
+	FUZZ_EXAMPLES=$${FUZZ_EXAMPLES:-20000} $(BIN)/python -m pytest -q -p no:cacheprovider tests/test_fuzz.py
 
 # Real-browser tests of the explorer page (Debian's chromium, installed if absent).
 test-browser: $(TSTAMP)

@@ -15,7 +15,11 @@ Measures, in one run, on the default scene:
 * CLI latency: ``dexplan point --json`` and ``dexplan --help``, whole process;
 * ``dexplan map --grid 1024 --no-figures --quiet`` end to end per point, start-up
   (``--grid 8``) taken off, and where its time goes;
-* maps.npz: write time and size, np.savez against np.savez_compressed, float64 and float32.
+* maps.npz: write time and size, np.savez against np.savez_compressed, float64 and float32;
+* the contact-mode map at 401^2, both sheets (bench/modes.py): compiled on 1 and 2 threads
+  against the NumPy closed forms, and the exact per-point reference.
+* the mu-space at one configuration (``mu_space`` at (105, 75) deg, direction (1, 1)):
+  median time, and of ``mu_slices`` (the figures' slices).
 
 Every figure is the median of several runs; ratios are computed within this run. Prints a
 table and writes bench/results/bench.json. ``--quick`` makes fewer runs.
@@ -360,6 +364,28 @@ def bench_cli(runs: int) -> dict[str, Any]:
     return res
 
 
+def bench_muspace(runs: int) -> dict[str, Any]:
+    """``mu_space`` and ``mu_slices`` at the worked example, in this process (warm)."""
+    from dexplan.mechanics.muspace import mu_slices, mu_space
+    from dexplan.model import default_scene
+
+    scene, theta = default_scene(), np.radians(START_DEG)
+    mu_space(scene, theta, [1.0, 1.0], sheet="+")  # warm-up: imports, scipy
+    res: dict[str, Any] = {}
+    for name, fn in (
+        ("mu_space", lambda: mu_space(scene, theta, [1.0, 1.0], sheet="+")),
+        ("mu_slices", lambda: mu_slices(scene, theta, [1.0, 1.0], sheet="+")),
+    ):
+        ts = []
+        for _ in range(runs):
+            t = time.perf_counter()
+            fn()
+            ts.append(time.perf_counter() - t)
+        res[name] = {"median_s": _median(ts), "runs_s": ts}
+    res["volume_samples"] = mu_space(scene, theta, [1.0, 1.0], sheet="+").volume_samples
+    return res
+
+
 def bench_end_to_end(runs: int) -> dict[str, Any]:
     exe = _dexplan_cmd()
     res: dict[str, Any] = {}
@@ -531,6 +557,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         section("flops", lambda: flops_model(res["kernel"]))
     section("big", bench_big)
     section("planning", lambda: child("plan", sizes=",".join(map(str, PLAN_SIZES)), repeats=3))
+    import modes as mode_bench
+
+    section("modes", lambda: mode_bench.run(grid=401, repeats=2 if q else 3))
+    section("muspace", lambda: bench_muspace(3 if q else 7))
     section("cli", lambda: bench_cli(5 if q else 9))
     section("end_to_end", lambda: bench_end_to_end(2 if q else 3))
     section("breakdown", lambda: child("breakdown", grid=1024, repeats=2 if q else 3))
@@ -711,6 +741,13 @@ def table(res: dict[str, Any]) -> str:
         ):
             if k in z:
                 lines.append(f"  {k:<26} {z[k]['write_s']:>7.2f} {z[k]['size_mb']:>10.1f}")
+    ms = res.get("muspace")
+    if ms:
+        lines.append(
+            f"mu-space at (105, 75) deg: mu_space {ms['mu_space']['median_s']:.3f} s "
+            f"({ms['volume_samples']} volume samples), mu_slices "
+            f"{ms['mu_slices']['median_s']:.3f} s"
+        )
     lines.append(f"\ntotal benchmark time {res.get('total_s', math.nan):.0f} s")
     return "\n".join(lines)
 

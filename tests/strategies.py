@@ -17,7 +17,7 @@ import numpy as np
 from hypothesis import strategies as st
 from numpy.typing import NDArray
 
-from dexplan.model import DEFAULT_SCENE_TOML, PALM, Scene, scene_from_dict
+from dexplan.model import DEFAULT_SCENE_TOML, PALM, Scene, scene_from_dict, scene_to_dict
 
 Array = NDArray[np.float64]
 
@@ -130,6 +130,28 @@ def near_default_scenes(draw: st.DrawFn) -> Scene:
     data["gravity"]["direction"] = [math.sin(g), -math.cos(g)]
     scene = scene_from_dict(data)
     return scene.transformed(draw(_finite(-math.pi, math.pi)), (draw(jitter), draw(jitter)))
+
+
+def scaled_scene(scene: Scene, length: float, force: float = 1.0) -> Scene:
+    """``scene`` with every length multiplied by ``length`` (vertices, centre of mass, palm,
+    joints, link lengths and centres, the external moment) and every force by ``force``
+    (gravity, hence every weight, and the external wrench), read back through the scene
+    validator: the same physical scene in other units."""
+    d = scene_to_dict(scene)
+    o = d["object"]
+    o["vertices"] = [[x * length, y * length] for x, y in o["vertices"]]
+    o["center_of_mass"] = [x * length for x in o["center_of_mass"]]
+    if "external_wrench" in o:
+        fx, fy, mz = o["external_wrench"]
+        o["external_wrench"] = [fx * force, fy * force, mz * force * length]
+    d["palm"]["from"] = [x * length for x in d["palm"]["from"]]
+    d["palm"]["to"] = [x * length for x in d["palm"]["to"]]
+    for f in d["fingers"]:
+        f["joint"] = [x * length for x in f["joint"]]
+        f["length"] *= length
+        f["link_center"] *= length
+    d["gravity"]["magnitude"] *= force
+    return scene_from_dict(d)
 
 
 def torus_grid(n: int) -> Array:

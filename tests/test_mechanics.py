@@ -47,6 +47,7 @@ from strategies import (
     ref_geometry,
     ref_torques,
     rot,
+    scaled_scene,
     scenes,
     snap_theta_deg,
     torus_grid,
@@ -479,6 +480,100 @@ def test_rigid_motion_invariance_random_scenes(scene, angle, offset, mu) -> None
 
 
 # ----------------------------------------------------------------------------
+# 7b. change of units: every length, or every force, times a constant
+# ----------------------------------------------------------------------------
+
+#: Factors of the change-of-units tests (issue 11: 1e6 or 1e-9 turned points singular).
+UNIT_FACTORS = (1e-6, 1e-3, 1e3, 1e6)
+
+
+def _random_angles(scene: Scene, n: int, seed: int) -> np.ndarray:
+    """``n`` random joint angles (radians): half inside the scene's analysis window, where
+    its valid region is, half anywhere on the torus."""
+    rng = np.random.default_rng(seed)
+    w = scene.window
+    lo = np.radians([w.theta1[0], w.theta2[0]])
+    hi = np.radians([w.theta1[1], w.theta2[1]])
+    inside = rng.uniform(lo, hi, (n // 2, 2))
+    anywhere = rng.uniform(-math.pi, math.pi, (n - n // 2, 2))
+    return np.concatenate([inside, anywhere])
+
+
+def _check_units(a: GraspAnalysis, b: GraspAnalysis, length: float, force: float) -> None:
+    """``b`` is ``a`` in units where lengths are ``length`` times and forces ``force``
+    times larger: identical labels, scale-free quantities equal, the rest scaled."""
+    changed = int((a.label != b.label).sum())
+    assert changed == 0, f"{changed} of {a.label.size} labels changed"
+    np.testing.assert_array_equal(a.solvable, b.solvable)
+    m = _robust_mask(a)
+    for name, factor in (
+        ("det_wn", length),
+        ("frictionless_normal_forces", force),
+        ("normal_forces", force),
+        ("tangential_forces", force),
+        ("xi", length),
+        ("mu_max", 1.0),
+        ("velocity_margin_deg", 1.0),
+        ("joint_torques", force * length),
+    ):
+        x, y = getattr(a, name)[m] * factor, getattr(b, name)[m]
+        scale = float(np.max(np.abs(np.nan_to_num(x, posinf=0.0)), initial=0.0))
+        np.testing.assert_allclose(y, x, rtol=1e-8, atol=1e-10 * scale, err_msg=name)
+    np.testing.assert_allclose(
+        b.pose[m][:, :2],
+        a.pose[m][:, :2] * length,
+        rtol=1e-9,
+        atol=1e-9 * length * max(1.0, float(np.abs(a.pose[m][:, :2]).max(initial=0.0))),
+    )
+    np.testing.assert_allclose(b.pose[m][:, 2], a.pose[m][:, 2], rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("force", (1e-6, 1.0, 1e6))
+@pytest.mark.parametrize("length", UNIT_FACTORS)
+def test_labels_do_not_depend_on_units(any_scene: Scene, length: float, force: float) -> None:
+    """4000 random joint angles on both sheets: not one label changes when every length
+    (gravity's moment arms and the centre of mass included) is multiplied by 1e-6 .. 1e6,
+    and every force by 1e-6 .. 1e6; mu_max and the margin do not change, the rest scales."""
+    scaled = scaled_scene(any_scene, length, force)
+    assert scaled.length_scale == pytest.approx(any_scene.length_scale * length, rel=1e-12)
+    th = _random_angles(any_scene, 4000, seed=11)
+    for sheet in SHEETS:
+        a = analyse(any_scene, th, sheet=sheet, mu=0.3)
+        b = analyse(scaled, th, sheet=sheet, mu=0.3)
+        assert a.solvable.sum() > 100
+        _check_units(a, b, length, force)
+
+
+@pytest.mark.parametrize("length", (1e-9, *UNIT_FACTORS))
+def test_worked_example_is_not_singular_in_other_units(scene: Scene, length: float) -> None:
+    """Issue 11: with the default scene in micrometres (or nanometres), (105, 75) was
+    "singular" on both sheets; it is valid on "+" and unstable on "-" in any unit."""
+    scaled = scaled_scene(scene, length)
+    th = np.radians([105.0, 75.0])
+    assert int(analyse(scaled, th, sheet="+").label) == VALID
+    assert int(analyse(scaled, th, sheet="-").label) == UNSTABLE
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    scene=scenes(),
+    length=st.sampled_from(UNIT_FACTORS),
+    force=st.sampled_from((1e-6, 1e-3, 1.0, 1e3, 1e6)),
+    seed=st.integers(0, 2**16),
+)
+def test_labels_do_not_depend_on_units_random_scenes(scene, length, force, seed) -> None:
+    th = np.concatenate([torus_grid(30).reshape(-1, 2), _random_angles(scene, 1000, seed)])
+    scaled = scaled_scene(scene, length, force)
+    for sheet in SHEETS:
+        _check_units(
+            analyse(scene, th, sheet=sheet, mu=0.2),
+            analyse(scaled, th, sheet=sheet, mu=0.2),
+            length,
+            force,
+        )
+
+
+# ----------------------------------------------------------------------------
 # 8. random scenes (Hypothesis)
 # ----------------------------------------------------------------------------
 
@@ -511,10 +606,18 @@ def ref_labels(scene: Scene, r: GraspAnalysis, tol: Tolerances = DEFAULT_TOLERAN
     ).all(-1)
     lever = r.contact_points - r.pose[..., None, :2]
     moment = lever[..., 0] * fr.normal[..., 1] - lever[..., 1] * fr.normal[..., 0]
-    norms = np.sqrt(1.0 + moment**2).prod(-1)  # |n_i| = 1
+    # W_n with lengths in units of the scene's size (the largest spread of the hand's
+    # points or of the vertices, or finger length): columns (n_i ; (r_i x n_i) / l)
+    hand_pts = np.array([scene.palm.start, scene.palm.end, *(f.joint for f in scene.fingers)])
+    ell = max(
+        float(np.ptp(hand_pts, axis=0).max()),
+        float(np.ptp(scene.object.vertices, axis=0).max()),
+        *(f.length for f in scene.fingers),
+    )
+    norms = np.sqrt(1.0 + (moment / ell) ** 2).prod(-1)  # |n_i| = 1
     lab = np.full(r.label.shape, VALID, dtype=np.int8)
     lab[(r.frictionless_normal_forces < 0).any(-1)] = UNSTABLE
-    lab[np.abs(r.det_wn) <= tol.det * norms] = SINGULAR
+    lab[np.abs(r.det_wn) / ell <= tol.det * norms] = SINGULAR
     lab[~(r.solvable & geom_ok)] = INFEASIBLE
     return lab
 
@@ -935,3 +1038,43 @@ def test_the_sheets_meet_on_the_fold(scene) -> None:
         np.testing.assert_array_equal(r.label, ref_labels(scene, r, tol))
         r = analyse(scene, p, sheet=sheet)
         np.testing.assert_array_equal(r.label, ref_labels(scene, r))
+
+
+@pytest.mark.parametrize("size", [1e-320, 1e-170, 1e-30, 1e30, 1e160, 1e300, 1.7e308])
+def test_joint_velocity_of_any_finite_size_is_normalised(scene, size: float) -> None:
+    """Issue 11: (1e160, 1e160) gave a zero unit velocity (the sum of squares overflowed)
+    and so mu_max 0 and margin 0; (1e-170, 1e-170) was refused as zero (it underflowed).
+    Only the direction matters, so every finite non-zero size gives the same answer."""
+    ref = analyse(scene, THETA_WORKED, sheet="+", joint_velocity=[1.0, 2.0])
+    for w, direction in (([size / 2, size], [1.0, 2.0]), ([-size, size / 2], [-2.0, 1.0])):
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            r = analyse(scene, THETA_WORKED, sheet="+", joint_velocity=w)
+        np.testing.assert_allclose(r.joint_velocity, unit(direction), rtol=1e-15)
+    r = analyse(scene, THETA_WORKED, sheet="+", joint_velocity=[size / 2, size])
+    np.testing.assert_allclose(r.joint_velocity, ref.joint_velocity, rtol=1e-15)
+    assert float(r.mu_max) == pytest.approx(float(ref.mu_max), rel=1e-12)
+    assert float(r.velocity_margin_deg) == pytest.approx(float(ref.velocity_margin_deg), rel=1e-9)
+    assert float(r.mu_max) > 0 and float(r.velocity_margin_deg) > 0
+    # the nominal velocity of a scene, too
+    nominal = dataclasses.replace(
+        scene, window=dataclasses.replace(scene.window, nominal_joint_velocity=(size / 2, size))
+    )
+    n = analyse(nominal, THETA_WORKED, sheet="+")
+    np.testing.assert_allclose(n.joint_velocity, ref.joint_velocity, rtol=1e-15)
+
+
+@pytest.mark.parametrize(
+    "w,match",
+    [
+        ([0.0, 0.0], "non-zero"),
+        ([-0.0, 0.0], "non-zero"),
+        ([np.nan, 1.0], "finite"),
+        ([1.0, -np.inf], "finite"),
+        ([[1.0, 1.0], [0.0, 0.0]], "non-zero"),
+    ],
+)
+def test_only_zero_nan_and_inf_joint_velocities_are_refused(scene, w, match) -> None:
+    with pytest.raises(ConfigurationError, match=match) as info:
+        analyse(scene, THETA_WORKED, sheet="+", joint_velocity=w)
+    assert "np." not in str(info.value)

@@ -80,9 +80,7 @@ def file_stems(names: Iterable[str]) -> list[str]:
         cut.append(len(safe) > MAX_STEM_CHARS)
         stems.append(safe[:MAX_STEM_CHARS])
     keys = [s.casefold() for s in stems]
-    return [
-        f"{s}_{i + 1}" if cut[i] or keys.count(keys[i]) > 1 else s for i, s in enumerate(stems)
-    ]
+    return [f"{s}_{i + 1}" if cut[i] or keys.count(keys[i]) > 1 else s for i, s in enumerate(stems)]
 
 
 def _checkpoint(stage: str) -> None:

@@ -99,7 +99,8 @@ P_SLACK = 6  # geometric slack: tol.geometry * scene.length_scale
 P_DET_TOL = 7  # tol.det
 P_ROLL_TOL = 8  # tol.rolling
 P_PARALLEL_TOL2 = 9  # PARALLEL_TOL ** 2
-N_PARAMS = 10
+P_LENGTH = 10  # scene.length_scale: the singular test measures W_n in its units
+N_PARAMS = 11
 
 # --- the per-thread work array: one column per contact, these rows --------------------
 W_UX, W_UY, W_NX, W_NY = 0, 1, 2, 3  # link direction and free-side normal
@@ -201,6 +202,7 @@ def pack_scene(scene: Scene, *, friction: Friction, tol: Tolerances) -> PackedSc
     params[P_DET_TOL] = tol.det
     params[P_ROLL_TOL] = tol.rolling
     params[P_PARALLEL_TOL2] = PARALLEL_TOL**2
+    params[P_LENGTH] = scene.length_scale
     return PackedScene(contact, contact_joint, joint, params)
 
 
@@ -446,6 +448,8 @@ def _statics(
             geom_bad = True
     m0, m1, m2 = ws[W_MN, 0], ws[W_MN, 1], ws[W_MN, 2]
     det = (ws[W_LAM, 0] * m0 + ws[W_LAM, 1] * m1) + ws[W_LAM, 2] * m2
+    ell = params[P_LENGTH]
+    q0, q1, q2 = m0 / ell, m1 / ell, m2 / ell
 
     # --- dual columns, frictionless forces, label
     unstable = False
@@ -461,9 +465,9 @@ def _statics(
             unstable = True
     if geom_bad:
         lab = 1
-    elif abs(det) <= det_tol * (
-        (math.sqrt(1.0 + m0 * m0) * math.sqrt(1.0 + m1 * m1)) * math.sqrt(1.0 + m2 * m2)
-    ):  # the product of W_n's column norms
+    elif abs(det) / ell <= det_tol * (
+        (math.sqrt(1.0 + q0 * q0) * math.sqrt(1.0 + q1 * q1)) * math.sqrt(1.0 + q2 * q2)
+    ):  # det and the product of W_n's column norms, lengths in units of the scene's size
         lab = 2
     elif unstable:
         lab = 3

@@ -257,7 +257,8 @@ class Engine(ABC):
                 f"directional takes joint angles (n, {nj}) and directions (m, {nj}), got "
                 f"{theta.shape} and {d.shape}"
             )
-        norm = np.sqrt((d * d).sum(-1))
+        with np.errstate(over="ignore", under="ignore"):  # huge or tiny: normalised below
+            norm = np.sqrt((d * d).sum(-1))
         if not np.all(np.abs(norm - 1.0) <= UNIT_TOL):  # unit directions are used as given
             d = unit_joint_velocity(self.scene, d)
         return self._directional(theta, d, sheet=sheet, workers=workers)

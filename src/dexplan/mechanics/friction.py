@@ -88,9 +88,13 @@ class Friction:
 
 def check_mu(mu: float) -> float:
     """A friction coefficient: finite and >= 0, else ConfigurationError."""
-    m = float(mu)
+    try:
+        m = float(mu)
+    except (TypeError, ValueError):
+        raise ConfigurationError(f"friction coefficient mu must be a number, got {mu!r}") from None
     if not np.isfinite(m) or m < 0:
-        raise ConfigurationError(f"friction coefficient mu must be finite and >= 0, got {mu!r}")
+        # float(m), not mu: a NumPy scalar would print as np.float64(nan)
+        raise ConfigurationError(f"friction coefficient mu must be finite and >= 0, got {m!r}")
     return m
 
 

@@ -41,7 +41,14 @@ def unit_joint_velocity(scene: Scene, joint_velocity: ArrayLike | None) -> Array
     """The joint-velocity direction as a unit vector (default: the scene's nominal one).
 
     Accepts shape (n_joints,) or any (..., n_joints) that broadcasts against the joint
-    angles.
+    angles. Any finite non-zero vector is accepted, however large or small its entries
+    (it is divided by its largest entry before its norm is taken, so the norm neither
+    overflows nor underflows).
+
+    Raises
+    ------
+    ConfigurationError
+        On the wrong shape, an entry that is NaN or infinite, or a zero vector.
     """
     w = np.asarray(
         scene.window.nominal_joint_velocity if joint_velocity is None else joint_velocity,
@@ -51,10 +58,13 @@ def unit_joint_velocity(scene: Scene, joint_velocity: ArrayLike | None) -> Array
         raise ConfigurationError(
             f"joint velocity must have shape (..., {scene.n_joints}), got shape {w.shape}"
         )
-    norm = np.sqrt((w * w).sum(-1, keepdims=True))
-    if not np.all(np.isfinite(w)) or np.any(norm == 0):
-        raise ConfigurationError(f"joint velocity must be finite and non-zero, got {w.tolist()}")
-    return w / norm
+    if not np.all(np.isfinite(w)):
+        raise ConfigurationError(f"joint velocity must be finite, got {w.tolist()}")
+    big = np.abs(w).max(-1, keepdims=True)
+    if np.any(big == 0):
+        raise ConfigurationError(f"joint velocity must be non-zero, got {w.tolist()}")
+    v = w / big  # largest entry +-1: the sum of squares is in [1, n_joints]
+    return v / np.sqrt((v * v).sum(-1, keepdims=True))
 
 
 def sliding_matrix(scene: Scene, g: SheetGeometry, dual: Vec3) -> Array:

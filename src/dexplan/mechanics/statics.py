@@ -64,11 +64,14 @@ VALID: Final = 4
 LABEL_NAMES: Final = {1: "infeasible", 2: "singular", 3: "unstable", 4: "valid"}
 
 #: Slack on the geometric inequalities F_B2, F_B3 >= 0 and 0 <= extent <= L, as a
-#: fraction of the scene's size: an edge lying flat on a link gives F = 0 up to
-#: rounding (~1e-16 of the size); 1e-12 absorbs that and nothing visible.
+#: fraction of the scene's size (:attr:`Scene.length_scale`, so it scales with the
+#: scene): an edge lying flat on a link gives F = 0 up to rounding (~1e-16 of the size);
+#: 1e-12 absorbs that and nothing visible.
 GEOMETRY_TOL: Final = 1e-12
-#: W_n is singular where |det W_n| <= DET_TOL * (product of its column norms): scale-free,
-#: and far below any grid cell's det.
+#: W_n is singular where |det W_n| <= DET_TOL * (product of its column norms), both
+#: measured with lengths in units of the scene's length scale l (the moment row divided
+#: by l: columns (n_i ; (r_i x n_i) / l), det W_n / l): invariant under scaling the
+#: scene, independent of its unit, and far below any grid cell's det (~1e-2).
 DET_TOL: Final = 1e-9
 #: A contact rolls (xi_i = 0) where |xi_i| <= ROLLING_TOL * |K_i| (K_i: row i of the
 #: sliding-velocity matrix, w a unit vector): rounding level for a dot product.
@@ -148,8 +151,11 @@ def labels_of(scene: Scene, g: SheetGeometry, cn: Array, tol: Tolerances) -> NDA
             | (g.extent > g.length + slack)
         ).any(-1)
         infeasible = ~g.solvable | geom_bad
-        col_norms = np.sqrt(1.0 + g.moment_n * g.moment_n).prod(-1)
-        singular = np.abs(g.det_wn) <= tol.det * col_norms
+        # W_n in units of the length scale (see DET_TOL): scale-invariant
+        ell = scene.length_scale
+        m = g.moment_n / ell
+        col_norms = np.sqrt(1.0 + m * m).prod(-1)
+        singular = np.abs(g.det_wn) / ell <= tol.det * col_norms
         unstable = (cn < 0).any(-1)
     lab = np.full(g.det_wn.shape, VALID, dtype=np.int8)
     lab[unstable] = UNSTABLE

@@ -37,6 +37,7 @@ __all__ = [
     "Window",
     "describe_scene",
     "frozen_array",
+    "polygon_area",
     "polygon_area_centroid",
 ]
 
@@ -48,6 +49,25 @@ def frozen_array(a: Any) -> Array:
     arr = np.array(a, dtype=np.float64)
     arr.setflags(write=False)
     return arr
+
+
+def polygon_area(vertices: Any) -> float:
+    """Signed area of a simple polygon (positive for counter-clockwise vertices).
+
+    Parameters
+    ----------
+    vertices : array_like, shape (k, 2)
+
+    Examples
+    --------
+    >>> polygon_area([[0, 0], [2, 0], [2, 1], [0, 1]])
+    2.0
+    >>> polygon_area([[0, 0], [1, 0], [2, 0]])
+    0.0
+    """
+    v = np.asarray(vertices, dtype=np.float64)
+    x, y = v[:, 0], v[:, 1]
+    return 0.5 * float((x * np.roll(y, -1) - np.roll(x, -1) * y).sum())
 
 
 def polygon_area_centroid(vertices: Any) -> tuple[float, Array]:
@@ -63,6 +83,11 @@ def polygon_area_centroid(vertices: Any) -> tuple[float, Array]:
         Signed area (positive for counter-clockwise vertices).
     centroid : ndarray, shape (2,)
 
+    Raises
+    ------
+    ValueError
+        If the polygon has zero area (the centroid is undefined).
+
     Examples
     --------
     >>> a, c = polygon_area_centroid([[0, 0], [2, 0], [2, 1], [0, 1]])
@@ -74,6 +99,8 @@ def polygon_area_centroid(vertices: Any) -> tuple[float, Array]:
     x1, y1 = np.roll(x, -1), np.roll(y, -1)
     cr = x * y1 - x1 * y
     area = 0.5 * float(cr.sum())
+    if area == 0.0:
+        raise ValueError("polygon has zero area: its centroid is undefined")
     cx = float(((x + x1) * cr).sum()) / (6.0 * area)
     cy = float(((y + y1) * cr).sum()) / (6.0 * area)
     return area, np.array([cx, cy])
@@ -198,12 +225,14 @@ class Scene:
 
     @property
     def length_scale(self) -> float:
-        """A characteristic size of the scene (for absolute tolerances)."""
+        """The scene's own size: the largest of the hand's extent, the object's and the
+        links' lengths (> 0). Tolerances on lengths are fractions of it, so that they scale
+        with the scene (a scene in millimetres is the same scene in metres)."""
         pts = [self.palm.start, self.palm.end, *(f.joint for f in self.fingers)]
         span = float(np.ptp(np.array(pts), axis=0).max())
         obj = float(np.ptp(self.object.vertices, axis=0).max())
         lengths = [f.length for f in self.fingers]
-        return max(span, obj, *lengths, 1.0)
+        return max(span, obj, *lengths)
 
     def with_contacts(self, contacts: Sequence[ContactModel]) -> Scene:
         """The same scene in another contact formation."""

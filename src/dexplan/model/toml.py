@@ -39,11 +39,18 @@ from dexplan.model.scene import (
     Scene,
     Window,
     frozen_array,
+    polygon_area,
     polygon_area_centroid,
 )
 
 __all__ = [
     "DEFAULT_SCENE_TOML",
+    "LOAD_TOL",
+    "MAX_LENGTH",
+    "MAX_LENGTH_RATIO",
+    "MAX_LOAD",
+    "MIN_LENGTH",
+    "MIN_LOAD",
     "POLYGON_TOL",
     "default_scene",
     "load_scene",
@@ -57,6 +64,32 @@ __all__ = [
 #: vertices), as a fraction of the polygon's size squared: rounding level (1e-12), so that
 #: a nearly collinear but genuine vertex is allowed.
 POLYGON_TOL = 1e-12
+
+# The supported range of a scene's numbers (see :func:`scene_from_dict`). They are generous
+# for any physical scene in any unit, and far inside the floating-point range: the
+# mechanics squares lengths and multiplies lengths by forces, so 1e9 leaves more than
+# 1e100 of headroom before overflow and 1e-9 as much before underflow.
+
+#: Smallest supported size (a finger's length, the palm's, the object's extent), scene units.
+MIN_LENGTH = 1e-9
+#: Largest supported size, and the largest magnitude of any coordinate (object vertices,
+#: centre of mass, palm ends, finger joints), scene units.
+MAX_LENGTH = 1e9
+#: Largest supported ratio between the scene's length scale (its largest size) and any of
+#: its sizes, and between any coordinate's magnitude and the length scale: beyond it,
+#: rounding of the large lengths swamps the small ones (the relative tolerances of
+#: :mod:`dexplan.mechanics` assume the scene's parts are commensurate).
+MAX_LENGTH_RATIO = 1e6
+#: Smallest supported object mass and gravity magnitude (scene units).
+MIN_LOAD = 1e-9
+#: Largest supported object mass, link mass, gravity magnitude and magnitude of an
+#: external force component (scene units; an external moment: MAX_LOAD * MAX_LENGTH).
+MAX_LOAD = 1e9
+#: The net load on the object (its weight plus the external wrench, the moment divided by
+#: the length scale) counts as zero when it is at most this fraction of the sum of the
+#: magnitudes of its parts: the rounding level of the sum, so that only an exact
+#: cancellation is refused.
+LOAD_TOL = 1e-12
 
 #: The text of the default scene file.
 DEFAULT_SCENE_TOML: str = (
@@ -87,6 +120,39 @@ def _edit_distance(a: str, b: str) -> int:
     return prev[-1]
 
 
+#: Longest shown value in a message (longer ones are cut, so a message stays one short line).
+_MAX_SHOWN = 240
+
+
+def _plain(v: Any, depth: int = 0) -> Any:
+    """``v`` with NumPy scalars and arrays turned into Python numbers and lists, for
+    messages (``nan``, not ``np.float64(nan)``)."""
+    if depth > 8:
+        return ...
+    if isinstance(v, np.generic | np.ndarray):
+        return v.tolist()
+    if isinstance(v, list | tuple):
+        return [_plain(x, depth + 1) for x in v]
+    if isinstance(v, Mapping):
+        return {_plain(k, depth + 1): _plain(x, depth + 1) for k, x in v.items()}
+    return v
+
+
+def _shown(v: Any) -> str:
+    """The repr of ``v`` for a message: plain numbers, one line, at most _MAX_SHOWN long."""
+    try:
+        text = repr(_plain(v))
+    except (RecursionError, ValueError):  # absurdly nested, or an int too long to print
+        text = f"<{type(v).__name__}>"
+    return text if len(text) <= _MAX_SHOWN else text[: _MAX_SHOWN - 4] + " ..."
+
+
+def _key_text(k: Any) -> str:
+    """A key as it appears in a message: printable, one line."""
+    text = k if isinstance(k, str) else repr(_plain(k))
+    return "".join(c if c.isprintable() else f"\\u{ord(c):04x}" for c in text)[:_MAX_SHOWN]
+
+
 class _Reader(ContactReader):
     """Reads typed values out of a nested mapping, raising SceneError with the key path."""
 
@@ -96,7 +162,7 @@ class _Reader(ContactReader):
         self.link_names: tuple[str, ...] = ()
 
     def fail(self, key: str, msg: str, value: Any = None, *, show: bool = True) -> SceneError:
-        shown = f", got {value!r}" if show else ""
+        shown = f", got {_shown(value)}" if show else ""
         return SceneError(f"{self.prefix}scene key '{key}': {msg}{shown}")
 
     def table(self, d: Mapping[str, Any], key: str, allowed: set[str] | frozenset[str]) -> None:
@@ -104,8 +170,9 @@ class _Reader(ContactReader):
             raise self.fail(key or "<top>", "must be a table", d)
         for k in d:
             if k not in allowed:
-                where = f"{key}.{k}" if key else k
-                near = sorted(allowed, key=lambda a: _edit_distance(a, k))[0]
+                name = _key_text(k)
+                where = f"{key}.{name}" if key else name
+                near = sorted(allowed, key=lambda a: _edit_distance(a, name))[0]
                 raise self.fail(where, f"unknown key (did you mean '{near}'?)", d[k])
 
     def get(self, d: Mapping[str, Any], key: str, path: str, required: bool = True) -> Any:
@@ -116,17 +183,34 @@ class _Reader(ContactReader):
         return d[key]
 
     def number(self, v: Any, path: str) -> float:
-        if isinstance(v, bool) or not isinstance(v, int | float):
+        if isinstance(v, bool | np.bool_) or not isinstance(v, int | float | np.number):
             raise self.fail(path, "must be a number", v)
-        f = float(v)
+        if isinstance(v, np.complexfloating):
+            raise self.fail(path, "must be a real number", v)
+        try:
+            f = float(v)
+        except OverflowError:  # an integer beyond the float range
+            raise self.fail(path, "must be finite (it is too large)", v) from None
         if not math.isfinite(f):
             raise self.fail(path, "must be finite", v)
         return f
 
     def integer(self, v: Any, path: str) -> int:
-        if isinstance(v, bool) or not isinstance(v, int):
+        if isinstance(v, bool | np.bool_) or not isinstance(v, int | np.integer):
             raise self.fail(path, "must be an integer", v)
         return int(v)
+
+    def within(self, x: float, path: str, lo: float, hi: float, what: str, v: Any) -> None:
+        """Refuse ``x`` (read from ``v``) outside ``[lo, hi]``: the supported range of ``what``."""
+        if not lo <= x <= hi:
+            raise self.fail(path, f"outside the supported range of {what}, [{lo:g}, {hi:g}]", v)
+
+    def coordinates(self, v: Any, path: str) -> NDArray[np.float64]:
+        """A point [x, y], each coordinate of magnitude at most MAX_LENGTH."""
+        p = self.vector(v, path)
+        for i, x in enumerate(p):
+            self.within(float(x), f"{path}[{i}]", -MAX_LENGTH, MAX_LENGTH, "coordinates", v[i])
+        return p
 
     def string(self, v: Any, path: str) -> str:
         if not isinstance(v, str):
@@ -158,6 +242,13 @@ def _check_polygon(r: _Reader, v: NDArray[np.float64]) -> None:
     size = float(np.ptp(v, axis=0).max())
     if size <= 0:
         raise r.fail(key, "all vertices coincide", v.tolist())
+    if size < MIN_LENGTH:
+        raise r.fail(
+            key,
+            f"the polygon's size (its largest extent, {size:g}) is outside the supported "
+            f"range of lengths, [{MIN_LENGTH:g}, {MAX_LENGTH:g}]",
+            show=False,
+        )
     for i in range(k):
         for j in range(i + 1, k):
             if float(np.hypot(*(v[i] - v[j]))) <= POLYGON_TOL * size:
@@ -166,7 +257,9 @@ def _check_polygon(r: _Reader, v: NDArray[np.float64]) -> None:
                     f"vertices {i + 1} and {j + 1} are repeated ({v[i].tolist()})",
                     show=False,
                 )
-    area, _ = polygon_area_centroid(v)
+    area = polygon_area(v)
+    if abs(area) <= POLYGON_TOL * size * size:
+        raise r.fail(key, "polygon has zero area (its vertices are collinear)", v.tolist())
     if area < 0:
         raise r.fail(key, "vertices are clockwise; list them counter-clockwise", v.tolist())
     e = np.roll(v, -1, axis=0) - v
@@ -196,22 +289,27 @@ def _read_object(r: _Reader, data: Mapping[str, Any]) -> ObjectBody:
     raw_v = r.get(obj, "vertices", "object.vertices")
     if not isinstance(raw_v, list):
         raise r.fail("object.vertices", "must be a list of [x, y] pairs", raw_v)
-    verts = frozen_array([r.vector(p, f"object.vertices[{i}]") for i, p in enumerate(raw_v)])
+    verts = frozen_array([r.coordinates(p, f"object.vertices[{i}]") for i, p in enumerate(raw_v)])
     verts = verts.reshape(-1, 2)
     _check_polygon(r, verts)
     mass = r.number(r.get(obj, "mass", "object.mass"), "object.mass")
     if mass <= 0:
         raise r.fail("object.mass", "must be positive", obj["mass"])
+    r.within(mass, "object.mass", MIN_LOAD, MAX_LOAD, "masses", obj["mass"])
     com_v = r.get(obj, "center_of_mass", "object.center_of_mass", required=False)
     com = (
         polygon_area_centroid(verts)[1]
         if com_v is None
-        else r.vector(com_v, "object.center_of_mass")
+        else r.coordinates(com_v, "object.center_of_mass")
     )
     ext_v = r.get(obj, "external_wrench", "object.external_wrench", required=False)
     ext = (
         frozen_array(np.zeros(3)) if ext_v is None else r.vector(ext_v, "object.external_wrench", 3)
     )
+    for i, x in enumerate(ext):  # forces fx, fy; the moment mz is a force times a length
+        top = MAX_LOAD if i < 2 else MAX_LOAD * MAX_LENGTH
+        what = "forces" if i < 2 else "moments"
+        r.within(float(x), f"object.external_wrench[{i}]", -top, top, what, float(x))
     return ObjectBody(verts, mass, frozen_array(com), ext)
 
 
@@ -225,9 +323,11 @@ def _read_finger(r: _Reader, fd: Mapping[str, Any], key: str, taken: Sequence[st
     length = r.number(r.get(fd, "length", f"{key}.length"), f"{key}.length")
     if length <= 0:
         raise r.fail(f"{key}.length", "link length must be positive", fd["length"])
+    r.within(length, f"{key}.length", MIN_LENGTH, MAX_LENGTH, "lengths", fd["length"])
     lm = r.number(r.get(fd, "link_mass", f"{key}.link_mass"), f"{key}.link_mass")
     if lm < 0:
         raise r.fail(f"{key}.link_mass", "link mass must not be negative", fd["link_mass"])
+    r.within(lm, f"{key}.link_mass", 0.0, MAX_LOAD, "masses", fd["link_mass"])
     lc = r.number(r.get(fd, "link_center", f"{key}.link_center"), f"{key}.link_center")
     if not 0 <= lc <= length:
         raise r.fail(
@@ -235,7 +335,7 @@ def _read_finger(r: _Reader, fd: Mapping[str, Any], key: str, taken: Sequence[st
         )
     return Finger(
         name=fname,
-        joint=r.vector(r.get(fd, "joint", f"{key}.joint"), f"{key}.joint"),
+        joint=r.coordinates(r.get(fd, "joint", f"{key}.joint"), f"{key}.joint"),
         length=length,
         side=r.side(r.get(fd, "side", f"{key}.side"), f"{key}.side"),
         link_mass=lm,
@@ -246,10 +346,18 @@ def _read_finger(r: _Reader, fd: Mapping[str, Any], key: str, taken: Sequence[st
 def _read_hand(r: _Reader, data: Mapping[str, Any]) -> Hand:
     pd = r.get(data, "palm", "palm")
     r.table(pd, "palm", _PALM_KEYS)
-    p0 = r.vector(r.get(pd, "from", "palm.from"), "palm.from")
-    p1 = r.vector(r.get(pd, "to", "palm.to"), "palm.to")
-    if float(np.hypot(*(p1 - p0))) <= 0:
+    p0 = r.coordinates(r.get(pd, "from", "palm.from"), "palm.from")
+    p1 = r.coordinates(r.get(pd, "to", "palm.to"), "palm.to")
+    palm_length = float(np.hypot(*(p1 - p0)))
+    if palm_length <= 0:
         raise r.fail("palm.to", "palm has zero length (from == to)", pd["to"])
+    if palm_length < MIN_LENGTH:
+        raise r.fail(
+            "palm.to",
+            f"the palm's length {palm_length:g} is outside the supported range of lengths, "
+            f"[{MIN_LENGTH:g}, {MAX_LENGTH:g}]",
+            pd["to"],
+        )
     palm = Palm(p0, p1, r.side(r.get(pd, "side", "palm.side"), "palm.side"))
     fl = r.list_of_tables(r.get(data, "fingers", "fingers"), "fingers")
     if len(fl) != N_FINGERS:
@@ -303,6 +411,13 @@ def _read_gravity(r: _Reader, data: Mapping[str, Any]) -> Gravity:
     mag = 9.81 if mag_v is None else r.number(mag_v, "gravity.magnitude")
     if mag < 0:
         raise r.fail("gravity.magnitude", "must not be negative", mag_v)
+    if mag == 0:
+        raise r.fail(
+            "gravity.magnitude",
+            "must be non-zero: with no load, stability is undefined",
+            mag_v,
+        )
+    r.within(mag, "gravity.magnitude", MIN_LOAD, MAX_LOAD, "gravity magnitudes", mag_v)
     dir_v = r.get(gd, "direction", "gravity.direction", required=False)
     gdir = frozen_array([0.0, -1.0]) if dir_v is None else r.vector(dir_v, "gravity.direction")
     norm = float(np.hypot(*gdir))
@@ -312,7 +427,9 @@ def _read_gravity(r: _Reader, data: Mapping[str, Any]) -> Gravity:
 
 
 def _read_window(r: _Reader, data: Mapping[str, Any]) -> Window:
-    ad = r.get(data, "analysis", "analysis", required=False) or {}
+    ad = r.get(data, "analysis", "analysis", required=False)
+    if ad is None:
+        ad = {}
     r.table(ad, "analysis", _ANALYSIS_KEYS)
     defaults = Window()
     windows = []
@@ -341,6 +458,58 @@ def _read_window(r: _Reader, data: Mapping[str, Any]) -> Window:
     return Window(windows[0], windows[1], grid, nominal)
 
 
+def _check_scales(r: _Reader, scene: Scene) -> None:
+    """Refuse sizes and coordinates too far from the scene's length scale, and a zero net
+    load (see :func:`scene_from_dict`)."""
+    scale = scene.length_scale
+    lo, hi = scale / MAX_LENGTH_RATIO, scale * MAX_LENGTH_RATIO
+    ratio = f"the scene's length scale {scale:g} times {MAX_LENGTH_RATIO:g}"
+    o, p = scene.object, scene.palm
+    sizes = [
+        ("object.vertices", "the polygon's size", float(np.ptp(o.vertices, axis=0).max())),
+        ("palm.to", "the palm's length", p.length),
+        *(
+            (f"fingers[{j}].length", "the link length", f.length)
+            for j, f in enumerate(scene.fingers)
+        ),
+    ]
+    for key, what, size in sizes:
+        if size < lo:
+            raise r.fail(
+                key,
+                f"{what} {size:g} is too small: the supported range of lengths in this scene "
+                f"is [{lo:g}, {hi:g}] ({ratio} either way)",
+                show=False,
+            )
+    points = [
+        *((f"object.vertices[{i}]", v) for i, v in enumerate(o.vertices)),
+        ("object.center_of_mass", o.center_of_mass),
+        ("palm.from", p.start),
+        ("palm.to", p.end),
+        *((f"fingers[{j}].joint", f.joint) for j, f in enumerate(scene.fingers)),
+    ]
+    for key, pt in points:
+        for i, x in enumerate(pt):
+            if abs(float(x)) > hi:
+                raise r.fail(
+                    f"{key}[{i}]",
+                    f"coordinate is too large: the supported range of coordinates in this "
+                    f"scene is [{-hi:g}, {hi:g}] ({ratio})",
+                    float(x),
+                )
+    g = scene.gravity
+    weight = o.mass * g.magnitude * g.direction
+    ext = o.external_wrench
+    net = np.array([weight[0] + ext[0], weight[1] + ext[1], ext[2] / scale])
+    parts = o.mass * g.magnitude + abs(float(ext[0])) + abs(float(ext[1])) + abs(ext[2]) / scale
+    if float(np.abs(net).sum()) <= LOAD_TOL * parts:
+        raise r.fail(
+            "object.external_wrench",
+            "cancels the object's weight: with no net load, stability is undefined",
+            ext.tolist(),
+        )
+
+
 def scene_from_dict(data: Mapping[str, Any], *, source: str | None = None) -> Scene:
     """Build and validate a :class:`~dexplan.model.scene.Scene` from a dictionary shaped
     like the TOML file.
@@ -357,6 +526,34 @@ def scene_from_dict(data: Mapping[str, Any], *, source: str | None = None) -> Sc
     SceneError
         On any missing, unknown, mistyped or physically invalid entry. The message names
         the scene key and the bad value.
+
+    Notes
+    -----
+    Supported range (anything outside it is refused, naming the key, the value and the
+    range; scene units throughout, any consistent unit system):
+
+    * every coordinate (``object.vertices``, ``object.center_of_mass``, ``palm.from``,
+      ``palm.to``, ``fingers[j].joint``) has magnitude at most ``MAX_LENGTH`` = 1e9;
+    * every finger length is in [``MIN_LENGTH``, ``MAX_LENGTH``] = [1e-9, 1e9], and the
+      palm's length and the object's size (its largest extent along x or y) are at least
+      ``MIN_LENGTH``;
+    * with L the scene's length scale (:attr:`~dexplan.model.scene.Scene.length_scale`,
+      the largest of the hand's extent, the object's size and the finger lengths): every
+      such size is at least L / ``MAX_LENGTH_RATIO`` and every coordinate has magnitude
+      at most L * ``MAX_LENGTH_RATIO`` (``MAX_LENGTH_RATIO`` = 1e6);
+    * the object's mass and the gravity magnitude are in [``MIN_LOAD``, ``MAX_LOAD``] =
+      [1e-9, 1e9]; link masses in [0, ``MAX_LOAD``]; the external wrench's force
+      components have magnitude at most ``MAX_LOAD`` and its moment at most
+      ``MAX_LOAD * MAX_LENGTH`` = 1e18;
+    * the net load (weight plus external wrench) is not zero: gravity must be non-zero and
+      the external wrench must not cancel the weight (with no load, stability is
+      undefined);
+    * the polygon has at least 3 vertices, none repeated, a non-zero area, and is strictly
+      convex and counter-clockwise.
+
+    Within it, every tolerance of the analysis is relative to the scene's own scales, so
+    the labels do not change when every length (or every force) of a scene is multiplied
+    by a constant.
     """
     r = _Reader(source)
     r.table(data, "", _TOP_KEYS)
@@ -367,7 +564,9 @@ def scene_from_dict(data: Mapping[str, Any], *, source: str | None = None) -> Sc
     r.n_vertices = body.n_vertices
     r.link_names = hand.link_names
     contacts = _read_contacts(r, data)
-    return Scene(name, body, hand, contacts, _read_gravity(r, data), _read_window(r, data))
+    scene = Scene(name, body, hand, contacts, _read_gravity(r, data), _read_window(r, data))
+    _check_scales(r, scene)
+    return scene
 
 
 def scene_from_toml(text: str, *, source: str | None = None) -> Scene:
@@ -383,6 +582,9 @@ def scene_from_toml(text: str, *, source: str | None = None) -> Scene:
     except tomllib.TOMLDecodeError as exc:
         prefix = f"{source}: " if source else ""
         raise SceneError(f"{prefix}not valid TOML: {exc}") from None
+    except RecursionError:  # tomllib recurses into nested arrays and inline tables
+        prefix = f"{source}: " if source else ""
+        raise SceneError(f"{prefix}not valid TOML: arrays or tables nested too deeply") from None
     return scene_from_dict(data, source=source)
 
 
