@@ -111,10 +111,10 @@ def add_mu_argument(
         nargs="+",
         type=finite_float,
         action=_FrictionAction,
-        default=0.0,
+        default=None,
         metavar="MU",
         help=f"friction coefficient for {what}: one for every contact, or one per contact "
-        "in the scene's contact order (default 0)",
+        "in the scene's contact order (default: the scene's [friction], else 0)",
     )
 
 
@@ -206,8 +206,13 @@ def check_command_memory(
 
 
 def scene_from_args(args: argparse.Namespace) -> Scene:
-    """Load the scene named on the command line, or the default scene."""
-    return default_scene() if args.scene is None else load_scene(args.scene)
+    """Load the scene named on the command line, or the default scene; an unset ``--mu``
+    becomes the scene's friction (one value when every contact has the same)."""
+    scene = default_scene() if args.scene is None else load_scene(args.scene)
+    if hasattr(args, "mu") and args.mu is None:
+        mus = scene.friction_coefficients
+        args.mu = mus[0] if all(m == mus[0] for m in mus) else list(mus)
+    return scene
 
 
 def jsonable(x: Any) -> Any:

@@ -190,6 +190,17 @@ class Scene:
     contacts: tuple[ContactModel, ...]
     gravity: Gravity = field(default_factory=lambda: Gravity(9.81, frozen_array([0.0, -1.0])))
     window: Window = field(default_factory=Window)
+    #: The friction coefficient of each contact (the file's ``[friction] mu`` and each
+    #: contact's ``mu``), or None when the file gives none: the command line then uses 0
+    #: unless ``--mu`` says otherwise.
+    friction: tuple[float, ...] | None = None
+
+    @property
+    def friction_coefficients(self) -> tuple[float, ...]:
+        """The friction coefficient of each contact (0 where the scene gives none)."""
+        if self.friction is None:
+            return (0.0,) * len(self.contacts)
+        return self.friction
 
     @property
     def palm(self) -> Palm:
@@ -281,6 +292,9 @@ def describe_scene(scene: Scene) -> str:
         )
     for i, c in enumerate(scene.contacts, 1):
         parts.append(f"  contact {i}: {c.describe()}")
+    if scene.friction is not None:
+        mus = ", ".join(f"{m:g}" for m in scene.friction)
+        parts.append(f"  friction: mu = ({mus}) (contact order)")
     g = scene.gravity
     parts.append(f"  gravity: {g.magnitude:g} along ({g.direction[0]:.6g}, {g.direction[1]:.6g})")
     parts.append(

@@ -96,7 +96,11 @@ DEFAULT_SCENE_TOML: str = (
     resources.files("dexplan.model").joinpath("data/default.toml").read_text(encoding="utf-8")
 )
 
-_TOP_KEYS = {"name", "object", "palm", "fingers", "contacts", "gravity", "analysis"}
+_TOP_KEYS = {"name", "object", "palm", "fingers", "contacts", "gravity", "analysis", "friction"}
+_FRICTION_KEYS = {"mu"}
+#: The largest friction coefficient a scene may give: far above any physical material
+#: (rubber on rubber is about 1-2), small enough that mu * force stays finite.
+MAX_MU = 1e6
 _OBJECT_KEYS = {"vertices", "mass", "center_of_mass", "external_wrench"}
 _PALM_KEYS = {"from", "to", "side"}
 _FINGER_KEYS = {"name", "joint", "length", "side", "link_mass", "link_center"}
@@ -391,8 +395,8 @@ def _read_contacts(r: _Reader, data: Mapping[str, Any]) -> tuple[Any, ...]:
         if model is None:
             known = ", ".join(f'"{k}"' for k in sorted(CONTACT_MODELS))
             raise r.fail(f"{key}.type", f"unknown contact type (known: {known})", kind)
-        r.table(cd, key, {"type", *model.keys})
-        c = model.read(cd, key, r)
+        r.table(cd, key, {"type", "mu", *model.keys})
+        c = model.read({k: v for k, v in cd.items() if k != "mu"}, key, r)
         for other in contacts:
             clash = c.conflict(other)
             if clash is not None:
@@ -400,6 +404,33 @@ def _read_contacts(r: _Reader, data: Mapping[str, Any]) -> tuple[Any, ...]:
                 raise r.fail(f"{key}.{field_name}", msg, cd.get(field_name))
         contacts.append(c)
     return tuple(contacts)
+
+
+def _read_mu(r: _Reader, v: Any, path: str) -> float:
+    mu = r.number(v, path)
+    if not math.isfinite(mu) or mu < 0:
+        raise r.fail(path, "must be a finite friction coefficient >= 0", v)
+    r.within(mu, path, 0.0, MAX_MU, "friction coefficients", v)
+    return mu
+
+
+def _read_friction(r: _Reader, data: Mapping[str, Any]) -> tuple[float, ...] | None:
+    """``[friction] mu`` (every contact) and each contact's own ``mu`` (which wins)."""
+    fd = r.get(data, "friction", "friction", required=False)
+    default: float | None = None
+    if fd is not None:
+        if not isinstance(fd, Mapping):
+            raise r.fail("friction", "must be a table", fd)
+        r.table(fd, "friction", _FRICTION_KEYS)
+        mv = r.get(fd, "mu", "friction.mu", required=False)
+        default = None if mv is None else _read_mu(r, mv, "friction.mu")
+    own = []
+    for i, cd in enumerate(data["contacts"]):
+        mv = cd.get("mu")
+        own.append(None if mv is None else _read_mu(r, mv, f"contacts[{i}].mu"))
+    if default is None and all(m is None for m in own):
+        return None
+    return tuple(float(default or 0.0) if m is None else m for m in own)
 
 
 def _read_gravity(r: _Reader, data: Mapping[str, Any]) -> Gravity:
@@ -564,7 +595,10 @@ def scene_from_dict(data: Mapping[str, Any], *, source: str | None = None) -> Sc
     r.n_vertices = body.n_vertices
     r.link_names = hand.link_names
     contacts = _read_contacts(r, data)
-    scene = Scene(name, body, hand, contacts, _read_gravity(r, data), _read_window(r, data))
+    friction = _read_friction(r, data)
+    scene = Scene(
+        name, body, hand, contacts, _read_gravity(r, data), _read_window(r, data), friction
+    )
     _check_scales(r, scene)
     return scene
 
@@ -641,12 +675,16 @@ def scene_to_dict(scene: Scene) -> dict[str, Any]:
     if np.any(o.external_wrench):
         obj["external_wrench"] = o.external_wrench.tolist()
     contacts = []
-    for c in scene.contacts:
+    fr = scene.friction
+    equal = fr is not None and all(m == fr[0] for m in fr)
+    for i, c in enumerate(scene.contacts):
         table = c.to_table()
         if c.kind != DEFAULT_CONTACT_KIND:
             table = {"type": c.kind, **table}
+        if fr is not None and not equal:
+            table["mu"] = float(fr[i])
         contacts.append(table)
-    return {
+    out: dict[str, Any] = {
         "name": scene.name,
         "object": obj,
         "palm": {"from": p.start.tolist(), "to": p.end.tolist(), "side": p.side},
@@ -670,6 +708,9 @@ def scene_to_dict(scene: Scene) -> dict[str, Any]:
             "nominal_joint_velocity": [float(x) for x in w.nominal_joint_velocity],
         },
     }
+    if fr is not None and equal:
+        out["friction"] = {"mu": float(fr[0])}
+    return out
 
 
 def _toml_value(v: Any) -> str:
