@@ -35,6 +35,7 @@ __all__ = ["COMMANDS", "SUBCOMMANDS", "build_parser", "main"]
 COMMANDS = {
     "scene": "dexplan.cli.scene_cmd",
     "point": "dexplan.cli.point",
+    "muspace": "dexplan.cli.muspace_cmd",
     "modes": "dexplan.cli.modes_cmd",
     "map": "dexplan.cli.map_cmd",
     "draw": "dexplan.cli.draw",

@@ -39,6 +39,7 @@ from dexplan.mechanics.geometry import (
     world_points,
     wrap_angle,
 )
+from dexplan.mechanics.muspace import MuSlices, MuSpace, mu_slices, mu_space
 from dexplan.mechanics.pose import (
     PARALLEL_TOL,
     ContactFrames,
@@ -91,6 +92,8 @@ __all__ = [
     "ContactFrames",
     "Friction",
     "GraspAnalysis",
+    "MuSlices",
+    "MuSpace",
     "Quantity",
     "QuantityFields",
     "Sheet",
@@ -113,6 +116,8 @@ __all__ = [
     "joint_torques",
     "motion_of",
     "mu_max",
+    "mu_slices",
+    "mu_space",
     "normal_wrench_matrix",
     "object_pose",
     "quantity",

@@ -497,7 +497,8 @@ def _forces_of(
         if d in (SLIDE_POS, SLIDE_NEG):
             with np.errstate(invalid="ignore"):
                 ct_b[i] = np.sort(-mu[i] * (1.0 if d == SLIDE_POS else -1.0) * rng[j])
-            ct_b[i] = np.nan_to_num(ct_b[i], nan=0.0)
+            # 0 * inf (mu_i = 0 on an unbounded c_n) is 0; infinities stay infinite
+            ct_b[i] = np.nan_to_num(ct_b[i], nan=0.0, posinf=np.inf, neginf=-np.inf)
     for j, i in enumerate(stick):
         ct_b[i] = rng[nk + j]
     return None, None, cn_b, ct_b
