@@ -276,6 +276,9 @@ def test_cjk_finger_names_in_draw_warn_once(
     scene.write_text(
         DEFAULT_SCENE_TOML.replace('"finger1"', '"指一"').replace('"finger2"', '"指二"')
     )
+    from dexplan.plotting import _common
+
+    _common._REPORTED_GLYPHS.clear()  # one note per character and process: start afresh
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         assert (

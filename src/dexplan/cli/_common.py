@@ -257,7 +257,16 @@ def progress_callback(
         return None, lambda: None
     from tqdm import tqdm
 
-    bar = tqdm(total=None, desc=desc, unit="pt", unit_scale=True, file=sys.stderr, leave=False)
+    # disable=None: no bar when stderr is not a terminal (logs, pipes, CI)
+    bar = tqdm(
+        total=None,
+        desc=desc,
+        unit="pt",
+        unit_scale=True,
+        file=sys.stderr,
+        leave=False,
+        disable=None,
+    )
 
     def update(done: int, total: int) -> None:
         if bar.total != total:

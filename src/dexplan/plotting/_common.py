@@ -7,6 +7,7 @@ backend, and nothing touches matplotlib's global state.
 
 from __future__ import annotations
 
+import logging
 import math
 import re
 import warnings
@@ -91,6 +92,10 @@ class MissingGlyphWarning(UserWarning):
 
 #: matplotlib's own warning, one per missing character and text drawn.
 _GLYPH_WARNING = re.compile(r"Glyph (\d+) \(.*\) missing from font\(s\) (.+)\.$")
+_MATHTEXT_GLYPH = re.compile(r"does not have a glyph for .* \[U\+([0-9a-fA-F]+)\]")
+#: Characters already named by a MissingGlyphWarning in this process: one note per
+#: character, not one per figure.
+_REPORTED_GLYPHS: set[str] = set()
 
 
 def supported_figure_formats() -> tuple[str, ...]:
@@ -151,11 +156,29 @@ def _savefig(fig: Figure, path: Path, fmt: str, dpi: float) -> tuple[str, str]:
     characters and the fonts they are missing from (empty strings if none)."""
     missing: dict[str, None] = {}
     fonts = ""
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        # "tight": legends and tables below the axes grow with their text (scene, link and
-        # path names); the saved image grows with them instead of cutting them off
-        fig.savefig(path, format=fmt, dpi=dpi, bbox_inches="tight", pad_inches=0.15)
+
+    class _MathtextGlyphs(logging.Filter):
+        """Mathtext (axis labels with a finger name after a symbol) logs its own message
+        per missing character; keep the characters, drop the messages."""
+
+        def filter(self, record: logging.LogRecord) -> bool:
+            m = _MATHTEXT_GLYPH.search(record.getMessage())
+            if m is None:
+                return True
+            missing[chr(int(m.group(1), 16))] = None
+            return False
+
+    log = logging.getLogger("matplotlib.mathtext")
+    held = _MathtextGlyphs()
+    log.addFilter(held)
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            # "tight": legends and tables below the axes grow with their text (scene, link
+            # and path names); the saved image grows with them instead of cutting them off
+            fig.savefig(path, format=fmt, dpi=dpi, bbox_inches="tight", pad_inches=0.15)
+    finally:
+        log.removeFilter(held)
     for w in caught:
         m = _GLYPH_WARNING.match(str(w.message))
         if m is not None:
@@ -163,6 +186,8 @@ def _savefig(fig: Figure, path: Path, fmt: str, dpi: float) -> tuple[str, str]:
             fonts = m.group(2)
         else:  # anything else goes on as it came
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno, source=w.source)
+    if missing and not fonts:
+        fonts = "used for mathematical text"
     return "".join(missing), fonts
 
 
@@ -203,9 +228,11 @@ def save_figure(fig: Figure, path: str | Path, *, dpi: float = 150) -> Path:
                 assert isinstance(text, Text)
                 text.set_fontfamily([*text.get_fontfamily(), fallback])
             missing, fonts = _savefig(fig, tmp, fmt, dpi)
-    if missing:
+    new = [ch for ch in missing if ch not in _REPORTED_GLYPHS]
+    if new:
+        _REPORTED_GLYPHS.update(new)
         warnings.warn(
-            f"the characters {' '.join(missing)} are missing from the font(s) {fonts}: "
+            f"the characters {' '.join(new)} are missing from the font(s) {fonts}: "
             "they are drawn as boxes",
             MissingGlyphWarning,
             stacklevel=2,
