@@ -22,10 +22,13 @@ from PIL import Image
 import dexplan.cli as cli
 from dexplan.errors import ConfigurationError
 from dexplan.maps import MapSet, compute_maps
+from dexplan.maps.modes import ModeMap, compute_mode_map, mode_label
 from dexplan.mechanics import SHEETS
+from dexplan.mechanics.modes import AMBIGUOUS, JAM, mode_code
 from dexplan.model import Scene, default_scene, scene_from_dict, scene_from_toml, scene_to_toml
 from dexplan.planning import Plan, plan_paths
 from dexplan.plotting import animate, explorer
+from dexplan.plotting.modes import AMBIGUOUS_COLOUR, JAM_COLOUR, MAX_MODE_COLOURS, MODE_COLOURS
 
 START, GOAL = (105.0, 75.0), (130.0, 110.0)
 
@@ -41,6 +44,12 @@ def paths41(scene: Scene, maps41: MapSet) -> list[Plan]:
     return list(planned.values())
 
 
+@pytest.fixture(scope="module")
+def modes41(scene: Scene) -> ModeMap:
+    """Equal mu = 0.5 in the nominal direction (above mu_max on most of the valid region)."""
+    return compute_mode_map(scene, grid=41, mu=0.5, workers=1)
+
+
 def _floats(s: str | None, width: int) -> np.ndarray:
     assert s is not None
     return np.frombuffer(base64.b64decode(s), dtype="<f4").reshape(-1, width)
@@ -48,6 +57,10 @@ def _floats(s: str | None, width: int) -> np.ndarray:
 
 def _bytes(s: str) -> np.ndarray:
     return np.frombuffer(base64.b64decode(s), dtype=np.uint8)
+
+
+def _modes(doc: dict[str, Any], sheet: str) -> np.ndarray:
+    return np.frombuffer(base64.b64decode(doc["mode_map"]["sheets"][sheet]["mode"]), dtype="i1")
 
 
 def _page_data(text: str) -> dict[str, Any]:
@@ -195,6 +208,175 @@ def test_bad_arguments_are_named(scene: Scene, maps41: MapSet) -> None:
 
 
 # ----------------------------------------------------------------------------
+# the contact-mode layer
+# ----------------------------------------------------------------------------
+
+
+def test_mode_layer_holds_the_mode_map_codes_and_counts(
+    scene: Scene, maps41: MapSet, modes41: ModeMap
+) -> None:
+    doc = explorer.explorer_data(scene, maps41, mode_map=modes41)
+    spec = {m["key"]: m for m in doc["maps"]}["contact_mode"]
+    assert spec["categorical"] is True and "field" not in spec
+    assert [m["key"] for m in doc["maps"]][:2] == ["label", "contact_mode"]
+    mm = doc["mode_map"]
+    assert mm["friction"] == [0.5, 0.5, 0.5] and mm["friction_text"] == "0.5"
+    np.testing.assert_array_equal(mm["joint_velocity"], modes41.joint_velocity)
+    np.testing.assert_allclose(mm["joint_velocity"], maps41.joint_velocity)
+    assert mm["grid"] == {"map": [41, 41], "same_as_maps": True}
+    for sheet in SHEETS:  # every page cell is the mode map's value there
+        np.testing.assert_array_equal(_modes(doc, sheet), modes41.sheets[sheet].mode.reshape(-1))
+    cats = mm["categories"]
+    # one category per value the mode map takes (no "other" at this size), and the
+    # counts on the page are the mode map's own
+    values = set(np.unique(np.concatenate([modes41.sheets[s].mode.ravel() for s in SHEETS])))
+    assert len(values) - 3 <= MAX_MODE_COLOURS
+    assert sorted(v for c in cats for v in c["values"]) == sorted(values | {JAM, AMBIGUOUS})
+    by_code = {c["code"]: c for c in cats}
+    for sheet in SHEETS:
+        want = modes41.counts(sheet)
+        got = {code: c["counts"][sheet] for code, c in by_code.items() if c["counts"][sheet]}
+        assert got == want, sheet
+    for c in cats:
+        assert c["code"] == mode_label(c["values"][0])
+    # colours: the modes most frequent over both sheets first, in modes.png's palette
+    both = np.concatenate([modes41.sheets[s].mode.ravel() for s in SHEETS])
+    n = {c["values"][0]: int((both == c["values"][0]).sum()) for c in cats}
+    modes = [c for c in cats if c["values"][0] >= 0]
+    assert [c["colour"] for c in modes] == list(MODE_COLOURS[: len(modes)])
+    ns = [n[c["values"][0]] for c in modes]
+    assert ns == sorted(ns, reverse=True)
+    assert [c["code"] for c in cats[len(modes) :]] == ["ambiguous", "jam", "no pose"]
+    assert by_code["jam"]["colour"] == JAM_COLOUR
+    assert by_code["ambiguous"]["colour"] == AMBIGUOUS_COLOUR
+    # the ambiguous cells name their consistent modes, from the masks
+    for sheet in SHEETS:
+        part = mm["sheets"][sheet]
+        cells = np.frombuffer(base64.b64decode(part["ambiguous_cells"]), dtype="<u4")
+        sets = np.frombuffer(base64.b64decode(part["ambiguous_set"]), dtype="<u2")
+        mode, mask = modes41.sheets[sheet].mode.reshape(-1), modes41.sheets[sheet].mask.ravel()
+        np.testing.assert_array_equal(cells, np.flatnonzero(mode == AMBIGUOUS))
+        assert cells.size == modes41.counts(sheet).get("ambiguous", 0)
+        for c, k in zip(cells.tolist(), sets.tolist(), strict=True):
+            codes = mm["ambiguous_sets"][k]
+            assert len(codes) >= 2
+            assert codes == [mode_code(b) for b in range(64) if (int(mask[c]) >> b) & 1]
+
+
+def test_mode_layer_names_the_modes_and_the_friction(
+    scene: Scene, maps41: MapSet, modes41: ModeMap
+) -> None:
+    mm = explorer.explorer_data(scene, maps41, mode_map=modes41)["mode_map"]
+    by_code = {c["code"]: c for c in mm["categories"]}
+    assert (
+        by_code["0+x"]["meaning"] == "1 finger1 sticks, 2 palm slides along +t, 3 finger2 separates"
+    )
+    assert by_code["---"]["meaning"] == (
+        "1 finger1 slides along -t, 2 palm slides along -t, 3 finger2 slides along -t"
+    )
+    assert by_code["jam"]["meaning"].startswith("no consistent mode")
+    assert by_code["ambiguous"]["meaning"] == "several consistent modes"
+    assert mm["contact_links"] == ["finger1", "palm", "finger2"]
+    assert mm["letters"] == {
+        "+": "slides along +t",
+        "-": "slides along -t",
+        "0": "sticks",
+        "x": "separates",
+    }
+    assert mm["letter_order"] == "+-0x"
+    assert "contact order (finger1, palm, finger2)" in mm["explanation"]
+    # mu = 0.5 is above mu_max on most of the valid region, and the title says so
+    sm = maps41.sheets["+"]
+    above = float(np.mean(sm.mu_max[sm.valid] < 0.5))
+    assert mm["above_mu_max"]["+"] == pytest.approx(above) and above > 0.5
+    assert mm["title"] == "contact modes at mu = 0.5, beyond mu_max"
+    # within the friction bound: no such note; per-contact friction: no comparison
+    low = compute_mode_map(scene, grid=41, mu=0.0, workers=1)
+    mm0 = explorer.explorer_data(scene, maps41, mode_map=low)["mode_map"]
+    assert mm0["title"] == "contact modes at mu = 0" and mm0["above_mu_max"]["+"] == 0.0
+    mixed = compute_mode_map(scene, grid=41, mu=[0.1, 0.5, 0.3], workers=1)
+    mmx = explorer.explorer_data(scene, maps41, mode_map=mixed)["mode_map"]
+    assert mmx["title"] == "contact modes at mu = (0.1, 0.5, 0.3)"
+    assert mmx["above_mu_max"] == {"+": None, "-": None}
+
+
+def test_mode_layer_on_other_grids_takes_the_nearest_points(
+    scene: Scene, maps41: MapSet, modes41: ModeMap
+) -> None:
+    coarse = explorer.explorer_data(scene, maps41, page_grid=11, mode_map=modes41)
+    for sheet in SHEETS:
+        sub = modes41.sheets[sheet].mode[::4, ::4]
+        np.testing.assert_array_equal(_modes(coarse, sheet), sub.reshape(-1))
+        want = {mode_label(v): int((sub == v).sum()) for v in np.unique(sub)}
+        got = {
+            c["code"]: c["counts"][sheet]
+            for c in coarse["mode_map"]["categories"]
+            if c["counts"][sheet]
+        }
+        assert got == want
+    # a mode map on its own grid: each page cell takes the nearest mode-map point
+    other = compute_mode_map(scene, grid=(31, 26), mu=0.5, workers=1)
+    doc = explorer.explorer_data(scene, maps41, mode_map=other)
+    assert doc["mode_map"]["grid"] == {"map": [31, 26], "same_as_maps": False}
+    i = np.abs(other.theta1_deg[None, :] - maps41.theta1_deg[:, None]).argmin(axis=1)
+    j = np.abs(other.theta2_deg[None, :] - maps41.theta2_deg[:, None]).argmin(axis=1)
+    for sheet in SHEETS:
+        want = other.sheets[sheet].mode[np.ix_(i, j)]
+        np.testing.assert_array_equal(_modes(doc, sheet), want.reshape(-1))
+    # one that does not cover the maps' window, or of another scene, is refused
+    small = compute_mode_map(scene, theta1=(90.0, 120.0), grid=11, mu=0.5, workers=1)
+    with pytest.raises(ConfigurationError, match="does not cover"):
+        explorer.explorer_data(scene, maps41, mode_map=small)
+    with pytest.raises(ConfigurationError, match="does not belong"):
+        explorer.explorer_data(
+            scene, maps41, mode_map=replace(modes41, contact_links=("palm", "finger1", "finger2"))
+        )
+
+
+def test_mode_layer_groups_the_rarer_modes(
+    scene: Scene, maps41: MapSet, modes41: ModeMap, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Past the palette's colours (2 here) the rarer modes share one category, "other"."""
+    from dexplan.plotting.explorer import data as explorer_data_module
+
+    monkeypatch.setattr(explorer_data_module, "MAX_MODE_COLOURS", 2)
+    cats = explorer.explorer_data(scene, maps41, mode_map=modes41)["mode_map"]["categories"]
+    assert [c["code"] for c in cats][2:] == ["other", "ambiguous", "jam", "no pose"]
+    other = cats[2]
+    assert other["colour"] == explorer.OTHER_MODES_COLOUR and len(other["values"]) >= 2
+    for sheet in SHEETS:
+        mode = modes41.sheets[sheet].mode
+        assert other["counts"][sheet] == int(np.isin(mode, other["values"]).sum())
+    assert all(mode_code(v) in other["meaning"] for v in other["values"])
+
+
+def test_page_without_a_mode_map_has_no_mode_layer(scene: Scene, maps41: MapSet) -> None:
+    doc = explorer.explorer_data(scene, maps41)
+    assert doc["mode_map"] is None
+    assert "contact_mode" not in [m["key"] for m in doc["maps"]]
+    with pytest.raises(ConfigurationError, match="map must be one of"):
+        explorer.explorer_data(scene, maps41, map_key="contact_mode")
+    assert doc["version"] == explorer.DATA_VERSION == 2
+
+
+def test_html_with_a_mode_map(scene: Scene, maps41: MapSet, modes41: ModeMap) -> None:
+    pytest.importorskip("plotly")
+    text = explorer.explorer_html(scene, maps41, mode_map=modes41, map_key="contact_mode")
+    doc = _page_data(text)
+    assert doc == explorer.explorer_data(scene, maps41, mode_map=modes41, map_key="contact_mode")
+    assert doc["initial_map"] == "contact_mode"
+    head = re.search(r'<p id="info">(.*?)</p>', text, re.S)
+    assert head is not None
+    assert "contact modes at <b>mu = 0.5</b>, joint velocity (0.707, 0.707)" in head.group(1)
+    assert text.count("<script") == 3
+    # the app draws the layer: categories as flat bands, the valid region outlined, and
+    # the letters named in the title
+    assert "modeLayer" in text and 'type: "contour"' in text and "one letter per contact" in text
+    plain = re.search(r'<p id="info">(.*?)</p>', explorer.explorer_html(scene, maps41), re.S)
+    assert plain is not None and "contact modes at" not in plain.group(1)
+
+
+# ----------------------------------------------------------------------------
 # the HTML page
 # ----------------------------------------------------------------------------
 
@@ -257,6 +439,10 @@ def test_html_size_at_the_default_page_grid(scene: Scene) -> None:
     # both sheets of 201 x 201 cells: a few MB of data next to plotly.js's ~4.8 MB
     assert 0.5e6 < extra < 4.5e6, extra
     assert size < 10e6
+    # the mode layer: one byte per cell and sheet (base64), a few kB of categories
+    modes = compute_mode_map(scene, grid=201, mu=0.5)
+    with_modes = len(explorer.explorer_html(scene, maps, mode_map=modes).encode("utf-8"))
+    assert 0 < with_modes - size < 0.2e6, with_modes - size
 
 
 def test_missing_plotly_is_a_one_line_error(
@@ -373,6 +559,28 @@ def test_cli_explore_writes_the_page(
     doc = _page_data(out.read_text(encoding="utf-8"))
     assert [p["objective"] for p in doc["paths"]] == ["mu"]
     assert doc["initial_map"] == "mu_max" and doc["grid"]["map"] == [41, 41]
+    assert "contact modes" in printed
+    assert doc["mode_map"]["friction"] == [0.0, 0.0, 0.0]  # the command's (default) --mu
+
+
+def test_cli_explore_page_has_the_mode_map_of_mu_and_velocity(
+    run_cli: Any, tmp_path: Path, scene: Scene
+) -> None:
+    pytest.importorskip("plotly")
+    out = tmp_path / "e.html"
+    argv = ["explore", "--grid", "31", "--mu", "0.5", "--velocity", "1", "0.5", "--out", str(out)]
+    assert run_cli([*argv, "--map", "contact_mode", "-q"]) == 0
+    doc = _page_data(out.read_text(encoding="utf-8"))
+    assert doc["initial_map"] == "contact_mode"
+    want = compute_mode_map(scene, grid=31, mu=0.5, joint_velocity=[1.0, 0.5])
+    mm = doc["mode_map"]
+    assert mm["friction"] == [0.5, 0.5, 0.5]
+    np.testing.assert_allclose(mm["joint_velocity"], want.joint_velocity)
+    np.testing.assert_allclose(mm["joint_velocity"], doc["joint_velocity"])
+    for sheet in SHEETS:
+        np.testing.assert_array_equal(_modes(doc, sheet), want.sheets[sheet].mode.reshape(-1))
+        counts = {c["code"]: c["counts"][sheet] for c in mm["categories"] if c["counts"][sheet]}
+        assert counts == want.counts(sheet)
 
 
 def test_cli_explore_scene_file(

@@ -81,9 +81,15 @@ def run(args: argparse.Namespace) -> int:
         files.extend(plan_summary["files"])
         plan_lines = list(plan_summary["lines"])
         if importlib.util.find_spec("plotly") is not None:  # the optional 'explore' extra
+            from dexplan.maps.modes import compute_mode_map
             from dexplan.plotting.explorer import write_explorer
 
-            write_explorer(folder.path / "explorer.html", scene, maps, list(paths.values()))
+            # the contact modes at equal mu = 0.5 in the nominal direction: above mu_max on
+            # (nearly) all of the valid region, so the page shows the modes beyond it
+            modes = compute_mode_map(scene, grid=args.grid, mu=0.5)
+            write_explorer(
+                folder.path / "explorer.html", scene, maps, list(paths.values()), mode_map=modes
+            )
             files.append("explorer.html")
         else:
             plan_lines.append(

@@ -56,8 +56,9 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
         description=(
             "Write one self-contained HTML file (plotly.js and all data inside; it works "
             "offline) with the label map and every quantity map of both sheets, a drawing of "
-            "the hand and the object at any clicked cell, and planned paths with a slider and "
-            "a play button. Needs plotly (pip install 'dexplan[explore]')."
+            "the hand and the object at any clicked cell, planned paths with a slider and "
+            "a play button, and the contact-mode map at --mu and --velocity (scenes with 3 "
+            "contacts). Needs plotly (pip install 'dexplan[explore]')."
         ),
     )
     add_scene_argument(e)
@@ -98,8 +99,8 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
         "--map",
         default="label",
         metavar="KEY",
-        help="map shown first: label (default), mu_max, velocity_margin_deg, normal_force_I, "
-        "joint_torque_J",
+        help="map shown first: label (default), contact_mode, mu_max, velocity_margin_deg, "
+        "normal_force_I, joint_torque_J",
     )
     e.add_argument("--out", default="explorer.html", metavar="FILE.html", help="output file")
     add_memory_check_argument(e)
@@ -155,6 +156,28 @@ def _maps(args: argparse.Namespace, scene: Scene, *, mu: float, velocity: Any = 
         close()
 
 
+def _mode_map(args: argparse.Namespace, scene: Scene, maps: MapSet) -> Any:
+    """The contact-mode map at --mu and --velocity on the maps' grid (None for a scene
+    without 3 contacts: mode maps need 3)."""
+    from dexplan.maps.modes import compute_mode_map
+
+    if scene.n_contacts != 3:
+        return None
+    cb, close = progress_callback(args, "modes")
+    try:
+        return compute_mode_map(
+            scene,
+            theta1=(float(maps.theta1_deg[0]), float(maps.theta1_deg[-1])),
+            theta2=(float(maps.theta2_deg[0]), float(maps.theta2_deg[-1])),
+            grid=maps.shape,
+            mu=args.mu,
+            joint_velocity=args.velocity,
+            progress=cb,
+        )
+    finally:
+        close()
+
+
 def _size(path: Path) -> str:
     n = path.stat().st_size
     return f"{n / 1e6:.1f} MB" if n >= 1e5 else f"{n / 1e3:.0f} kB"
@@ -190,7 +213,8 @@ def run_explore(args: argparse.Namespace) -> int:
         raise ConfigurationError(f"--page-grid must be at least 2, got {args.page_grid}")
     scene = scene_from_args(args)
     check_command_memory(args, scene, "explore", figures=False, plans=len(args.plan or ()))
-    keys = ["label", "mu_max", "velocity_margin_deg"]
+    keys = ["label", *(["contact_mode"] if scene.n_contacts == 3 else []), "mu_max"]
+    keys += ["velocity_margin_deg"]
     keys += [f"normal_force_{i + 1}" for i in range(scene.n_contacts)]
     keys += [f"joint_torque_{j + 1}" for j in range(scene.n_joints)]
     if args.map not in keys:  # before any work
@@ -212,8 +236,16 @@ def run_explore(args: argparse.Namespace) -> int:
             )
             paths.extend(planned.values())
         _note_plan_warnings(paths)
+    mode_map = _mode_map(args, scene, maps)
     out = write_explorer(
-        args.out, scene, maps, paths, page_grid=args.page_grid, sheet=args.sheet, map_key=args.map
+        args.out,
+        scene,
+        maps,
+        paths,
+        page_grid=args.page_grid,
+        sheet=args.sheet,
+        map_key=args.map,
+        mode_map=mode_map,
     )
     n1, n2 = maps.shape
     m1 = min(n1, args.page_grid)
@@ -221,7 +253,9 @@ def run_explore(args: argparse.Namespace) -> int:
     info(
         args,
         f"explorer of scene {scene.name!r}: {n1} x {n2} map grid shown on a {m1} x {m2} page "
-        f"grid, mu = {fmt_mu(maps.friction)}, {len(paths)} path(s) -> {out} ({_size(out)})",
+        f"grid, mu = {fmt_mu(maps.friction)}, {len(paths)} path(s)"
+        + (", contact modes" if mode_map is not None else "")
+        + f" -> {out} ({_size(out)})",
     )
     for p in paths:
         info(args, _path_line(p))

@@ -6,7 +6,9 @@ plotly.js and all of its data, so that it opens from disk with no network at all
 The page shows
 
 - the label map and every quantity map (mu_max, velocity margin, the normal force of
-  each contact, the torque of each finger) of one sheet, with a sheet switch;
+  each contact, the torque of each finger) of one sheet, with a sheet switch, and
+  optionally a contact-mode map (:class:`~dexplan.maps.modes.ModeMap`: a colour per
+  mode, jams and ambiguous cells, the valid region outlined);
 - a drawing of the hand and the object (palm, fingers, the polygon with numbered
   vertices, contact force arrows scaled by magnitude, the weight);
 - the planned paths on the map, with a slider and a play button that move the hand
@@ -49,6 +51,7 @@ from typing import Any
 from dexplan._io import write_text_atomic
 from dexplan.errors import ConfigurationError
 from dexplan.maps import MapSet
+from dexplan.maps.modes import ModeMap
 from dexplan.model import Scene
 from dexplan.planning import Plan
 from dexplan.plotting.explorer.data import (
@@ -59,12 +62,16 @@ from dexplan.plotting.explorer.data import (
     FORCE_ARROW_FRACTION,
     FORCE_PERCENTILE,
     HAND_COLOURS,
+    MODE_LETTER_MEANINGS,
+    MODE_MAP_KEY,
+    OTHER_MODES_COLOUR,
     PAGE_GRID,
     PATH_COLOURS,
     PATH_STROKES,
     ROBUST_PERCENTILES,
     VIEW_PAD,
     explorer_data,
+    mode_map_part,
     page_indices,
     path_entry,
 )
@@ -77,6 +84,9 @@ __all__ = [
     "FORCE_ARROW_FRACTION",
     "FORCE_PERCENTILE",
     "HAND_COLOURS",
+    "MODE_LETTER_MEANINGS",
+    "MODE_MAP_KEY",
+    "OTHER_MODES_COLOUR",
     "PAGE_GRID",
     "PATH_COLOURS",
     "PATH_STROKES",
@@ -84,6 +94,7 @@ __all__ = [
     "VIEW_PAD",
     "explorer_data",
     "explorer_html",
+    "mode_map_part",
     "page_indices",
     "page_template",
     "path_entry",
@@ -121,7 +132,8 @@ def _script_json(doc: Any) -> str:
 
 
 def _header(doc: dict[str, Any]) -> str:
-    """The line under the page's heading: scene, grids, mu, joint velocity, counts."""
+    """The line under the page's heading: scene, grids, mu, joint velocity, counts, and
+    the contact-mode map's friction and joint velocity."""
     g = doc["grid"]
     n1, n2 = g["map"]
     p1, p2 = g["page"]
@@ -143,6 +155,17 @@ def _header(doc: dict[str, Any]) -> str:
         f"&middot; <b>mu = {doc['mu']:g}</b> (forces and torques) &middot; joint velocity "
         f"({w[0]:.3g}, {w[1]:.3g}) &middot; valid cells on the page: {valid}"
         + (f" &middot; {npaths} planned path{'s' if npaths != 1 else ''}" if npaths else "")
+        + _mode_header(doc.get("mode_map"))
+    )
+
+
+def _mode_header(mm: dict[str, Any] | None) -> str:
+    if mm is None:
+        return ""
+    w = mm["joint_velocity"]
+    return (
+        f" &middot; contact modes at <b>mu = {html.escape(mm['friction_text'])}</b>, joint "
+        f"velocity ({w[0]:.3g}, {w[1]:.3g})"
     )
 
 
@@ -159,11 +182,12 @@ def explorer_html(
     sheet: str | None = None,
     map_key: str = "label",
     title: str | None = None,
+    mode_map: ModeMap | None = None,
 ) -> str:
     """The explorer page as HTML text: plotly.js, the data and the app, all inline.
 
-    Parameters are those of :func:`explorer_data`; ``title`` is the page's heading
-    (default: "dexplan explorer").
+    Parameters are those of :func:`explorer_data` (``mode_map``: a contact-mode map shown
+    as one more map); ``title`` is the page's heading (default: "dexplan explorer").
 
     Returns
     -------
@@ -174,7 +198,15 @@ def explorer_html(
     ConfigurationError
         As :func:`explorer_data`, and if plotly is not installed.
     """
-    doc = explorer_data(scene, maps, paths, page_grid=page_grid, sheet=sheet, map_key=map_key)
+    doc = explorer_data(
+        scene,
+        maps,
+        paths,
+        page_grid=page_grid,
+        sheet=sheet,
+        map_key=map_key,
+        mode_map=mode_map,
+    )
     plotly_js = _plotly_js()
     head = html.escape(title if title is not None else "dexplan explorer")
     values = {
@@ -202,6 +234,7 @@ def write_explorer(
     sheet: str | None = None,
     map_key: str = "label",
     title: str | None = None,
+    mode_map: ModeMap | None = None,
 ) -> Path:
     """Write the explorer page (:func:`explorer_html`) to ``path`` atomically.
 
@@ -211,7 +244,14 @@ def write_explorer(
         ``path`` as a Path.
     """
     text = explorer_html(
-        scene, maps, paths, page_grid=page_grid, sheet=sheet, map_key=map_key, title=title
+        scene,
+        maps,
+        paths,
+        page_grid=page_grid,
+        sheet=sheet,
+        map_key=map_key,
+        title=title,
+        mode_map=mode_map,
     )
     dest = Path(path)
     write_text_atomic(dest, text)

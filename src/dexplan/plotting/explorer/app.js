@@ -35,6 +35,56 @@
   const MAPS = {};
   for (const m of D.maps) MAPS[m.key] = m;
 
+  // the contact-mode layer (optional): per sheet the mode-map value of each cell, its
+  // category (colour, legend entry) and the consistent modes of the ambiguous cells
+  const MODE_KEY = "contact_mode", MM = D.mode_map || null;
+  const MODE_CAT = {};  // mode-map value -> category index
+  if (MM !== null) {
+    MM.categories.forEach(function (cat, k) {
+      cat.values.forEach(function (v) { MODE_CAT[v] = k; });
+    });
+    for (const name of Object.keys(MM.sheets)) {
+      const src = MM.sheets[name], b = bytes(src.mode);
+      const cells = new Uint32Array(bytes(src.ambiguous_cells).slice().buffer);
+      const sets = new Uint16Array(bytes(src.ambiguous_set).slice().buffer);
+      const amb = new Map();
+      for (let k = 0; k < cells.length; k++) amb.set(cells[k], sets[k]);
+      SHEETS[name].mode = new Int8Array(b.buffer, b.byteOffset, b.byteLength);
+      SHEETS[name].ambiguous = amb;
+    }
+  }
+  // a cell's mode in words: its code and what it means, contact by contact
+  function modeText(sheet, c) {
+    const S = SHEETS[sheet], v = S.mode[c], cat = MM.categories[MODE_CAT[v]];
+    if (v === -2) {
+      const set = MM.ambiguous_sets[S.ambiguous.get(c)];
+      return "mode ambiguous: " + (set ? set.join(" or ") : "several") + " (" + cat.meaning + ")";
+    }
+    if (v === -1 || v === -3) return "mode " + cat.code + ": " + cat.meaning;
+    const code = cat.code === "other" ? codeOf(v) : cat.code;
+    return "mode " + code + (cat.code === "other" ? " (one of the rarer modes)" : "") + ": " +
+      modeMeaning(code);
+  }
+  function codeOf(v) {
+    let out = "";
+    for (let k = 0; k < MM.contact_links.length; k++) out += MM.letter_order[(v >> (2 * k)) & 3];
+    return out;
+  }
+  function modeMeaning(code) {
+    return code.split("").map(function (ch, k) {
+      return (k + 1) + " " + MM.contact_links[k] + " " + MM.letters[ch];
+    }).join(", ");
+  }
+  function modeCode(sheet, c) {  // short: for the readout
+    const S = SHEETS[sheet], v = S.mode[c];
+    if (v >= 0) return codeOf(v);
+    if (v === -2) {
+      const set = MM.ambiguous_sets[S.ambiguous.get(c)];
+      return "ambiguous" + (set ? " (" + set.join(", ") + ")" : "");
+    }
+    return MM.categories[MODE_CAT[v]].code;
+  }
+
   function trimZeros(m) {
     return m.indexOf(".") < 0 ? m : m.replace(/0+$/, "").replace(/\.$/, "");
   }
@@ -51,6 +101,7 @@
     const S = SHEETS[sheet], c = i * N2 + j, p = S.slot[c];
     const st = { source: "cell", sheet: sheet, i: i, j: j, theta: [T1[i], T2[j]],
       label: S.label[c], pose: null, cn: [], ct: [], mu_max: NaN, margin: NaN, tau: [] };
+    if (MM !== null) st.mode = modeCode(sheet, c);
     if (p < 0) return st;
     const v = S.v;
     st.pose = [v.pose[3 * p], v.pose[3 * p + 1], v.pose[3 * p + 2]];
@@ -266,6 +317,7 @@
   const ROWS = [["source", ""], ["\u03b8 (deg)", ""], ["sheet", ""], ["label", ""],
     ["object x", ""], ["object y", ""], ["object \u03c6 (\u00b0)", ""], ["mu_max", ""],
     ["velocity margin (\u00b0)", ""]];
+  if (MM !== null) ROWS.push(["contact mode (mu = " + MM.friction_text + ")", ""]);
   G.contacts.forEach(function (ct, k) {
     ROWS.push(["c_n," + (k + 1) + " " + ct.name + " (N)", ""]);
   });
@@ -288,6 +340,7 @@
       st.pose === null ? "no pose" : fmt(st.pose[0]), st.pose === null ? "\u2013" : fmt(st.pose[1]),
       st.pose === null ? "\u2013" : fmt(st.pose[2]),
       fmt(st.mu_max), fmt(st.margin)];
+    if (MM !== null) vals.push(st.source === "cell" ? st.mode : "\u2013");
     for (let k = 0; k < NC; k++) vals.push(st.pose === null ? "\u2013" : fmt(st.cn[k]));
     for (let k = 0; k < NC; k++) vals.push(st.pose === null ? "\u2013" : fmt(st.ct[k]));
     for (let k = 0; k < NJ; k++) vals.push(st.pose === null ? "\u2013" : fmt(st.tau[k]));
@@ -311,6 +364,9 @@
         let t = "label " + labelName(lab);
         if (key === "label") {
           row[i] = lab;
+        } else if (key === MODE_KEY) {
+          row[i] = MODE_CAT[S.mode[c]];
+          t += "<br>" + modeText(sheet, c);
         } else {
           const v = cellValue(sheet, key, c);
           const shown = lab === 4 && Number.isFinite(v);
@@ -325,6 +381,59 @@
     }
     S.z[key] = { z: z, text: text, inf: anyInf ? inf : null };
     return S.z[key];
+  }
+  // the mode layer of a sheet: the heatmap's colours and legend (each category a flat
+  // band, with its share of the cells that have a pose), the valid region's outline, and
+  // the title naming the friction, the joint velocity and the letters
+  function modeLayer(sheet) {
+    const cats = MM.categories, K = cats.length, scale = [];
+    cats.forEach(function (cat, k) {
+      scale.push([k / K, cat.colour]);
+      scale.push([(k + 1) / K, cat.colour]);
+    });
+    let withPose = 0;
+    cats.forEach(function (cat) { if (cat.code !== "no pose") withPose += cat.counts[sheet]; });
+    const ticktext = cats.map(function (cat) {
+      if (cat.code === "no pose") return "no pose";
+      const share = withPose ? 100 * cat.counts[sheet] / withPose : 0;
+      const text = share >= 0.1 ? share.toFixed(1) : fmt(share, 1);  // no "<": markup
+      return cat.code + " (" + text + " %)";
+    });
+    const S = SHEETS[sheet], valid = [];
+    let anyValid = false;
+    for (let j = 0; j < N2; j++) {
+      const row = new Array(N1);
+      for (let i = 0; i < N1; i++) {
+        row[i] = S.label[i * N2 + j] === 4 ? 1 : 0;
+        if (row[i]) anyValid = true;
+      }
+      valid.push(row);
+    }
+    const letters = MM.letter_order.split("").map(function (ch) {
+      return ch + " " + MM.letters[ch].replace(/^slides along/, ch === "+" ? "slides along" : "along");
+    }).join(", ");
+    const w = MM.joint_velocity, above = MM.above_mu_max[sheet], mu = MM.friction_text;
+    let note = "";
+    if (above !== null && above !== undefined) {
+      const where = above === 1 ? "every valid cell" :
+        fmt(Math.min(99.9, 100 * above), 3) + " % of the valid cells";
+      note = above > 0 ? "mu = " + mu + " > mu_max at " + where +
+        " (outlined): beyond the friction bound" :
+        "mu = " + mu + " \u2264 mu_max at every valid cell (outlined)";
+    }
+    return {
+      heatmap: { zmin: -0.5, zmax: K - 0.5, colorscale: scale,
+        colorbar: { tickvals: cats.map(function (c, k) { return k; }), ticktext: ticktext,
+          title: { text: "mode" }, tickfont: { size: 11 } } },
+      outline: { type: "contour", x: T1, y: T2, z: valid, showscale: false, hoverinfo: "skip",
+        contours: { start: 0.5, end: 0.5, size: 1, coloring: "none" },
+        line: { color: "black", width: 1.6, smoothing: 0 }, name: "valid region (label 4)",
+        showlegend: anyValid, visible: anyValid },
+      title: "sheet " + sheet + ": contact modes at mu = " + mu + ", joint velocity (" +
+        fmt(w[0], 3) + ", " + fmt(w[1], 3) + ")<br><span style='font-size:12px'>" +
+        (note ? note + "<br>" : "") + "one letter per contact, in order " +
+        MM.contact_links.join(", ") + ":<br>" + letters + "</span>"
+    };
   }
   function pathTraces() {
     const out = [];
@@ -364,24 +473,31 @@
     const S = SHEETS[currentSheet], m = MAPS[currentMap], zz = zFor(currentSheet, currentMap);
     const hm = { type: "heatmap", x: T1, y: T2, z: zz.z, text: zz.text, name: m.short,
       hovertemplate: HOVER, hoverongaps: true };
+    let title = "sheet " + currentSheet + ": " + m.title, top = 50;
+    const traces = [hm];
     if (currentMap === "label") {
       Object.assign(hm, { zmin: 0.5, zmax: 4.5, colorscale: D.label_colourscale,
         colorbar: { tickvals: [1, 2, 3, 4], ticktext: [1, 2, 3, 4].map(labelName),
           title: { text: "label" } } });
+    } else if (currentMap === MODE_KEY) {
+      const mode = modeLayer(currentSheet);
+      Object.assign(hm, mode.heatmap);
+      traces.push(mode.outline);
+      title = mode.title;
+      top = 110;
     } else {
       const r = S.ranges[currentMap];
       Object.assign(hm, { zmin: r.zmin, zmax: r.zmax, colorscale: D.colourscales[r.colourscale],
         colorbar: { title: { text: m.short + (m.unit ? " (" + m.unit + ")" : "") } } });
     }
-    const traces = [hm];
     if (zz.inf !== null) {
       traces.push({ type: "heatmap", x: T1, y: T2, z: zz.inf, text: zz.text, zmin: 0, zmax: 1,
         colorscale: [[0, "white"], [1, "white"]], showscale: false, name: "unbounded",
         hovertemplate: HOVER });
     }
     const layout = {
-      title: { text: "sheet " + currentSheet + ": " + m.title, font: { size: 15 } },
-      margin: { l: 60, r: 20, t: 50, b: 55 },
+      title: { text: title, font: { size: 15 } },
+      margin: { l: 60, r: 20, t: top, b: 55 },
       xaxis: { title: { text: "\u03b8\u2081 = " + G.fingers[0].name + " angle (deg)" },
         range: [T1[0], T1[N1 - 1]] },
       yaxis: { title: { text: "\u03b8\u2082 = " + G.fingers[1].name + " angle (deg)" },

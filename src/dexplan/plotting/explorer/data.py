@@ -12,6 +12,16 @@ pose (``has_pose``), in that order. Paths are a list of ``{"objective", "label",
 "velocity_margin_deg", "joint_torques", ...}`` with one row per waypoint (``null`` for an
 unbounded mu_max); anything that produces these fields can be drawn.
 
+With a contact-mode map (:class:`~dexplan.maps.modes.ModeMap`), ``"mode_map"`` holds its
+friction and joint velocity, the categories the page colours (``{"values", "code",
+"colour", "meaning", "counts"}``: the modes most frequent over the mode map's both sheets
+first, as in modes.png, then the rarer ones together as "other", then ambiguous, jam
+and no pose), and per sheet the mode-map value of each page cell (``int8``: a mode index,
+or -1 jam, -2 ambiguous, -3 no pose; nearest mode-map point) and, for the ambiguous
+cells, which modes are consistent (``ambiguous_cells`` as ``uint32`` cell indices,
+``ambiguous_set`` as ``uint16`` indices into ``ambiguous_sets``, lists of codes). The
+maps list then has a ``"contact_mode"`` entry with ``"categorical": true``.
+
 The hand drawing's fixed view and force scale are computed here with
 :func:`~dexplan.plotting.scene_artist.place_scene`, the placement every figure uses; the
 page draws the hand itself, from the scene's geometry in the document.
@@ -42,10 +52,13 @@ from numpy.typing import NDArray
 
 from dexplan.errors import ConfigurationError
 from dexplan.maps import MapSet, SheetMaps
+from dexplan.maps.modes import ModeMap, mode_label
 from dexplan.mechanics import LABEL_NAMES, SHEETS, VALID, Sheet, check_sheet
+from dexplan.mechanics.modes import AMBIGUOUS, JAM, LETTERS, NO_POSE, mode_code
 from dexplan.model import PALM, Scene
 from dexplan.planning import Plan
-from dexplan.plotting._common import LABEL_COLOURS, NOT_VALID_COLOUR, nice_step
+from dexplan.plotting._common import LABEL_COLOURS, NO_POSE_COLOUR, NOT_VALID_COLOUR, nice_step
+from dexplan.plotting.modes import AMBIGUOUS_COLOUR, JAM_COLOUR, MAX_MODE_COLOURS, MODE_COLOURS
 from dexplan.plotting.objectives import path_label
 from dexplan.plotting.scene_artist import (
     COLOURS,
@@ -63,20 +76,25 @@ __all__ = [
     "FORCE_ARROW_FRACTION",
     "FORCE_PERCENTILE",
     "HAND_COLOURS",
+    "MODE_LETTER_MEANINGS",
+    "MODE_MAP_KEY",
+    "OTHER_MODES_COLOUR",
     "PAGE_GRID",
     "PATH_COLOURS",
     "PATH_STROKES",
     "ROBUST_PERCENTILES",
     "VIEW_PAD",
     "explorer_data",
+    "mode_map_part",
     "page_indices",
     "path_entry",
 ]
 
 Array = NDArray[np.float64]
 
-#: Version of the page's data document (bump when its layout changes).
-DATA_VERSION: Final = 1
+#: Version of the page's data document (bump when its layout changes). 2: the optional
+#: contact-mode layer (``"mode_map"``, a categorical entry of ``"maps"``).
+DATA_VERSION: Final = 2
 
 #: Default page resolution (points per axis). 201 x 201 cells on both sheets keep the
 #: embedded data at about 3 MB next to plotly.js's 4.8 MB, and are every second point
@@ -111,6 +129,15 @@ PATH_STROKES: Final = ("#ffffff", "#000000", "#000000", "#000000", "#000000", "#
 
 #: Samples of the matplotlib colour maps passed to plotly (enough for a smooth ramp).
 _COLOUR_STOPS: Final = 11
+
+#: The key of the contact-mode layer in the page's map selector.
+MODE_MAP_KEY: Final = "contact_mode"
+#: The colour of the modes past the MAX_MODE_COLOURS most frequent (as in modes.png).
+OTHER_MODES_COLOUR: Final = "#bbbbbb"
+#: What each letter of a mode code says about its contact.
+MODE_LETTER_MEANINGS: Final = dict(
+    zip(LETTERS, ("slides along +t", "slides along -t", "sticks", "separates"), strict=True)
+)
 
 
 def page_indices(n: int, m: int) -> NDArray[np.int64]:
@@ -436,7 +463,9 @@ def _sheet_part(
         else:
             values[name] = _b64(arr[has_pose], "<f4")
     ranges: dict[str, Any] = {}
-    for s in specs[1:]:
+    for s in specs:
+        if "field" not in s:  # the categorical maps: labels, contact modes
+            continue
         col = flat[s["field"]][:, 0 if s["index"] is None else s["index"]]
         vals = col[valid & np.isfinite(col)]
         ranges[s["key"]] = _colour_range(vals, signed=s["signed"], zero_floor=s["zero_floor"])
@@ -499,6 +528,202 @@ def _grid(maps: MapSet, ii: NDArray[np.int64], jj: NDArray[np.int64]) -> dict[st
     }
 
 
+def _nearest_indices(axis: Array, at: Array, name: str) -> NDArray[np.int64]:
+    """The index of the point of ``axis`` (increasing) nearest each of ``at``; every one
+    of ``at`` must lie within half a step of the axis."""
+    half = 0.5 * float(np.max(np.diff(axis))) if axis.size > 1 else 0.0
+    tol = half + 1e-9 * max(1.0, float(np.max(np.abs(axis))))
+    if at.size and (at[0] < axis[0] - tol or at[-1] > axis[-1] + tol):
+        raise ConfigurationError(
+            f"the mode map's {name} window ({axis[0]:g} .. {axis[-1]:g} deg) does not cover "
+            f"the maps' ({at[0]:g} .. {at[-1]:g} deg)"
+        )
+    hi = np.clip(np.searchsorted(axis, at), 1, max(axis.size - 1, 1))
+    lo = hi - 1
+    if axis.size == 1:
+        return np.zeros(at.size, dtype=np.int64)
+    pick_hi = np.abs(axis[hi] - at) < np.abs(at - axis[lo])
+    return np.where(pick_hi, hi, lo).astype(np.int64)
+
+
+def _mode_meaning(code: str, links: Sequence[str]) -> str:
+    """A mode's code in words, contact by contact: "1 finger1 slides along -t, ..."."""
+    return ", ".join(
+        f"{k + 1} {link} {MODE_LETTER_MEANINGS[c]}"
+        for k, (c, link) in enumerate(zip(code, links, strict=True))
+    )
+
+
+def _fmt_friction(friction: Array) -> str:
+    if friction.size and bool(np.all(friction == friction[0])):
+        return f"{float(friction[0]):g}"
+    return "(" + ", ".join(f"{float(v):g}" for v in friction) + ")"
+
+
+def _above_mu_max(mode_map: ModeMap, maps: MapSet, sub_maps: dict[str, Any]) -> dict[str, Any]:
+    """Per sheet, the fraction of the valid page cells where the mode map's friction is
+    above mu_max (where the all-sliding mode the maps assume has ended), or None when
+    the two cannot be compared (friction differing between contacts, or another joint
+    velocity than the maps')."""
+    f = np.asarray(mode_map.friction, dtype=np.float64)
+    same_w = np.allclose(mode_map.joint_velocity, maps.joint_velocity, rtol=0.0, atol=1e-9)
+    if not (f.size and bool(np.all(f == f[0])) and same_w):
+        return {str(sh): None for sh in SHEETS}
+    out: dict[str, Any] = {}
+    for sh in SHEETS:
+        valid, mu_max = sub_maps[str(sh)]
+        n = int(valid.sum())
+        out[str(sh)] = None if n == 0 else float(np.sum(valid & (mu_max < f[0])) / n)
+    return out
+
+
+def mode_map_part(
+    scene: Scene,
+    maps: MapSet,
+    mode_map: ModeMap,
+    ii: NDArray[np.int64],
+    jj: NDArray[np.int64],
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The contact-mode layer on the page grid (points ``ii``, ``jj`` of ``maps``' grid):
+    the document's ``"mode_map"`` and its entry of the map selector.
+
+    The mode map may be on another grid than the maps: each page cell takes the value of
+    the nearest mode-map point (a categorical map is never interpolated); on the maps'
+    own grid these are exactly the page's points.
+
+    Raises
+    ------
+    ConfigurationError
+        If the mode map is of another scene (contacts, fingers) or does not cover the
+        maps' window.
+    """
+    links = tuple(c.link for c in scene.contacts)
+    fingers = tuple(f.name for f in scene.fingers)
+    if (
+        mode_map.n_contacts != scene.n_contacts
+        or (mode_map.contact_links and mode_map.contact_links != links)
+        or (mode_map.finger_names and mode_map.finger_names != fingers)
+    ):
+        raise ConfigurationError(
+            f"the mode map of scene {mode_map.scene_name!r} (contacts on "
+            f"{', '.join(mode_map.contact_links) or mode_map.n_contacts}) does not belong to "
+            f"scene {scene.name!r} (contacts on {', '.join(links)})"
+        )
+    nc = mode_map.n_contacts
+    mi = _nearest_indices(
+        np.asarray(mode_map.theta1_deg, dtype=np.float64), maps.theta1_deg[ii], "theta1"
+    )
+    mj = _nearest_indices(
+        np.asarray(mode_map.theta2_deg, dtype=np.float64), maps.theta2_deg[jj], "theta2"
+    )
+    sel = np.ix_(mi, mj)
+    # the colours: modes by their number of points over both sheets of the mode map, as
+    # in modes.png, so that the page and the figure colour a mode alike
+    both = np.concatenate([mode_map.sheets[str(sh)].mode.ravel() for sh in SHEETS])
+    values, counts = np.unique(both[both >= 0], return_counts=True)
+    order = [int(v) for v in values[np.argsort(-counts, kind="stable")]]
+    shown, rest = order[:MAX_MODE_COLOURS], order[MAX_MODE_COLOURS:]
+    page = {str(sh): np.asarray(mode_map.sheets[str(sh)].mode)[sel] for sh in SHEETS}
+    masks = {str(sh): np.asarray(mode_map.sheets[str(sh)].mask)[sel] for sh in SHEETS}
+
+    def count(vals: Sequence[int]) -> dict[str, int]:
+        return {sh: int(np.isin(page[sh], vals).sum()) for sh in page}
+
+    categories: list[dict[str, Any]] = []
+    for k, v in enumerate(shown):
+        code = mode_code(v, nc)
+        categories.append(
+            {
+                "values": [v],
+                "code": code,
+                "colour": MODE_COLOURS[k],
+                "meaning": _mode_meaning(code, links),
+                "counts": count([v]),
+            }
+        )
+    if rest:
+        categories.append(
+            {
+                "values": rest,
+                "code": "other",
+                "colour": OTHER_MODES_COLOUR,
+                "meaning": "one of the rarer modes " + ", ".join(mode_code(v, nc) for v in rest),
+                "counts": count(rest),
+            }
+        )
+    for v, colour, meaning in (
+        (AMBIGUOUS, AMBIGUOUS_COLOUR, "several consistent modes"),
+        (
+            JAM,
+            JAM_COLOUR,
+            "no consistent mode: the rigid grasp cannot move this way, or is not held",
+        ),
+        (NO_POSE, NO_POSE_COLOUR, "no pose on this sheet"),
+    ):
+        categories.append(
+            {
+                "values": [v],
+                "code": mode_label(v, nc),
+                "colour": colour,
+                "meaning": meaning,
+                "counts": count([v]),
+            }
+        )
+    # the consistent modes of each ambiguous cell, as an index into a list of code lists
+    sets: dict[int, int] = {}
+    sheets: dict[str, Any] = {}
+    for sh, m in page.items():
+        cells = np.flatnonzero(m.reshape(-1) == AMBIGUOUS)
+        flat_masks = masks[sh].reshape(-1)[cells]
+        idx = [sets.setdefault(int(b), len(sets)) for b in flat_masks.tolist()]
+        sheets[sh] = {
+            "mode": _b64(m.reshape(-1), "<i1"),
+            "ambiguous_cells": _b64(cells, "<u4"),
+            "ambiguous_set": _b64(np.asarray(idx, dtype=np.int64), "<u2"),
+        }
+    ambiguous_sets = [[mode_code(b, nc) for b in range(4**nc) if (mask >> b) & 1] for mask in sets]
+    valid_mu = {
+        str(sh): (
+            maps.sheets[sh].label[np.ix_(ii, jj)] == VALID,
+            maps.sheets[sh].mu_max[np.ix_(ii, jj)],
+        )
+        for sh in SHEETS
+    }
+    above = _above_mu_max(mode_map, maps, valid_mu)
+    friction = np.asarray(mode_map.friction, dtype=np.float64)
+    w = np.asarray(mode_map.joint_velocity, dtype=np.float64)
+    mu_text = _fmt_friction(friction)
+    fractions = [a for a in above.values() if a is not None]
+    beyond = bool(fractions) and max(fractions) >= 0.5
+    title = f"contact modes at mu = {mu_text}" + (", beyond mu_max" if beyond else "")
+    doc = {
+        "title": title,
+        "friction": _nums(friction),
+        "friction_text": mu_text,
+        "joint_velocity": _nums(w),
+        "contact_links": list(links),
+        "letter_order": LETTERS,  # letter k of a code is (index >> 2 k) & 3 of this
+        "letters": dict(MODE_LETTER_MEANINGS),
+        "explanation": (
+            f"letters per contact, in contact order ({', '.join(links)}): "
+            + ", ".join(f"{c} {t}" for c, t in MODE_LETTER_MEANINGS.items())
+        ),
+        "above_mu_max": above,
+        "grid": {
+            "map": [int(np.size(mode_map.theta1_deg)), int(np.size(mode_map.theta2_deg))],
+            "same_as_maps": bool(
+                np.array_equal(mode_map.theta1_deg, maps.theta1_deg)
+                and np.array_equal(mode_map.theta2_deg, maps.theta2_deg)
+            ),
+        },
+        "categories": categories,
+        "ambiguous_sets": ambiguous_sets,
+        "sheets": sheets,
+    }
+    spec = {"key": MODE_MAP_KEY, "title": title, "short": "mode", "unit": "", "categorical": True}
+    return doc, spec
+
+
 def explorer_data(
     scene: Scene,
     maps: MapSet,
@@ -507,6 +732,7 @@ def explorer_data(
     page_grid: int = PAGE_GRID,
     sheet: str | None = None,
     map_key: str = "label",
+    mode_map: ModeMap | None = None,
 ) -> dict[str, Any]:
     """The JSON document the explorer page reads (see the module docstring for its format).
 
@@ -524,6 +750,9 @@ def explorer_data(
         Sheet shown first (default: the first path's, else the one with more valid cells).
     map_key : str
         Map shown first (a ``key`` of the document's ``"maps"``; default the labels).
+    mode_map : ModeMap, optional
+        A contact-mode map of the scene (any grid covering the maps' window): the page
+        gets one more map, ``"contact_mode"``, coloured by mode (:func:`mode_map_part`).
 
     Returns
     -------
@@ -533,13 +762,17 @@ def explorer_data(
     Raises
     ------
     ConfigurationError
-        If the maps are not of this scene, ``page_grid`` < 2, or ``sheet``/``map_key``
-        is unknown.
+        If the maps or the mode map are not of this scene, ``page_grid`` < 2, or
+        ``sheet``/``map_key`` is unknown.
     """
     _check_consistent(scene, maps)
     n1, n2 = maps.shape
     ii, jj = page_indices(n1, int(page_grid)), page_indices(n2, int(page_grid))
     specs = _map_specs(maps)
+    modes_doc: dict[str, Any] | None = None
+    if mode_map is not None:
+        modes_doc, mode_spec = mode_map_part(scene, maps, mode_map, ii, jj)
+        specs.insert(1, mode_spec)
     if map_key not in [s["key"] for s in specs]:
         raise ConfigurationError(
             f"map must be one of {', '.join(s['key'] for s in specs)}, got {map_key!r}"
@@ -579,4 +812,5 @@ def explorer_data(
         "path_colours": list(PATH_COLOURS),
         "path_strokes": list(PATH_STROKES),
         "paths": [path_entry(p) for p in paths],
+        "mode_map": modes_doc,
     }
