@@ -892,8 +892,18 @@ def mu_max_cause(
         return MuMaxCause(float("nan"), None, None, ())
     xi = np.asarray(r.xi)
     if mm == 0.0:
-        k_rows = np.abs(xi)
-        return MuMaxCause(0.0, "rolling", int(np.argmin(k_rows)), ())
+        # a contact rolls (or a frictionless force is exactly 0): the modes just above are
+        # those of a friction a hair above 0 along the ratio
+        from dexplan.mechanics.sliding import sliding_velocity_matrix
+
+        k_norm = np.sqrt((sliding_velocity_matrix(scene, th, sheet=sheet) ** 2).sum(-1))
+        rolls = np.abs(xi) <= DEFAULT_TOLERANCES.rolling * k_norm
+        above0 = consistent_codes(scene, th, w, friction.ratio * ABOVE_MU_MAX, sheet=sheet)
+        if rolls.any():
+            return MuMaxCause(0.0, "rolling", int(np.argmax(rolls)), above0)
+        return MuMaxCause(
+            0.0, "separation", int(np.argmin(np.abs(r.frictionless_normal_forces))), above0
+        )
     if np.isinf(mm):
         return MuMaxCause(mm, None, None, ())
     sign_xi = np.sign(xi)
