@@ -57,7 +57,7 @@ bench: $(STAMP)
 docs-figures: $(STAMP)
 	$(BIN)/python -m dexplan.cli demo --out docs/demo --quiet
 	cp docs/demo/labels.png docs/demo/valid_region.png docs/demo/mu_max.png docs/demo/draw_valid.png \
-	   docs/demo/paths_mu_max.png docs/demo/comparison.png docs/
+	   docs/demo/paths_mu_max.png docs/demo/comparison.png docs/demo/modes.png docs/
 	rm -rf docs/demo
 
 # The explorer screenshot in the README (needs Chromium: see test-browser).

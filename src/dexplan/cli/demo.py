@@ -29,6 +29,10 @@ DEMO_DRAWINGS = (
 )
 
 
+#: Equal friction of the demo's contact-mode map (modes.png, the explorer's mode layer).
+DEMO_MODE_MU = 0.5
+
+
 def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentParser]) -> None:
     """Add ``dexplan demo``."""
     p = sub.add_parser(
@@ -58,6 +62,7 @@ def run(args: argparse.Namespace) -> int:
     from dexplan import plotting
     from dexplan.cli import plan as plan_cli
     from dexplan.maps import compute_maps
+    from dexplan.maps.modes import compute_mode_map
 
     scene = default_scene()
     check_command_memory(args, scene, "demo")
@@ -71,7 +76,11 @@ def run(args: argparse.Namespace) -> int:
         finally:
             close()
         paths = plan_cli.plan_demo_paths(scene, maps)
-        summary = write_map_outputs(maps, folder.path, scene=scene)
+        # the contact modes at equal mu = DEMO_MODE_MU in the nominal direction: above mu_max
+        # on (nearly) all of the valid region, so modes.png and the page show what happens
+        # beyond it
+        modes = compute_mode_map(scene, grid=args.grid, mu=DEMO_MODE_MU)
+        summary = write_map_outputs(maps, folder.path, scene=scene, mode_map=modes)
         files = list(summary["files"])
         for fname, theta_deg, sheet in DEMO_DRAWINGS:
             r = analyse(scene, np.radians(theta_deg), sheet=sheet)
@@ -81,12 +90,8 @@ def run(args: argparse.Namespace) -> int:
         files.extend(plan_summary["files"])
         plan_lines = list(plan_summary["lines"])
         if importlib.util.find_spec("plotly") is not None:  # the optional 'explore' extra
-            from dexplan.maps.modes import compute_mode_map
             from dexplan.plotting.explorer import write_explorer
 
-            # the contact modes at equal mu = 0.5 in the nominal direction: above mu_max on
-            # (nearly) all of the valid region, so the page shows the modes beyond it
-            modes = compute_mode_map(scene, grid=args.grid, mu=0.5)
             write_explorer(
                 folder.path / "explorer.html", scene, maps, list(paths.values()), mode_map=modes
             )
