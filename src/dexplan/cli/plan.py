@@ -35,13 +35,14 @@ from dexplan.cli.map_cmd import safe_name
 from dexplan.engine import backends
 from dexplan.errors import ConfigurationError, DexplanError
 from dexplan.maps import MapSet
-from dexplan.mechanics import SHEETS
+from dexplan.mechanics import SHEETS, Sheet
 from dexplan.model import Scene
 from dexplan.planning import (
     CONSTRAINTS,
     DIRECTION_MODES,
     OBJECTIVES,
     PATH_QUANTITIES,
+    InterCellPlan,
     Plan,
 )
 
@@ -49,6 +50,8 @@ __all__ = [
     "DEFAULT_SPEED_DEG_S",
     "DEMO_GOAL",
     "DEMO_START",
+    "intercell_csv",
+    "intercell_output_names",
     "plan_demo_paths",
     "plan_document",
     "plan_output_names",
@@ -149,6 +152,38 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
         default=None,
         metavar="O",
         help="also plan with these objectives; draw all paths with a table of their measures",
+    )
+    p.add_argument(
+        "--goal-contacts",
+        nargs="+",
+        type=int,
+        default=None,
+        metavar="V",
+        help="an inter-cell plan: the goal's object vertex (1-based) on each contact link, in "
+        "the scene's contact order; the plan passes through edge-flush transitions",
+    )
+    p.add_argument(
+        "--start-contacts",
+        nargs="+",
+        type=int,
+        default=None,
+        metavar="V",
+        help="with --goal-contacts: the start's vertices (default: the scene's contacts)",
+    )
+    p.add_argument(
+        "--transition-penalty",
+        type=finite_float,
+        default=0.0,
+        metavar="X",
+        help="with --goal-contacts: X per transition, in the objective's units (degrees for "
+        "length), added to a minimised objective and subtracted from a maximised one (0)",
+    )
+    p.add_argument(
+        "--transition-candidates",
+        type=int,
+        default=8,
+        metavar="N",
+        help="with --goal-contacts: candidate transition points per transition curve (8)",
     )
     p.add_argument("--out", default="dexplan-plan", metavar="DIR", help="output folder")
     p.add_argument("--json", action="store_true", help="print the plan.json document")
@@ -364,6 +399,8 @@ def run_plan(args: argparse.Namespace) -> int:
         raise ConfigurationError(f"--speed must be a positive number of deg/s, got {args.speed!r}")
     scene = scene_from_args(args)
     check_command_memory(args, scene, "plan", figures=not args.no_figures)
+    if args.goal_contacts is not None or args.start_contacts is not None:
+        return _run_intercell(args, scene)
     OutputFolder.check_names(
         plan_output_names(
             scene,
@@ -504,3 +541,215 @@ def run_plan_demo(
         "summary": {o: p.summary_dict() for o, p in paths.items()},
         "paths": paths,
     }
+
+
+# ----------------------------------------------------------------------------
+# inter-cell plans (--goal-contacts)
+# ----------------------------------------------------------------------------
+
+#: The map figures of an inter-cell plan (the start formation's maps, transitions marked).
+_INTERCELL_MAP_FIGURES = (
+    "paths_labels.png",
+    "paths_region.png",
+    "paths_mu_max.png",
+    "paths_velocity_margin.png",
+)
+
+
+def intercell_output_names(*, figures: bool = True) -> list[str]:
+    """Every file :func:`_run_intercell` writes."""
+    names = ["plan.json", "trajectory.csv"]
+    if figures:
+        names += [*_INTERCELL_MAP_FIGURES, "segments_region.png"]
+    return names
+
+
+def intercell_csv(scene: Scene, plan: InterCellPlan, *, speed: float) -> str:
+    """The inter-cell trajectory as CSV text, one row per waypoint (a transition point
+    once): as :func:`trajectory_csv`, with ``segment`` (1-based) and ``formation`` (the
+    waypoint's formation label; "1-5-3|1-5-4" at a transition point) after ``time_s``, and
+    the normal forces named by contact and link only (the vertex changes along the plan)."""
+    if not (math.isfinite(speed) and speed > 0):
+        raise ConfigurationError(f"--speed must be a positive number of deg/s, got {speed!r}")
+    path = plan.path
+    seg = np.hypot(*np.diff(path.theta_deg, axis=0).T) if path.n_waypoints > 1 else []
+    time = np.concatenate([[0.0], np.cumsum(seg)]) / speed
+    head = ["index", "time_s", "segment", "formation", "theta1_deg", "theta2_deg"]
+    head += ["x", "y", "phi_deg"]
+    head += [f"normal_force_{i + 1}_{safe_name(c.link)}" for i, c in enumerate(scene.contacts)]
+    head += ["mu_max", "velocity_margin_deg"]
+    head += [f"torque_{safe_name(f.name)}" for f in scene.fingers]
+    extra = [name for name in path.values if name not in head]
+    head += extra
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(head)
+    for k in range(path.n_waypoints):
+        mm = float(path.mu_max[k])
+        w.writerow(
+            [
+                k,
+                repr(float(time[k])),
+                int(plan.segment_index[k]) + 1,
+                plan.formation_labels[k],
+                *(repr(float(v)) for v in path.theta_deg[k]),
+                *(repr(float(v)) for v in path.pose[k]),
+                *(repr(float(v)) for v in path.normal_forces[k]),
+                "inf" if math.isinf(mm) else repr(mm),
+                repr(float(path.velocity_margin_deg[k])),
+                *(repr(float(v)) for v in path.joint_torques[k]),
+                *(repr(float(path.values[name][k])) for name in extra),
+            ]
+        )
+    return buf.getvalue()
+
+
+def _run_intercell(args: argparse.Namespace, scene: Scene) -> int:
+    """``dexplan plan --goal-contacts ...``: an inter-cell plan."""
+    if args.goal_contacts is None:
+        raise ConfigurationError("--start-contacts needs --goal-contacts")
+    if args.compare:
+        raise ConfigurationError("--compare cannot be used with --goal-contacts")
+    if args.maps is not None:
+        raise ConfigurationError(
+            "--maps cannot be used with --goal-contacts (each formation's maps are computed)"
+        )
+    if args.transition_penalty < 0:
+        raise ConfigurationError(
+            f"--transition-penalty must be >= 0, got {args.transition_penalty!r}"
+        )
+    if args.transition_candidates < 1:
+        raise ConfigurationError(
+            f"--transition-candidates must be >= 1, got {args.transition_candidates!r}"
+        )
+    OutputFolder.check_names(intercell_output_names(figures=not args.no_figures))
+    with output_folder(args.out, command="plan") as folder:
+        return _intercell_into(args, scene, folder)
+
+
+def _intercell_into(args: argparse.Namespace, scene: Scene, folder: OutputFolder) -> int:
+    from dexplan.formations import cell_atlas
+    from dexplan.planning import plan_intercell
+    from dexplan.planning.intercell import formation_from_contacts
+
+    # the contacts first: a bad list is refused before the atlas is computed
+    formation_from_contacts(scene, args.goal_contacts, "goal contacts")
+    if args.start_contacts is not None:
+        formation_from_contacts(scene, args.start_contacts, "start contacts")
+    cb, close = progress_callback(args, "plan cells")
+    try:
+        atlas = cell_atlas(scene, grid=args.grid, progress=cb, backend=args.backend)
+    finally:
+        close()
+    maps: dict[tuple[int, ...], MapSet] = {}
+    plan = plan_intercell(
+        scene,
+        start_deg=args.start,
+        goal_deg=args.goal,
+        goal_contacts=args.goal_contacts,
+        start_contacts=args.start_contacts,
+        objective=args.objective,
+        sheet=args.sheet,
+        mu=args.mu,
+        transition_penalty=args.transition_penalty,
+        atlas=atlas,
+        candidates=args.transition_candidates,
+        maps=maps,
+        direction=args.direction,
+        smooth=not args.no_smooth,
+        connectivity=args.connectivity,
+        backend=args.backend,
+        strict=args.strict,
+        **{name: getattr(args, name) for name in CONSTRAINTS},
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")
+        for text in plan.path.warnings:
+            warnings.warn(f"{plan.path.objective} plan: {text}", UserWarning, stacklevel=1)
+    out = folder.path
+    doc = plan.to_dict()
+    doc["speed_deg_per_s"] = float(args.speed)
+    doc["duration_s"] = plan.length_deg / float(args.speed)
+    write_json(out / "plan.json", doc)
+    write_text_atomic(out / "trajectory.csv", intercell_csv(scene, plan, speed=args.speed))
+    files = ["plan.json", "trajectory.csv"]
+    if not args.no_figures:
+        files += _intercell_figures(plan, maps, out)
+    if args.json:
+        print(json_text(doc), end="")
+        return 0
+    p = plan.path
+    info(
+        args,
+        f"inter-cell plan of scene {scene.name!r}: ({args.start[0]:g}, {args.start[1]:g}) "
+        f"formation {plan.segments[0].formation.label} -> ({args.goal[0]:g}, "
+        f"{args.goal[1]:g}) formation {plan.segments[-1].formation.label}, "
+        f"{atlas.theta1_deg.size} x {atlas.theta2_deg.size} grid -> {args.out}/",
+    )
+    for i, s in enumerate(plan.segments):
+        steps = [n for n, v in (("start", s.start_step_deg), ("goal", s.goal_step_deg)) if v]
+        note = f"; planned {' and '.join(steps)} 1e-06 deg inside its side" if steps else ""
+        info(
+            args,
+            f"  segment {i + 1}: formation {s.formation.label}, sheet {s.plan.sheet}, "
+            f"{s.plan.n_waypoints} waypoints, length {s.plan.length_deg:.4g} deg, "
+            f"{s.plan.objective} {_fmt(s.plan.objective_value)}{note}",
+        )
+        if i < len(plan.transitions):
+            t = plan.transitions[i]
+            info(
+                args,
+                f"  transition {i + 1}: vertex {t.edge[0] + 1} -> {t.edge[1] + 1} on {t.link} "
+                f"at ({t.theta_deg[0]:.6g}, {t.theta_deg[1]:.6g}) deg "
+                f"(best of {t.candidates} candidate points)",
+            )
+    pen = f", penalised {_fmt(plan.penalised_objective_value)}" if plan.transition_penalty else ""
+    sec = plan.search["seconds"]
+    info(
+        args,
+        f"  whole plan: length {p.length_deg:.4g} deg, {p.objective} "
+        f"{_fmt(p.objective_value)}{pen}, min mu_max {_fmt(p.min_mu_max)}; "
+        f"{plan.search['segments_planned']} candidate segments planned in "
+        f"{sec['total']:.2f} s",
+    )
+    info(args, "  wrote " + ", ".join(files))
+    return 0
+
+
+def _intercell_figures(
+    plan: InterCellPlan, maps: Mapping[tuple[int, ...], MapSet], out: Path
+) -> list[str]:
+    """The figures of an inter-cell plan: the whole path over the start formation's maps
+    with the transitions marked, and each segment over its own formation's region."""
+    from dexplan import plotting
+    from dexplan.plotting import plan as pplot
+
+    first = maps[plan.segments[0].formation.vertices]
+    shown = [plan.path]
+    note = (
+        f"maps of the start formation {plan.segments[0].formation.label}; the path passes "
+        + ", ".join(f"T{k + 1} into {t.target.label}" for k, t in enumerate(plan.transitions))
+        + " (segments_region.png: each over its own region)"
+    )
+    makers: list[tuple[str, Any, int]] = [
+        ("paths_labels.png", lambda: pplot.plot_paths_on_labels(first, shown), -1),
+        ("paths_region.png", lambda: pplot.plot_paths_on_region(first, shown), 0),
+        ("paths_mu_max.png", lambda: pplot.plot_paths_on_quantity(first, shown, "mu_max"), 0),
+        (
+            "paths_velocity_margin.png",
+            lambda: pplot.plot_paths_on_quantity(first, shown, "velocity_margin_deg"),
+            0,
+        ),
+    ]
+    written = []
+    for name, make, panel in makers:
+        fig = make()
+        ax = fig.axes[Sheet(plan.path.sheet).ordinal if panel < 0 else panel]
+        pplot.mark_transitions(ax, plan)
+        fig.suptitle(f"{fig.get_suptitle()}\n{note}".lstrip("\n"), fontsize=10)
+        plotting.save_figure(fig, out / name)
+        written.append(name)
+    seg_maps = [maps[s.formation.vertices] for s in plan.segments]
+    plotting.save_figure(pplot.plot_intercell_segments(seg_maps, plan), out / "segments_region.png")
+    written.append("segments_region.png")
+    return written

@@ -8,6 +8,8 @@
 * :mod:`.diagnosis` - the sheet, and why an end is not a valid grasp;
 * :mod:`.measures` - the mechanics along any polyline;
 * :mod:`.result` - :class:`Plan`;
+* :mod:`.intercell` - :func:`plan_intercell`: plans through a chain of contact
+  formations (:class:`InterCellPlan`);
 * :mod:`.planner` - :class:`PlanRequest`, :class:`Planner`, :func:`plan_path`,
   :func:`plan_paths`.
 
@@ -68,6 +70,13 @@ from dexplan.planning.grid_graph import (
     MOVES_8,
     GridGraph,
 )
+from dexplan.planning.intercell import (
+    TRANSITION_CANDIDATES,
+    InterCellPlan,
+    Segment,
+    TransitionPoint,
+    plan_intercell,
+)
 from dexplan.planning.measures import (
     DIRECTION_MODES,
     DirectionMode,
@@ -104,11 +113,13 @@ __all__ = [
     "MOVES_8",
     "OBJECTIVES",
     "PATH_QUANTITIES",
+    "TRANSITION_CANDIDATES",
     "Adjacency",
     "Constraint",
     "DirectionMode",
     "GridGraph",
     "Integrand",
+    "InterCellPlan",
     "Kind",
     "Objective",
     "PathChecker",
@@ -119,12 +130,15 @@ __all__ = [
     "Planner",
     "Route",
     "RouteGraph",
+    "Segment",
+    "TransitionPoint",
     "best_route",
     "check_direction",
     "constraint",
     "json_float",
     "objective",
     "path_measures",
+    "plan_intercell",
     "plan_path",
     "plan_paths",
     "register_constraint",

@@ -25,7 +25,7 @@ from dexplan.errors import ConfigurationError
 from dexplan.maps import MapSet, SheetMaps
 from dexplan.mechanics import Sheet, analyse, check_sheet
 from dexplan.model import Scene
-from dexplan.planning import OBJECTIVES, PATH_QUANTITIES, Plan
+from dexplan.planning import OBJECTIVES, PATH_QUANTITIES, InterCellPlan, Plan
 from dexplan.plotting._common import (
     FONT_LABEL,
     FONT_LEGEND,
@@ -56,8 +56,10 @@ from dexplan.plotting.scene_artist import COLOURS
 __all__ = [
     "PATH_COLOURS",
     "draw_paths",
+    "mark_transitions",
     "path_label",
     "plot_hand_strip",
+    "plot_intercell_segments",
     "plot_path_comparison",
     "plot_paths_on_labels",
     "plot_paths_on_quantity",
@@ -512,4 +514,113 @@ def plot_path_comparison(
         fontsize=FONT_TITLE,
     )
     _comparison_table(ax_tab, ps)
+    return fig
+
+
+# ----------------------------------------------------------------------------
+# inter-cell plans
+# ----------------------------------------------------------------------------
+
+#: Colours of an inter-cell plan's segments (each over its own formation's region).
+SEGMENT_COLOURS: Final = ("#0072B2", "#E69F00", "#009E73", "#CC79A7", "#56B4E9", "#D55E00")
+
+
+def mark_transitions(ax: Axes, plan: InterCellPlan) -> list[Line2D]:
+    """Mark each transition point of an inter-cell plan (a diamond labelled "T1: vertex a
+    -> b on link") on axes of joint angles; return the legend entries."""
+    handles: list[Line2D] = []
+    for k, t in enumerate(plan.transitions):
+        x, y = float(t.theta_deg[0]), float(t.theta_deg[1])
+        ax.plot(x, y, marker="D", ms=9, mfc="#F0E442", mec="black", mew=1.5, ls="none", zorder=22)
+        ax.annotate(
+            f"T{k + 1}",
+            xy=(x, y),
+            xytext=(9, 7),
+            textcoords="offset points",
+            fontsize=FONT_LABEL,
+            fontweight="bold",
+            bbox={"boxstyle": "round,pad=0.15", "facecolor": "#F0E442", "edgecolor": "black"},
+            zorder=23,
+        )
+        handles.append(
+            Line2D(
+                [],
+                [],
+                marker="D",
+                ms=8,
+                mfc="#F0E442",
+                mec="black",
+                ls="none",
+                label=f"T{k + 1}: vertex {t.edge[0] + 1} -> {t.edge[1] + 1} on {t.link}, "
+                f"{t.source.label} -> {t.target.label} ({x:.4g}, {y:.4g})",
+            )
+        )
+    return handles
+
+
+def plot_intercell_segments(
+    maps: Sequence[MapSet], plan: InterCellPlan, *, zoom: bool = True
+) -> Figure:
+    """One panel per segment of an inter-cell plan, each over its own formation's valid
+    region on its sheet (``maps[i]``: the maps of segment i's formation), with the whole
+    plan drawn thin and the segment thick, and the transitions marked."""
+    segs = plan.segments
+    if len(maps) != len(segs):
+        raise ConfigurationError(f"maps must have one map set per segment ({len(segs)})")
+    n = len(segs)
+    fig = new_figure(6.2 * n + 0.4, 7.2)
+    axes = np.atleast_1d(fig.subplots(1, n)).ravel()
+    whole = plan.path.theta_deg
+    handles: list[Line2D] = []
+    for i, (ax, m, seg) in enumerate(zip(axes, maps, segs, strict=True)):
+        sm = m.sheets[check_sheet(seg.plan.sheet)]
+        category = np.where(sm.valid, 2, np.where(np.isfinite(sm.det_wn), 1, 0))
+        show_grid(
+            ax,
+            m,
+            category,
+            cmap=ListedColormap([NO_POSE_COLOUR, NOT_VALID_COLOUR, VALID_COLOUR]),
+            norm=BoundaryNorm([-0.5, 0.5, 1.5, 2.5], 3),
+        )
+        angle_axes(ax, m)
+        if zoom:
+            _zoom(ax, m, [seg.plan])
+        ax.plot(whole[:, 0], whole[:, 1], color="0.15", lw=1.0, ls="--", zorder=7)
+        colour = SEGMENT_COLOURS[i % len(SEGMENT_COLOURS)]
+        th = seg.plan.theta_deg
+        (line,) = ax.plot(th[:, 0], th[:, 1], color=colour, lw=PATH_WIDTH + 0.6, zorder=9)
+        line.set_path_effects(
+            [
+                patheffects.Stroke(linewidth=STROKE_WIDTH + 0.6, foreground="black"),
+                patheffects.Normal(),
+            ]
+        )
+        line.set_label(
+            f"segment {i + 1}: formation {seg.formation.label}, sheet {seg.plan.sheet}, "
+            f"{seg.plan.length_deg:.4g} deg"
+        )
+        handles.append(line)
+        marks = mark_transitions(ax, plan)
+        ends = _start_and_goal(ax, plan.path)
+        f = seg.formation
+        where = ", ".join(f"{v + 1} on {lk}" for v, lk in zip(f.vertices, f.links, strict=True))
+        ax.set_title(
+            f"segment {i + 1}: formation {f.label} (vertex {where})\n"
+            f"its own valid region (vermillion), sheet {seg.plan.sheet}",
+            fontsize=FONT_TEXT,
+        )
+    fig.legend(
+        handles=[*handles, *marks, *ends],
+        loc="outside lower center",
+        ncols=2,
+        fontsize=FONT_LEGEND,
+        frameon=False,
+    )
+    p = plan.path
+    fig.suptitle(
+        f"Inter-cell {p.objective} plan of scene {p.scene_name!r}: {n} segments, "
+        f"{plan.n_transitions} transitions, length {p.length_deg:.4g} deg, "
+        f"min mu_max {p.min_mu_max:.4g}",
+        fontsize=FONT_TITLE,
+    )
     return fig
