@@ -560,6 +560,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     import modes as mode_bench
 
     section("modes", lambda: mode_bench.run(grid=401, repeats=2 if q else 3))
+    import cells as cells_bench
+
+    section("cells", lambda: cells_bench.run(grid=401, repeats=2 if q else 3))
     section("muspace", lambda: bench_muspace(3 if q else 7))
     section("cli", lambda: bench_cli(5 if q else 9))
     section("end_to_end", lambda: bench_end_to_end(2 if q else 3))

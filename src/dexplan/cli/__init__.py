@@ -38,6 +38,7 @@ COMMANDS = {
     "muspace": "dexplan.cli.muspace_cmd",
     "modes": "dexplan.cli.modes_cmd",
     "map": "dexplan.cli.map_cmd",
+    "cells": "dexplan.cli.cells_cmd",
     "draw": "dexplan.cli.draw",
     "plan": "dexplan.cli.plan",
     "explore": "dexplan.cli.explore",

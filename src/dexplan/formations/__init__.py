@@ -56,13 +56,18 @@ __all__ = [
 
 Array = NDArray[np.float64]
 
-#: Transition points are located along the grid lines to this many degrees (bisection on
-#: the flush condition, a root of F, not a cell boundary).
+#: Transition points are located along the grid lines to this many degrees at least
+#: (bisection on the flush condition, a root of F, not a cell boundary; it goes on to the
+#: resolution of the floats, about 1e-14 deg).
 TRANSITION_TOL_DEG: Final = 1e-9
+#: Bisection steps at most: a grid step of 1e3 deg halved down to 1e-14 deg takes 57.
+_MAX_BISECTIONS: Final = 64
 #: Validity on each side of a flush point is judged this far from it along the grid line
 #: (degrees): at the point itself F = 0 up to rounding, which the label's slack of 1e-12 of
 #: the scene's size cannot absorb once theta is only known to 1e-9 deg.
 SIDE_STEP_DEG: Final = 1e-6
+#: Flush points found by both formations' F closer than this (degrees) are one point.
+_SAME_POINT_DEG: Final = 1e-7
 #: Two formations' poses at a flush point agree to this (relative to the scene's size, and
 #: in radians for the angle): what picks the sheet of the other formation there.
 POSE_MATCH_TOL: Final = 1e-6
@@ -241,6 +246,18 @@ def _neighbour_pairs(
     return out
 
 
+#: The 4-neighbourhood of a grid cell (grid segments join 4-neighbours).
+_CROSS: Final = np.array([[0, 1, 0], [1, 1, 1], [0, 1, 0]], dtype=bool)
+
+
+def _boundary(valid: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """Cells of ``valid`` with a 4-neighbour (inside the grid) that is not valid."""
+    from scipy import ndimage
+
+    inner = ndimage.binary_erosion(valid, structure=_CROSS, border_value=1)
+    return np.asarray(valid & ~inner)
+
+
 def _flush_value(
     scene: Scene, f: Formation, contact: int, b: int, theta: Array, sheet: Sheet
 ) -> Array:
@@ -265,14 +282,20 @@ def _locate(
 ) -> Array:
     """Flush points (degrees) on the grid lines of (t1, t2) where F changes sign between two
     neighbouring grid points, at least one of them in ``near``; bisection to the tolerance.
-    Only the bounding box of ``near`` (one cell wider) is evaluated."""
+    F is evaluated only at ``near`` and its 4-neighbours (NaN elsewhere: no sign change)."""
+    from scipy import ndimage
+
     rows = np.flatnonzero(near.any(1))
     cols = np.flatnonzero(near.any(0))
     r0, r1 = max(int(rows[0]) - 1, 0), min(int(rows[-1]) + 2, t1.size)
     c0, c1 = max(int(cols[0]) - 1, 0), min(int(cols[-1]) + 2, t2.size)
     t1, t2, near = t1[r0:r1], t2[c0:c1], near[r0:r1, c0:c1]
-    grid = np.stack(np.meshgrid(np.radians(t1), np.radians(t2), indexing="ij"), -1)
-    fv = _flush_value(scene, f, contact, b, grid, sheet)
+    wanted = ndimage.binary_dilation(near, structure=_CROSS)
+    ii, jj = np.nonzero(wanted)
+    fv = np.full(near.shape, np.nan)
+    fv[ii, jj] = _flush_value(
+        scene, f, contact, b, np.radians(np.stack([t1[ii], t2[jj]], -1)), sheet
+    )
     lo_list, hi_list = [], []
     for axis in (0, 1):
         a_ = fv[:-1, :] if axis == 0 else fv[:, :-1]
@@ -291,31 +314,39 @@ def _locate(
     if lo.shape[0] == 0:
         return lo
     f_lo = _flush_value(scene, f, contact, b, np.radians(lo), sheet)
-    steps = int(np.ceil(np.log2(max(float(np.abs(hi - lo).max()), 1e-300) / TRANSITION_TOL_DEG)))
-    for _ in range(max(steps, 1)):
+    # Bisect down to the resolution of the floats, not just to TRANSITION_TOL_DEG: the two
+    # formations' poses part about 15 rad per rad of joint angle off the curve, so a point
+    # 1e-9 deg off it would give poses that agree to ~3e-10 only.
+    for _ in range(_MAX_BISECTIONS):
         mid = 0.5 * (lo + hi)
+        if np.all((mid == lo) | (mid == hi)):
+            break
         f_mid = _flush_value(scene, f, contact, b, np.radians(mid), sheet)
+        # no pose at the midpoint (rare): keep the low end's sign, move it there
         same = (np.sign(f_mid) == np.sign(f_lo)) | np.isnan(f_mid)
         lo = np.where(same[:, None], mid, lo)
-        f_lo = np.where(same, f_mid, f_lo)
+        f_lo = np.where(same & ~np.isnan(f_mid), f_mid, f_lo)
         hi = np.where(same[:, None], hi, mid)
     return 0.5 * (lo + hi)
 
 
-def _order_along_curve(p: Array) -> Array:
-    """Order points along their curve: greedy nearest-neighbour chain from an end."""
-    if p.shape[0] <= 2:
-        return p
-    left = list(range(p.shape[0]))
-    start = int(np.argmin(p[:, 0] + p[:, 1]))
-    order = [start]
-    left.remove(start)
-    while left:
-        last = p[order[-1]]
-        d = np.hypot(*(p[left] - last).T)
+def _order_along_curve(p: Array) -> NDArray[np.intp]:
+    """The order of points along their curve: greedy nearest-neighbour chain from an end
+    (indices into ``p``; coincident points are kept, each once)."""
+    n = p.shape[0]
+    if n <= 2:
+        return np.arange(n)
+    left = np.ones(n, dtype=bool)
+    k = int(np.argmin(p[:, 0] + p[:, 1]))
+    order = [k]
+    left[k] = False
+    for _ in range(n - 1):
+        d = np.hypot(p[:, 0] - p[k, 0], p[:, 1] - p[k, 1])
+        d[~left] = np.inf
         k = int(np.argmin(d))
-        order.append(left.pop(k))
-    return p[order]
+        order.append(k)
+        left[k] = False
+    return np.asarray(order, dtype=np.intp)
 
 
 def _valid_length(points: Array, valid: NDArray[np.bool_], step: float) -> float:
@@ -337,6 +368,47 @@ def _pose(
     return g.pose, g.solvable
 
 
+def _match_sheet(scene: Scene, g: Formation, th: Array, pose: Array) -> NDArray[np.int8]:
+    """The sheet (ordinal) of ``g`` whose pose at ``th`` (radians) is ``pose``; -1: none."""
+    ell = scene.length_scale
+    out = np.full(th.shape[0], -1, dtype=np.int8)
+    for sheet in SHEETS:
+        pg, ok = _pose(scene, g, th, sheet)
+        d_xy = np.hypot(pg[:, 0] - pose[:, 0], pg[:, 1] - pose[:, 1]) / ell
+        d_phi = np.abs(np.angle(np.exp(1j * (pg[:, 2] - pose[:, 2]))))
+        match = ok & (d_xy <= POSE_MATCH_TOL) & (d_phi <= POSE_MATCH_TOL)
+        out = np.where(match & (out < 0), sheet.ordinal, out).astype(np.int8)
+    return out
+
+
+def _poses_on(scene: Scene, f: Formation, th: Array, sheets: NDArray[np.int8]) -> Array:
+    """``f``'s pose at each point on its sheet (NaN where the sheet is -1 or has none)."""
+    out = np.full((th.shape[0], 3), np.nan)
+    for sheet in SHEETS:
+        m = sheets == sheet.ordinal
+        if m.any():
+            out[m] = _pose(scene, f, th[m], sheet)[0]
+    return out
+
+
+def _gradient(
+    scene: Scene, f: Formation, c: int, b: int, base: Array, sheets: NDArray[np.int8]
+) -> Array:
+    """Central-difference gradient (per degree) of F of ``f`` towards b at ``base``
+    (degrees) on each point's sheet; NaN where a side has no pose."""
+    grad = np.full(base.shape, np.nan)
+    for ax in (0, 1):
+        e = np.zeros(2)
+        e[ax] = SIDE_STEP_DEG
+        for sheet in SHEETS:
+            m = sheets == sheet.ordinal
+            if m.any():
+                fp = _flush_value(scene, f, c, b, np.radians(base[m] + e), sheet)
+                fm = _flush_value(scene, f, c, b, np.radians(base[m] - e), sheet)
+                grad[m, ax] = fp - fm
+    return grad
+
+
 def _transition(
     scene: Scene,
     formations: Sequence[Formation],
@@ -347,59 +419,60 @@ def _transition(
 ) -> Transition | None:
     i, j, c, (a, b) = pair
     f, g = formations[i], formations[j]
-    pts, sheets = [], []
+    # A grid segment across the flush curve with a formation valid at one end has that end
+    # on the boundary of its valid region (its F < 0 at the other end). Only the
+    # boundaries and their neighbours are evaluated: the perimeters, not the regions.
+    # The curve is located with both formations' F: the source's (towards b) and the
+    # target's (towards a). One of them alone can miss it where a fold of its sheets lies
+    # within a grid step of the curve (no pose at the far end: no sign change to see).
+    edge = {k: {str(s): _boundary(regions[k].valid[str(s)]) for s in SHEETS} for k in (i, j)}
+    any_edge = {k: edge[k][str(SHEETS[0])] | edge[k][str(SHEETS[1])] for k in (i, j)}
+    found_f, found_g = [], []
     for sheet in SHEETS:
-        near = regions[i].valid[str(sheet)] | regions[j].valid[str(sheet)]
-        for other in SHEETS:  # the target's sheet may differ from the source's
-            near = near | regions[j].valid[str(other)]
-        if not near.any():
-            continue
-        p = _locate(scene, f, c, b, sheet, t1, t2, near)
-        pts.append(p)
-        sheets.append(np.full(p.shape[0], sheet.ordinal, dtype=np.int8))
-    if not pts or sum(p.shape[0] for p in pts) == 0:
+        near = edge[i][str(sheet)] | any_edge[j]
+        if near.any():
+            p = _locate(scene, f, c, b, sheet, t1, t2, near)
+            found_f.append((p, np.full(p.shape[0], sheet.ordinal, dtype=np.int8)))
+        near = edge[j][str(sheet)] | any_edge[i]
+        if near.any():
+            p = _locate(scene, g, c, a, sheet, t1, t2, near)
+            found_g.append((p, np.full(p.shape[0], sheet.ordinal, dtype=np.int8)))
+    empty = (np.zeros((0, 2)), np.zeros(0, dtype=np.int8))
+    pf, sf = (np.concatenate(x) for x in zip(*found_f, empty, strict=True))
+    pg, sg = (np.concatenate(x) for x in zip(*found_g, empty, strict=True))
+    # the other formation's sheet at each point: the one whose pose matches
+    tf = _match_sheet(scene, g, np.radians(pf), _poses_on(scene, f, np.radians(pf), sf))
+    sg_src = _match_sheet(scene, f, np.radians(pg), _poses_on(scene, g, np.radians(pg), sg))
+    # points the target's F found that the source's did too (same sheets, same place)
+    # are kept once; those with no matching source pose are no transition points
+    keep = sg_src >= 0
+    for k in np.flatnonzero(keep):
+        same = (sf == sg_src[k]) & (tf == sg[k])
+        if same.any() and np.abs(pf[same] - pg[k]).max(1).min() <= _SAME_POINT_DEG:
+            keep[k] = False
+    points = np.concatenate([pf, pg[keep]])
+    src = np.concatenate([sf, sg_src[keep]]).astype(np.int8)
+    tgt = np.concatenate([tf, sg[keep]]).astype(np.int8)
+    if points.shape[0] == 0:
         return None
-    points = np.concatenate(pts)
-    src = np.concatenate(sheets)
     ordr = np.lexsort((points[:, 1], points[:, 0], src))
-    points, src = points[ordr], src[ordr]
-    th = np.radians(points)
-    # the target's sheet: the one whose pose is the source's there
-    ell = scene.length_scale
-    pose_f = np.full((points.shape[0], 3), np.nan)
-    for sheet in SHEETS:
-        pf, _ = _pose(scene, f, th, sheet)
-        pose_f[src == sheet.ordinal] = pf[src == sheet.ordinal]
-    tgt = np.full(points.shape[0], -1, dtype=np.int8)
-    for sheet in SHEETS:
-        pg, ok = _pose(scene, g, th, sheet)
-        d_xy = np.hypot(pg[:, 0] - pose_f[:, 0], pg[:, 1] - pose_f[:, 1]) / ell
-        d_phi = np.abs(np.angle(np.exp(1j * (pg[:, 2] - pose_f[:, 2]))))
-        match = ok & (d_xy <= POSE_MATCH_TOL) & (d_phi <= POSE_MATCH_TOL)
-        tgt = np.where(match & (tgt < 0), sheet.ordinal, tgt).astype(np.int8)
-    # validity on each side: the source where its F > 0, the target where it is < 0
+    points, src, tgt = points[ordr], src[ordr], tgt[ordr]
+    # validity on each side: the source where its F > 0, the target on the other side
     valid = np.zeros(points.shape[0], dtype=bool)
     ok_idx = np.nonzero(tgt >= 0)[0]
     if ok_idx.size:
-        step = SIDE_STEP_DEG
         base = points[ok_idx]
-        # the curve's normal direction from the gradient of F, numerically
-        grad = np.zeros_like(base)
-        for ax in (0, 1):
-            e = np.zeros(2)
-            e[ax] = step
-            for s_ord in (0, 1):
-                m = src[ok_idx] == s_ord
-                if not m.any():
-                    continue
-                sh = SHEETS[s_ord]
-                fp = _flush_value(scene, f, c, b, np.radians(base[m] + e), sh)
-                fm = _flush_value(scene, f, c, b, np.radians(base[m] - e), sh)
-                grad[m, ax] = fp - fm
+        # the curve's normal towards the source's side: the gradient of its F, or minus
+        # that of the target's F where the source has no pose a step away
+        grad = _gradient(scene, f, c, b, base, src[ok_idx])
+        bad = ~np.all(np.isfinite(grad), axis=1)
+        if bad.any():
+            grad[bad] = -_gradient(scene, g, c, a, base[bad], tgt[ok_idx][bad])
+        grad = np.where(np.isfinite(grad), grad, 0.0)
         norm = np.hypot(grad[:, 0], grad[:, 1])
         unit = grad / np.where(norm > 0, norm, 1.0)[:, None]
-        side_f = np.radians(base + step * unit)
-        side_g = np.radians(base - step * unit)
+        side_f = np.radians(base + SIDE_STEP_DEG * unit)
+        side_g = np.radians(base - SIDE_STEP_DEG * unit)
         ok_f = np.zeros(ok_idx.size, dtype=bool)
         ok_g = np.zeros(ok_idx.size, dtype=bool)
         fs, gs = f.scene_of(scene), g.scene_of(scene)
@@ -416,16 +489,12 @@ def _transition(
     for s_ord in (0, 1):
         m = src == s_ord
         if m.sum() > 1:
-            p = points[m]
-            order = np.lexsort((p[:, 1], p[:, 0]))
-            p_sorted = p[order]
-            chain = _order_along_curve(p_sorted)
-            idx = [int(np.nonzero((p_sorted == q).all(1))[0][0]) for q in chain]
-            v = valid[m][order][idx]
+            idx = _order_along_curve(points[m])
+            chain, v = points[m][idx], valid[m][idx]
             length += _valid_length(chain, v, step_deg)
             points[m] = chain
             valid[m] = v
-            tgt[m] = tgt[m][order][idx]
+            tgt[m] = tgt[m][idx]
     for arr in (points, src, tgt, valid):
         arr.setflags(write=False)
     return Transition(i, j, c, f.links[c], (a, b), points, src, tgt, valid, length)

@@ -11,6 +11,8 @@ global state: figures can be made in any thread, without a GUI backend).
 - :func:`plot_quantity`: mu_max (fig. 4), velocity margin (fig. 6), a normal force
   (fig. 7) or a joint torque (fig. 8) over the valid region
 - :func:`draw_configuration`: the hand and object at one configuration (fig. 1)
+- :func:`plot_cell_atlas`, :func:`plot_formation_graph`: contact formations' valid
+  regions with the transitions between them, and their graph
 - :func:`save_figure`: write a figure as PNG atomically
 
 Examples
@@ -23,6 +25,7 @@ Examples
 """
 
 from dexplan.plotting._common import save_figure
+from dexplan.plotting.cells import plot_cell_atlas, plot_formation_graph
 from dexplan.plotting.hand import draw_configuration
 from dexplan.plotting.maps import QUANTITIES, plot_labels, plot_quantity, plot_valid_region
 from dexplan.plotting.modes import plot_mode_map
@@ -31,7 +34,9 @@ from dexplan.plotting.muspace import plot_equal_mu, plot_mu_slices
 __all__ = [
     "QUANTITIES",
     "draw_configuration",
+    "plot_cell_atlas",
     "plot_equal_mu",
+    "plot_formation_graph",
     "plot_labels",
     "plot_mode_map",
     "plot_mu_slices",
