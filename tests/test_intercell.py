@@ -193,3 +193,25 @@ def test_unreachable_goal_names_the_nearest_formation(scene: Scene, atlas: CellA
     goal = (float(atlas.theta1_deg[i]), float(atlas.theta2_deg[j]))
     with pytest.raises(PlanningError, match=r"nearest reachable formation is 1-5-[34]"):
         plan_intercell(scene, start_deg=START, goal_deg=goal, goal_contacts=(2, 1, 4), atlas=atlas)
+
+
+def test_an_example_scene_plans_across_its_transition() -> None:
+    """examples/example2.toml: from formation 4-1-3 onto 4-1-2 by rolling on left_finger."""
+    from dexplan.model import load_scene
+
+    scene = load_scene(Path(__file__).resolve().parents[1] / "examples" / "example2.toml")
+    plan = plan_intercell(
+        scene,
+        start_deg=(43.766666666666666, 46.333333333333336),
+        goal_deg=(36.53333333333333, 38.06666666666667),
+        goal_contacts=(4, 1, 2),
+        grid=151,
+    )
+    assert [s.formation.label for s in plan.segments] == ["4-1-3", "4-1-2"]
+    (t,) = plan.transitions
+    assert t.link == "left_finger"
+    # the transition lies on the known flush curve (theta1 20..53, theta2 41..46 at grid 201)
+    assert 20.0 <= float(t.theta_deg[0]) <= 53.0 and 40.5 <= float(t.theta_deg[1]) <= 46.0
+    a, b = plan.segments
+    assert np.array_equal(a.plan.theta_deg[-1], b.plan.theta_deg[0])
+    assert plan.path.length_deg == pytest.approx(a.plan.length_deg + b.plan.length_deg)
