@@ -356,7 +356,8 @@ def test_page_without_a_mode_map_has_no_mode_layer(scene: Scene, maps41: MapSet)
     assert "contact_mode" not in [m["key"] for m in doc["maps"]]
     with pytest.raises(ConfigurationError, match="map must be one of"):
         explorer.explorer_data(scene, maps41, map_key="contact_mode")
-    assert doc["version"] == explorer.DATA_VERSION == 2
+    assert doc["version"] == explorer.DATA_VERSION == 3
+    assert doc["formations"] is None
 
 
 def test_html_with_a_mode_map(scene: Scene, maps41: MapSet, modes41: ModeMap) -> None:

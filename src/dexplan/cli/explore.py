@@ -58,7 +58,9 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
             "offline) with the label map and every quantity map of both sheets, a drawing of "
             "the hand and the object at any clicked cell, planned paths with a slider and "
             "a play button, and the contact-mode map at --mu and --velocity (scenes with 3 "
-            "contacts). Needs plotly (pip install 'dexplan[explore]')."
+            "contacts); with --formations, every contact formation's valid cells and the "
+            "transitions between them, and with --goal-contacts, inter-cell plans. Needs "
+            "plotly (pip install 'dexplan[explore]')."
         ),
     )
     add_scene_argument(e)
@@ -80,6 +82,22 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
         help=f"objectives planned for each --plan ({', '.join(OBJECTIVES)}; "
         f"default: {' '.join(DEFAULT_EXPLORE_OBJECTIVES)})",
     )
+    e.add_argument(
+        "--goal-contacts",
+        nargs="+",
+        type=int,
+        default=None,
+        metavar="V",
+        help="with --plan: inter-cell plans to a goal with this object vertex (1-based) on each "
+        "contact link, in the scene's contact order (default objective length); shows "
+        "the formations map too",
+    )
+    e.add_argument(
+        "--formations",
+        action="store_true",
+        help="compute every contact formation's valid cells and their transitions (the cell "
+        "atlas, on the map grid) and show them as one more map",
+    )
     e.add_argument("--grid", type=int, default=None, help="map points per axis (default: scene's)")
     e.add_argument(
         "--page-grid",
@@ -99,8 +117,8 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
         "--map",
         default="label",
         metavar="KEY",
-        help="map shown first: label (default), contact_mode, mu_max, velocity_margin_deg, "
-        "normal_force_I, joint_torque_J",
+        help="map shown first: label (default), contact_mode, formations (with --formations or "
+        "--goal-contacts), mu_max, velocity_margin_deg, normal_force_I, joint_torque_J",
     )
     e.add_argument("--out", default="explorer.html", metavar="FILE.html", help="output file")
     add_memory_check_argument(e)
@@ -114,6 +132,9 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
             "Plan from --start to --goal and write an animation of the hand executing the "
             "plan: the hand and the object, contact force arrows scaled by magnitude, the "
             "current mu_max, velocity margin, forces and torques, and the path in joint space. "
+            "With --goal-contacts the plan is an inter-cell one: the contacts follow each "
+            "waypoint's formation and the frames around a transition name the vertex the "
+            "object rolls onto. "
             "The format follows the suffix of --out: .gif, or .mp4 where ffmpeg is installed."
         ),
     )
@@ -124,6 +145,15 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
         choices=tuple(OBJECTIVES),
         default="length",
         help=f"what to optimise ({', '.join(OBJECTIVES)}; default length)",
+    )
+    a.add_argument(
+        "--goal-contacts",
+        nargs="+",
+        type=int,
+        default=None,
+        metavar="V",
+        help="an inter-cell plan: the goal's object vertex (1-based) on each contact link, in "
+        "the scene's contact order; the object rolls through edge-flush transitions",
     )
     a.add_argument("--grid", type=int, default=None, help="map points per axis (default: scene's)")
     add_mu_argument(a)
@@ -178,6 +208,59 @@ def _mode_map(args: argparse.Namespace, scene: Scene, maps: MapSet) -> Any:
         close()
 
 
+def _atlas(args: argparse.Namespace, scene: Scene, grid: Any) -> Any:
+    """The cell atlas of ``scene`` on ``grid`` (points per axis)."""
+    from dexplan.formations import cell_atlas
+
+    cb, close = progress_callback(args, "formations")
+    try:
+        return cell_atlas(scene, grid=grid, progress=cb)
+    finally:
+        close()
+
+
+def _intercell(
+    args: argparse.Namespace,
+    scene: Scene,
+    maps: MapSet,
+    atlas: Any,
+    start: Any,
+    goal: Any,
+    objective: str,
+    cache: dict[tuple[int, ...], MapSet],
+    sheet: str | None = None,
+) -> Any:
+    """An inter-cell plan to --goal-contacts on the atlas' grid; ``cache`` holds each
+    formation's maps (the scene's own: ``maps``, when they are at the default direction)."""
+    from dexplan.formations import formation_of
+    from dexplan.planning import plan_intercell
+
+    if getattr(args, "velocity", None) is None and maps.shape == (
+        atlas.theta1_deg.size,
+        atlas.theta2_deg.size,
+    ):
+        cache.setdefault(formation_of(scene).vertices, maps)
+    return plan_intercell(
+        scene,
+        start_deg=start,
+        goal_deg=goal,
+        goal_contacts=args.goal_contacts,
+        objective=objective,
+        sheet=sheet,
+        mu=args.mu,
+        atlas=atlas,
+        maps=cache,
+    )
+
+
+def _intercell_line(plan: Any) -> str:
+    chain = " -> ".join(s.formation.label for s in plan.segments)
+    rolls = ", ".join(
+        f"vertex {t.edge[0] + 1} -> {t.edge[1] + 1} on {t.link}" for t in plan.transitions
+    )
+    return _path_line(plan.path, "inter-cell ") + f"; formations {chain} ({rolls or 'none'})"
+
+
 def _size(path: Path) -> str:
     n = path.stat().st_size
     return f"{n / 1e6:.1f} MB" if n >= 1e5 else f"{n / 1e3:.0f} kB"
@@ -209,19 +292,38 @@ def run_explore(args: argparse.Namespace) -> int:
 
     if args.objective is not None and not args.plan:
         raise ConfigurationError("--objective needs --plan START1 START2 GOAL1 GOAL2")
+    if args.goal_contacts is not None and not args.plan:
+        raise ConfigurationError("--goal-contacts needs --plan START1 START2 GOAL1 GOAL2")
     if args.page_grid < 2:
         raise ConfigurationError(f"--page-grid must be at least 2, got {args.page_grid}")
     scene = scene_from_args(args)
+    with_atlas = bool(args.formations) or args.goal_contacts is not None
+    if args.goal_contacts is not None:  # a bad list is refused before any work
+        from dexplan.planning.intercell import formation_from_contacts
+
+        formation_from_contacts(scene, args.goal_contacts, "goal contacts")
     check_command_memory(args, scene, "explore", figures=False, plans=len(args.plan or ()))
     keys = ["label", *(["contact_mode"] if scene.n_contacts == 3 else []), "mu_max"]
     keys += ["velocity_margin_deg"]
     keys += [f"normal_force_{i + 1}" for i in range(scene.n_contacts)]
     keys += [f"joint_torque_{j + 1}" for j in range(scene.n_joints)]
+    if with_atlas:
+        keys.insert(1, "formations")
     if args.map not in keys:  # before any work
         raise ConfigurationError(f"--map must be one of {', '.join(keys)}, got {args.map!r}")
     maps = _maps(args, scene, mu=args.mu, velocity=args.velocity)
+    atlas = _atlas(args, scene, maps.shape) if with_atlas else None
     paths: list[Plan] = []
-    if args.plan:
+    intercell: list[Any] = []
+    if args.plan and args.goal_contacts is not None:
+        cache: dict[tuple[int, ...], MapSet] = {}
+        for t1, t2, g1, g2 in args.plan:
+            for objective in args.objective or ("length",):
+                intercell.append(
+                    _intercell(args, scene, maps, atlas, (t1, t2), (g1, g2), objective, cache)
+                )
+        _note_plan_warnings([p.path for p in intercell])
+    elif args.plan:
         from dexplan.planning import plan_paths
 
         objectives = list(args.objective or DEFAULT_EXPLORE_OBJECTIVES)
@@ -246,6 +348,8 @@ def run_explore(args: argparse.Namespace) -> int:
         sheet=args.sheet,
         map_key=args.map,
         mode_map=mode_map,
+        atlas=atlas,
+        intercell=intercell,
     )
     n1, n2 = maps.shape
     m1 = min(n1, args.page_grid)
@@ -253,12 +357,21 @@ def run_explore(args: argparse.Namespace) -> int:
     info(
         args,
         f"explorer of scene {scene.name!r}: {n1} x {n2} map grid shown on a {m1} x {m2} page "
-        f"grid, mu = {fmt_mu(maps.friction)}, {len(paths)} path(s)"
+        f"grid, mu = {fmt_mu(maps.friction)}, {len(paths) + len(intercell)} path(s)"
         + (", contact modes" if mode_map is not None else "")
+        + (
+            f", {sum(r.any_valid for r in atlas.regions)} formations with valid cells, "
+            f"{sum(bool(t.valid.any()) for t in atlas.transitions)} of "
+            f"{len(atlas.transitions)} transitions valid somewhere"
+            if atlas is not None
+            else ""
+        )
         + f" -> {out} ({_size(out)})",
     )
     for p in paths:
         info(args, _path_line(p))
+    for ic in intercell:
+        info(args, _intercell_line(ic))
     return 0
 
 
@@ -275,8 +388,14 @@ def run_animate(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.dpi) and args.dpi > 0):
         raise ConfigurationError(f"--dpi must be positive, got {args.dpi:g}")
     scene = scene_from_args(args)
+    if args.goal_contacts is not None:  # a bad list is refused before any work
+        from dexplan.planning.intercell import formation_from_contacts
+
+        formation_from_contacts(scene, args.goal_contacts, "goal contacts")
     check_command_memory(args, scene, "animate")
     maps = _maps(args, scene, mu=args.mu)
+    if args.goal_contacts is not None:
+        return _animate_intercell(args, scene, maps)
     path = plan_path(
         scene,
         maps,
@@ -298,4 +417,35 @@ def run_animate(args: argparse.Namespace) -> int:
     )
     _note_plan_warnings([path])
     info(args, _path_line(path))
+    return 0
+
+
+def _animate_intercell(args: argparse.Namespace, scene: Scene, maps: MapSet) -> int:
+    """``dexplan animate --goal-contacts ...``: an inter-cell plan's animation."""
+    from dexplan.plotting.animate import save_animation
+
+    atlas = _atlas(args, scene, maps.shape)
+    plan = _intercell(
+        args, scene, maps, atlas, args.start, args.goal, args.objective, {}, sheet=args.sheet
+    )
+    result = save_animation(
+        scene,
+        plan,
+        args.out,
+        maps=maps,
+        atlas=atlas,
+        max_frames=args.frames,
+        fps=args.fps,
+        dpi=args.dpi,
+    )
+    chain = " -> ".join(s.formation.label for s in plan.segments)
+    info(
+        args,
+        f"animation of the {plan.path.objective} inter-cell plan of scene {scene.name!r}: "
+        f"({args.start[0]:g}, {args.start[1]:g}) -> ({args.goal[0]:g}, {args.goal[1]:g}) deg, "
+        f"formations {chain}, {result.frames} frames at {result.fps} fps "
+        f"({result.duration_s:.1f} s) -> {result.path} ({_size(result.path)})",
+    )
+    _note_plan_warnings([plan.path])
+    info(args, _intercell_line(plan))
     return 0

@@ -7,6 +7,13 @@ current mu_max, velocity margin, normal forces and joint torques as text, and th
 path in joint space with the current point. The values are the path's own (for its
 direction of motion), as in ``plan.json``.
 
+An inter-cell plan (:class:`~dexplan.planning.InterCellPlan`) is animated the same way,
+each waypoint with the contacts of its own formation: at a transition point both
+vertices of the edge touch the link (the flush edge is drawn highlighted, and the frame
+always shown), and the frames around it say which vertex the object rolls onto
+("rolling onto vertex 4 on finger2"). The joint-space panel then shows each segment's
+formation region (from the cell atlas, if given) and the path coloured by formation.
+
 Figures use matplotlib's object-oriented API (a :class:`~matplotlib.figure.Figure`
 on a :class:`~matplotlib.backends.backend_agg.FigureCanvasAgg`, no ``pyplot``);
 frames are written with matplotlib's Pillow writer (GIF) or ffmpeg writer (MP4),
@@ -17,8 +24,10 @@ from __future__ import annotations
 
 import math
 import shutil
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any, Final
 
 import numpy as np
@@ -27,15 +36,17 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import BoundaryNorm, ListedColormap
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 from numpy.typing import NDArray
 
 from dexplan._io import atomic_path
 from dexplan.errors import ConfigurationError
+from dexplan.formations import CellAtlas
 from dexplan.maps import MapSet
 from dexplan.mechanics import check_sheet
 from dexplan.model import Scene
-from dexplan.planning import Plan
+from dexplan.planning import InterCellPlan, Plan
 from dexplan.plotting._common import (
     FONT_LABEL,
     FONT_LEGEND,
@@ -43,10 +54,12 @@ from dexplan.plotting._common import (
     FONT_TITLE,
     LABEL_COLOURS,
     angle_axes,
+    cell_outline,
     grid_extent,
     nice_step,
     show_grid,
 )
+from dexplan.plotting.explorer.data import TRANSITION_COLOUR, formation_colour_map
 from dexplan.plotting.scene_artist import (
     ANIMATION_STYLE,
     COLOURS,
@@ -61,6 +74,7 @@ __all__ = [
     "DEFAULT_DPI",
     "DEFAULT_FPS",
     "MAX_FRAMES",
+    "ROLL_FRAMES",
     "AnimationFile",
     "animation_format",
     "animation_frame",
@@ -89,6 +103,9 @@ ARROW_CAP_FRACTION: Final = 0.5
 #: Room around the drawing and around the path in joint space (fraction of the span).
 VIEW_PAD: Final = 0.06
 PATH_PAD: Final = 0.15
+#: An inter-cell plan's frames this many frames before and after a transition's (and
+#: that one) say which vertex the object rolls onto.
+ROLL_FRAMES: Final = 3
 
 
 @dataclass(frozen=True)
@@ -103,6 +120,15 @@ class AnimationFile:
     fps : int
     waypoints : ndarray of int (frames,)
         The path waypoint (0-based) shown in each frame.
+    formations : tuple of str
+        An inter-cell plan's formation in each frame ("1-5-3"; "1-5-3|1-5-4" at a
+        transition point); empty for a plan in one formation.
+    captions : tuple of str
+        What each frame says about rolling ("rolling onto vertex 4 on finger2", or "").
+    contacts : tuple of tuple of int
+        The object vertices (1-based) drawn touching a link in each frame, in contact
+        order; at a transition point the vertex the object rolls onto comes last (both
+        vertices of the flush edge touch).
     """
 
     path: Path
@@ -110,6 +136,9 @@ class AnimationFile:
     frames: int
     fps: int
     waypoints: NDArray[np.int64]
+    formations: tuple[str, ...] = ()
+    captions: tuple[str, ...] = ()
+    contacts: tuple[tuple[int, ...], ...] = ()
 
     @property
     def duration_s(self) -> float:
@@ -117,9 +146,14 @@ class AnimationFile:
         return self.frames / self.fps
 
 
-def frame_indices(path: Plan, max_frames: int = MAX_FRAMES) -> NDArray[np.int64]:
+def frame_indices(
+    path: Plan, max_frames: int = MAX_FRAMES, keep: Sequence[int] = ()
+) -> NDArray[np.int64]:
     """Waypoints shown by the frames: all of them, or ``max_frames`` spread evenly by arc
-    length (the first and the last always included, none twice).
+    length (the first and the last always included, none twice). Waypoints in ``keep``
+    (an inter-cell plan's transition points) are always shown: each takes the place of
+    the nearest frame that is neither an end nor another kept waypoint, so the number of
+    frames does not change.
 
     Raises
     ------
@@ -137,7 +171,17 @@ def frame_indices(path: Plan, max_frames: int = MAX_FRAMES) -> NDArray[np.int64]
         return np.array([0, k - 1], dtype=np.int64)
     idx = np.clip(np.searchsorted(s, np.linspace(0.0, s[-1], int(max_frames))), 0, k - 1)
     idx[0], idx[-1] = 0, k - 1
-    return np.unique(idx).astype(np.int64)
+    idx = np.unique(idx).astype(np.int64)
+    kept = sorted({int(w) for w in keep if 0 < int(w) < k - 1})
+    for w in kept:
+        if w in idx:
+            continue
+        free = np.flatnonzero((idx != 0) & (idx != k - 1) & ~np.isin(idx, kept))
+        if free.size == 0:
+            break
+        idx[free[np.argmin(np.abs(idx[free] - w))]] = w
+        idx.sort()
+    return idx
 
 
 def animation_format(out: str | Path) -> str:
@@ -179,19 +223,48 @@ class _Frames:
     size: float
 
 
-def _frames(scene: Scene, path: Plan) -> _Frames:
+_PLACEMENT_FIELDS: Final = (
+    "theta",
+    "directions",
+    "tips",
+    "vertices",
+    "com",
+    "contacts",
+    "normals",
+    "forces",
+)
+
+
+def _placement(scene: Scene, path: Plan, intercell: InterCellPlan | None) -> Placement:
+    """Every waypoint placed; an inter-cell plan's in the formation of its segment (a
+    transition point: the later segment's, whose pose there is the same)."""
+    pose_deg = np.asarray(path.pose, dtype=np.float64)
+    pose = np.concatenate([pose_deg[:, :2], np.radians(pose_deg[:, 2:3])], axis=-1)
+    th = np.radians(np.asarray(path.theta_deg, dtype=np.float64))
+    cn = np.asarray(path.normal_forces, dtype=np.float64)
+    ct = np.asarray(path.tangential_forces, dtype=np.float64)
+    if intercell is None:
+        return place_scene(scene, th, pose, cn, ct)
+    seg = np.asarray(intercell.segment_index)
+    parts = []
+    for i, s in enumerate(intercell.segments):
+        m = seg == i
+        parts.append((m, place_scene(s.formation.scene_of(scene), th[m], pose[m], cn[m], ct[m])))
+    arrays: dict[str, Array] = {}
+    for name in _PLACEMENT_FIELDS:
+        first = getattr(parts[0][1], name)
+        out = np.full((th.shape[0], *first.shape[1:]), np.nan)
+        for m, q in parts:
+            out[m] = getattr(q, name)
+        arrays[name] = out
+    return Placement(**arrays, weight=parts[0][1].weight)
+
+
+def _frames(scene: Scene, path: Plan, intercell: InterCellPlan | None = None) -> _Frames:
     """The placement of every waypoint, one force scale for the whole path (the
     :data:`FORCE_PERCENTILE` of its largest contact force, or the weight if larger, drawn
     :data:`FORCE_ARROW_FRACTION` of the drawing's size) and limits holding every frame."""
-    pose_deg = np.asarray(path.pose, dtype=np.float64)
-    pose = np.concatenate([pose_deg[:, :2], np.radians(pose_deg[:, 2:3])], axis=-1)
-    p = place_scene(
-        scene,
-        np.radians(np.asarray(path.theta_deg, dtype=np.float64)),
-        pose,
-        path.normal_forces,
-        path.tangential_forces,
-    )
+    p = _placement(scene, path, intercell)
     palm = scene.palm
     pts = np.concatenate(
         [
@@ -230,28 +303,106 @@ def _fmt(x: float) -> str:
     return f"{x:.4g}"
 
 
+@dataclass(frozen=True)
+class _Roll:
+    """A transition of an inter-cell plan, as the frames show it."""
+
+    waypoint: int
+    contact: int
+    edge: tuple[int, int]
+    link: str
+
+    @property
+    def text(self) -> str:
+        return f"rolling onto vertex {self.edge[1] + 1} on {self.link}"
+
+
+def _rolls(intercell: InterCellPlan | None) -> list[_Roll]:
+    if intercell is None:
+        return []
+    out, start = [], 0
+    for seg, t in zip(intercell.segments, intercell.transitions, strict=False):
+        start += seg.plan.n_waypoints - 1
+        out.append(_Roll(start, int(t.contact), (int(t.edge[0]), int(t.edge[1])), t.link))
+    return out
+
+
 class _Animator:
     """The figure and its artists; :meth:`show` moves them to one waypoint."""
 
-    def __init__(self, scene: Scene, path: Plan, maps: MapSet | None, *, dpi: float) -> None:
+    def __init__(
+        self,
+        scene: Scene,
+        path: Plan | InterCellPlan,
+        maps: MapSet | None,
+        *,
+        dpi: float,
+        atlas: CellAtlas | None = None,
+    ) -> None:
         self.scene = scene
-        self.path = path
-        self.fr = _frames(scene, path)
+        self.intercell = path if isinstance(path, InterCellPlan) else None
+        self.path = path.path if isinstance(path, InterCellPlan) else path
+        self.rolls = _rolls(self.intercell)
+        self.fr = _frames(scene, self.path, self.intercell)
+        ic = self.intercell
+        self.scenes = (
+            [ic.segments[int(i)].formation.scene_of(scene) for i in ic.segment_index]
+            if ic is not None
+            else []
+        )
+        self.colours = formation_colour_map(scene, atlas, [ic] if ic is not None else [])
+        self.captions: dict[int, str] = {}
+        self.set_frames(frame_indices(self.path, MAX_FRAMES, self.transition_waypoints))
         fig = Figure(figsize=(8.0, 4.3), dpi=dpi, layout="constrained")
         FigureCanvasAgg(fig)
         self.fig = fig
         hand_ax, map_ax = fig.subplots(1, 2, width_ratios=[1.25, 1.0])
         self._hand(hand_ax)
-        self._joint_space(map_ax, maps)
-        fig.suptitle(
-            f"{path.objective} path of scene {scene.name!r}, sheet {path.sheet}, "
-            f"mu = {path.mu:g} (length {path.length_deg:.4g} deg, {path.n_waypoints} waypoints)",
-            fontsize=FONT_TITLE,
-        )
+        self._joint_space(map_ax, maps, atlas)
+        path_ = self.path
+        if ic is None:
+            title = (
+                f"{path_.objective} path of scene {scene.name!r}, sheet {path_.sheet}, "
+                f"mu = {path_.mu:g} (length {path_.length_deg:.4g} deg, "
+                f"{path_.n_waypoints} waypoints)"
+            )
+        else:
+            chain = " \u2192 ".join(s.formation.label for s in ic.segments)
+            title = (
+                f"{path_.objective} plan, formations {chain} (scene {scene.name!r}, "
+                f"mu = {path_.mu:g}, {path_.length_deg:.4g} deg)"
+            )
+        fig.suptitle(title, fontsize=FONT_TITLE)
         self.show(0)
         # lay out once, then keep the layout: changing texts must not move the panels
         fig.canvas.draw()
         fig.set_layout_engine("none")
+
+    @property
+    def transition_waypoints(self) -> list[int]:
+        """The waypoints of the transition points (an inter-cell plan's)."""
+        return [r.waypoint for r in self.rolls]
+
+    def set_frames(self, idx: NDArray[np.int64]) -> None:
+        """The frames shown: the captions go on the :data:`ROLL_FRAMES` frames either side
+        of each transition's frame."""
+        self.captions = {}
+        pos = {int(w): n for n, w in enumerate(idx)}
+        for r in self.rolls:
+            at = pos.get(r.waypoint)
+            if at is None:
+                continue
+            for n in range(max(at - ROLL_FRAMES, 0), min(at + ROLL_FRAMES + 1, idx.size)):
+                self.captions.setdefault(int(idx[n]), r.text)
+
+    def caption(self, k: int) -> str:
+        """What waypoint ``k``'s frame says about rolling ("" if nothing)."""
+        text = self.captions.get(int(k), "")
+        for r in self.rolls:
+            if r.waypoint == k:
+                a, b = r.edge[0] + 1, r.edge[1] + 1
+                return f"{r.text}\nedge {a}-{b} flush: vertices {a} and {b} touch"
+        return text
 
     def _hand(self, ax: Axes) -> None:
         fr = self.fr
@@ -269,14 +420,45 @@ class _Animator:
             style=ANIMATION_STYLE,
             arrow_cap=fr.cap,
         )
+        # the edge lying flush on its link at a transition, and the caption about rolling
+        (self.flush,) = ax.plot(
+            [],
+            [],
+            color=TRANSITION_COLOUR,
+            lw=5.0,
+            solid_capstyle="round",
+            marker="o",
+            ms=6,
+            zorder=4,
+            visible=False,
+        )
+        self.roll_text = ax.text(
+            0.5,
+            0.98,
+            "",
+            transform=ax.transAxes,
+            ha="center",
+            va="top",
+            fontsize=FONT_TEXT,
+            fontweight="bold",
+            color=TRANSITION_COLOUR,
+            bbox={"boxstyle": "round,pad=0.25", "facecolor": "white", "alpha": 0.9, "lw": 0},
+            zorder=9,
+            visible=False,
+        )
         self.info = ax.set_title(" \n ", fontsize=FONT_TEXT, family="monospace", loc="left")
+        handles: list[Any] = [
+            self.artist.force_handle(
+                f"contact force on the object (1 unit = {fr.force_per_unit:g} N)"
+            ),
+            self.artist.weight_handle("weight (same scale)"),
+        ]
+        if self.intercell is not None and self.rolls:
+            handles.append(
+                Line2D([], [], color=TRANSITION_COLOUR, lw=4, label="edge flush at a transition")
+            )
         ax.legend(
-            handles=[
-                self.artist.force_handle(
-                    f"contact force on the object (1 unit = {fr.force_per_unit:g} N)"
-                ),
-                self.artist.weight_handle("weight (same scale)"),
-            ],
+            handles=handles,
             loc="upper center",
             bbox_to_anchor=(0.5, -0.13),
             fontsize=FONT_LEGEND - 1,
@@ -284,9 +466,64 @@ class _Animator:
             ncols=1,
         )
 
-    def _joint_space(self, ax: Axes, maps: MapSet | None) -> None:
+    def _formation_regions(self, ax: Axes, atlas: CellAtlas) -> list[Any]:
+        """Each segment's formation region (its sheet) from the atlas, in its colour."""
+        assert self.intercell is not None
+        grid = SimpleNamespace(
+            theta1_deg=atlas.theta1_deg,
+            theta2_deg=atlas.theta2_deg,
+            finger_names=tuple(f.name for f in self.scene.fingers),
+            shape=(atlas.theta1_deg.size, atlas.theta2_deg.size),
+        )
+        handles: list[Any] = []
+        seen: set[tuple[tuple[int, ...], str]] = set()
+        for seg in self.intercell.segments:
+            key = (seg.formation.vertices, str(seg.plan.sheet))
+            if key in seen:
+                continue
+            seen.add(key)
+            v = atlas.regions[atlas.index_of(seg.formation.vertices)].valid[key[1]]
+            colour = self.colours.get(seg.formation.vertices, "0.5")
+            show_grid(
+                ax,
+                grid,  # type: ignore[arg-type]
+                np.ma.masked_where(~v, np.ones(v.shape)),
+                cmap=ListedColormap([colour]),
+                vmin=0,
+                vmax=1,
+                alpha=0.5,
+                zorder=1,
+            )
+            cell_outline(ax, grid, v, colors=[colour], linewidths=0.9, zorder=2)  # type: ignore[arg-type]
+            handles.append(
+                Patch(
+                    facecolor=colour,
+                    alpha=0.6,
+                    edgecolor=colour,
+                    label=f"{seg.formation.label} valid (sheet {key[1]})",
+                )
+            )
+        angle_axes(ax, grid)  # type: ignore[arg-type]
+        ax.xaxis.label.set_fontsize(FONT_TEXT)
+        ax.yaxis.label.set_fontsize(FONT_TEXT)
+        return handles
+
+    def _joint_space(self, ax: Axes, maps: MapSet | None, atlas: CellAtlas | None) -> None:
         th = np.asarray(self.path.theta_deg, dtype=np.float64)
-        if maps is not None:
+        ic = self.intercell
+        if ic is not None and atlas is not None:
+            handles = self._formation_regions(ax, atlas)
+            pts = [th]
+            for seg in ic.segments:
+                v = atlas.regions[atlas.index_of(seg.formation.vertices)].valid[str(seg.plan.sheet)]
+                i, j = np.nonzero(v)
+                if i.size:
+                    pts.append(np.stack([atlas.theta1_deg[i], atlas.theta2_deg[j]], axis=-1))
+            allp = np.concatenate(pts)
+            left, right = float(atlas.theta1_deg[0]), float(atlas.theta1_deg[-1])
+            bottom, top = float(atlas.theta2_deg[0]), float(atlas.theta2_deg[-1])
+            ax.legend(handles=handles, loc="lower right", fontsize=FONT_LEGEND - 1, framealpha=0.9)
+        elif maps is not None:
             sm = maps.sheets[check_sheet(self.path.sheet)]
             codes = sorted(LABEL_COLOURS)
             show_grid(
@@ -328,7 +565,28 @@ class _Animator:
         ax.set_ylim(max(centre[1] - half, bottom), min(centre[1] + half, top))
         ax.tick_params(labelsize=FONT_TEXT - 1)
         ax.plot(th[:, 0], th[:, 1], color="white", lw=4.0, zorder=4)
-        ax.plot(th[:, 0], th[:, 1], color="black", lw=1.8, zorder=5)
+        if ic is None:
+            ax.plot(th[:, 0], th[:, 1], color="black", lw=1.8, zorder=5)
+        else:
+            start = 0
+            for seg in ic.segments:
+                end = start + seg.plan.n_waypoints
+                colour = self.colours.get(seg.formation.vertices, "black")
+                part = th[start:end]
+                ax.plot(part[:, 0], part[:, 1], color="black", lw=3.2, zorder=5)
+                ax.plot(part[:, 0], part[:, 1], color=colour, lw=1.8, zorder=5)
+                start = end - 1
+            for r in self.rolls:
+                ax.plot(
+                    *th[r.waypoint],
+                    marker="D",
+                    ms=8,
+                    mfc=TRANSITION_COLOUR,
+                    mec="white",
+                    mew=1.2,
+                    ls="none",
+                    zorder=6,
+                )
         for where, marker, name in ((th[0], "o", "I"), (th[-1], "*", "G")):
             ax.plot(*where, marker=marker, ms=9, mfc="white", mec="black", ls="none", zorder=6)
             ax.annotate(
@@ -353,38 +611,89 @@ class _Animator:
             ls="none",
             zorder=8,
         )
-        ax.set_title(
-            f"joint space, sheet {self.path.sheet}" + (": labels" if maps is not None else ""),
-            fontsize=FONT_TEXT,
-        )
+        if ic is not None:
+            sheets = sorted({str(s.plan.sheet) for s in ic.segments})
+            what = (
+                ": formation regions"
+                if atlas is not None
+                else (": labels of " + ic.segments[0].formation.label if maps is not None else "")
+            )
+            ax.set_title(
+                f"joint space, sheet{'s' if len(sheets) > 1 else ''} {', '.join(sheets)}{what}",
+                fontsize=FONT_TEXT,
+            )
+        else:
+            ax.set_title(
+                f"joint space, sheet {self.path.sheet}" + (": labels" if maps is not None else ""),
+                fontsize=FONT_TEXT,
+            )
+
+    def formation(self, k: int) -> str:
+        """Waypoint ``k``'s formation ("" for a plan in one formation)."""
+        return self.intercell.formation_labels[k] if self.intercell is not None else ""
+
+    def contact_vertices(self, k: int) -> tuple[int, ...]:
+        """The object vertices (0-based) touching a link at waypoint ``k``, in contact
+        order; at a transition point also the one the object rolls onto, last."""
+        if self.intercell is None:
+            from dexplan.plotting.scene_artist import contact_vertices
+
+            return tuple(v for v in contact_vertices(self.scene) if v is not None)
+        seg = self.intercell.segments[int(self.intercell.segment_index[k])]
+        out = list(seg.formation.vertices)
+        for r in self.rolls:
+            if r.waypoint == k:
+                out[r.contact] = r.edge[0]
+                out.append(r.edge[1])
+        return tuple(out)
 
     def show(self, k: int) -> None:
         """Move every artist to waypoint ``k``."""
         path = self.path
-        self.artist.update(self.fr.placement[k])
+        if self.scenes:  # the contacts' vertex labels follow the waypoint's formation
+            self.artist.scene = self.scenes[k]
+        p = self.fr.placement[k]
+        self.artist.update(p)
+        roll = next((r for r in self.rolls if r.waypoint == k), None)
+        if roll is not None and bool(p.has_pose):
+            ends = p.vertices[list(roll.edge)]
+            self.flush.set_data(ends[:, 0], ends[:, 1])
+            self.flush.set_visible(True)
+            pts = np.concatenate([p.contacts, ends])
+            self.artist.contact_points.set_data(pts[:, 0], pts[:, 1])
+        else:
+            self.flush.set_visible(False)
+        caption = self.caption(k)
+        self.roll_text.set_text(caption)
+        self.roll_text.set_visible(bool(caption))
         th = path.theta_deg[k]
         self.here.set_data([th[0]], [th[1]])
         cn = ", ".join(f"{float(c):.3g}" for c in path.normal_forces[k])
         tau = ", ".join(f"{float(t):.3g}" for t in path.joint_torques[k])
+        where = ""
+        if self.intercell is not None:
+            where = f"  formation {self.formation(k)}"
         self.info.set_text(
             f"waypoint {k + 1:>{len(str(path.n_waypoints))}}/{path.n_waypoints}  "
             f"θ = ({th[0]:6.2f}, {th[1]:6.2f})°\n"
             f"mu_max = {_fmt(float(path.mu_max[k])):<9} "
             f"margin = {float(path.velocity_margin_deg[k]):.3g}°\n"
-            f"c_n = ({cn}) N\nτ = ({tau}) N m"
+            f"c_n = ({cn}) N\nτ = ({tau}) N m{where}"
         )
 
 
 def animation_frame(
     scene: Scene,
-    path: Plan,
+    path: Plan | InterCellPlan,
     waypoint: int,
     *,
     maps: MapSet | None = None,
+    atlas: CellAtlas | None = None,
     dpi: float = DEFAULT_DPI,
 ) -> Figure:
     """One frame of :func:`save_animation` as a figure: the hand at waypoint ``waypoint``
-    (0-based) of ``path``, drawn exactly as in the animation.
+    (0-based) of ``path`` (a plan, or an inter-cell plan: the waypoints of its whole
+    trajectory), drawn exactly as in the animation with the default number of frames.
 
     Raises
     ------
@@ -392,19 +701,21 @@ def animation_frame(
         If ``waypoint`` is not a waypoint of the path.
     """
     k = int(waypoint)
-    if not 0 <= k < path.n_waypoints:
-        raise ConfigurationError(f"waypoint must be in 0..{path.n_waypoints - 1}, got {waypoint!r}")
-    anim = _Animator(scene, path, maps, dpi=dpi)
+    n = path.path.n_waypoints if isinstance(path, InterCellPlan) else path.n_waypoints
+    if not 0 <= k < n:
+        raise ConfigurationError(f"waypoint must be in 0..{n - 1}, got {waypoint!r}")
+    anim = _Animator(scene, path, maps, dpi=dpi, atlas=atlas)
     anim.show(k)
     return anim.fig
 
 
 def save_animation(
     scene: Scene,
-    path: Plan,
+    path: Plan | InterCellPlan,
     out: str | Path,
     *,
     maps: MapSet | None = None,
+    atlas: CellAtlas | None = None,
     max_frames: int = MAX_FRAMES,
     fps: int = DEFAULT_FPS,
     dpi: float = DEFAULT_DPI,
@@ -415,12 +726,18 @@ def save_animation(
     ----------
     scene : Scene
         The scene the path was planned in.
-    path : Path
-        A planned path (:func:`dexplan.planning.plan_path`).
+    path : Plan or InterCellPlan
+        A planned path (:func:`dexplan.planning.plan_path`), or an inter-cell plan
+        (:func:`dexplan.planning.plan_intercell`): each frame then has the contacts of its
+        waypoint's formation, its transition points are always frames, and the frames
+        around them say which vertex the object rolls onto.
     out : str or Path
         Destination ending in ``.gif`` or ``.mp4``; its folder is created if needed.
     maps : MapSet, optional
         Maps of the scene: the joint-space panel then shows the path on the label map.
+    atlas : CellAtlas, optional
+        The scene's cell atlas, for an inter-cell plan: the joint-space panel then shows
+        each segment's formation region in its colour instead of the labels.
     max_frames : int
         At most this many frames (waypoints spread evenly by arc length; at least 2).
     fps : int
@@ -442,8 +759,9 @@ def save_animation(
         raise ConfigurationError(f"fps must be a positive whole number, got {fps!r}")
     if not (math.isfinite(dpi) and dpi > 0):
         raise ConfigurationError(f"dpi must be a positive number, got {dpi!r}")
-    idx = frame_indices(path, max_frames)
-    anim = _Animator(scene, path, maps, dpi=dpi)
+    anim = _Animator(scene, path, maps, dpi=dpi, atlas=atlas)
+    idx = frame_indices(anim.path, max_frames, anim.transition_waypoints)
+    anim.set_frames(idx)
     writer: Any
     if fmt == "gif":
         writer = PillowWriter(fps=fps)
@@ -454,4 +772,13 @@ def save_animation(
         for k in idx:
             anim.show(int(k))
             writer.grab_frame()
-    return AnimationFile(path=dest, format=fmt, frames=int(idx.size), fps=int(fps), waypoints=idx)
+    return AnimationFile(
+        path=dest,
+        format=fmt,
+        frames=int(idx.size),
+        fps=int(fps),
+        waypoints=idx,
+        formations=tuple(anim.formation(int(k)) for k in idx) if anim.intercell else (),
+        captions=tuple(anim.caption(int(k)) for k in idx),
+        contacts=tuple(tuple(v + 1 for v in anim.contact_vertices(int(k))) for k in idx),
+    )

@@ -12,7 +12,12 @@ The page shows
 - a drawing of the hand and the object (palm, fingers, the polygon with numbered
   vertices, contact force arrows scaled by magnitude, the weight);
 - the planned paths on the map, with a slider and a play button that move the hand
-  along them.
+  along them;
+- optionally the contact formations (:class:`~dexplan.formations.CellAtlas`): each
+  formation's valid cells in its own colour, the edge-flush transitions between them,
+  and inter-cell plans (:class:`~dexplan.planning.InterCellPlan`) with their segments
+  coloured by formation; along such a plan the hand drawing puts the contacts at each
+  waypoint's formation, and at a transition both vertices of the flush edge touch.
 
 Hovering a map cell shows its values; clicking a cell draws the hand there. The maps
 are shown on a page grid of at most :data:`PAGE_GRID` points per axis (every k-th
@@ -50,10 +55,11 @@ from typing import Any
 
 from dexplan._io import write_text_atomic
 from dexplan.errors import ConfigurationError
+from dexplan.formations import CellAtlas
 from dexplan.maps import MapSet
 from dexplan.maps.modes import ModeMap
 from dexplan.model import Scene
-from dexplan.planning import Plan
+from dexplan.planning import InterCellPlan, Plan
 from dexplan.plotting.explorer.data import (
     ARROW_CAP_FRACTION,
     ARROW_VIEW_PERCENTILE,
@@ -61,16 +67,22 @@ from dexplan.plotting.explorer.data import (
     DATA_VERSION,
     FORCE_ARROW_FRACTION,
     FORCE_PERCENTILE,
+    FORMATIONS_KEY,
     HAND_COLOURS,
     MODE_LETTER_MEANINGS,
     MODE_MAP_KEY,
+    NO_FORMATION,
     OTHER_MODES_COLOUR,
     PAGE_GRID,
     PATH_COLOURS,
     PATH_STROKES,
     ROBUST_PERCENTILES,
+    TRANSITION_COLOUR,
     VIEW_PAD,
     explorer_data,
+    formation_colour_map,
+    formations_part,
+    intercell_entry,
     mode_map_part,
     page_indices,
     path_entry,
@@ -83,17 +95,23 @@ __all__ = [
     "DATA_VERSION",
     "FORCE_ARROW_FRACTION",
     "FORCE_PERCENTILE",
+    "FORMATIONS_KEY",
     "HAND_COLOURS",
     "MODE_LETTER_MEANINGS",
     "MODE_MAP_KEY",
+    "NO_FORMATION",
     "OTHER_MODES_COLOUR",
     "PAGE_GRID",
     "PATH_COLOURS",
     "PATH_STROKES",
     "ROBUST_PERCENTILES",
+    "TRANSITION_COLOUR",
     "VIEW_PAD",
     "explorer_data",
     "explorer_html",
+    "formation_colour_map",
+    "formations_part",
+    "intercell_entry",
     "mode_map_part",
     "page_indices",
     "page_template",
@@ -156,6 +174,19 @@ def _header(doc: dict[str, Any]) -> str:
         f"({w[0]:.3g}, {w[1]:.3g}) &middot; valid cells on the page: {valid}"
         + (f" &middot; {npaths} planned path{'s' if npaths != 1 else ''}" if npaths else "")
         + _mode_header(doc.get("mode_map"))
+        + _formations_header(doc.get("formations"))
+    )
+
+
+def _formations_header(fd: dict[str, Any] | None) -> str:
+    if fd is None:
+        return ""
+    n, nt = len(fd["formations"]), len(fd["transitions"])
+    g = fd["grid"]["map"]
+    return (
+        f" &middot; <b>{n} of {fd['n_formations']} contact formations</b> valid somewhere, "
+        f"{nt} of {fd['n_curves']} edge-flush curves valid somewhere (atlas grid {g[0]} "
+        f"&times; {g[1]})"
     )
 
 
@@ -183,11 +214,14 @@ def explorer_html(
     map_key: str = "label",
     title: str | None = None,
     mode_map: ModeMap | None = None,
+    atlas: CellAtlas | None = None,
+    intercell: Sequence[InterCellPlan] = (),
 ) -> str:
     """The explorer page as HTML text: plotly.js, the data and the app, all inline.
 
     Parameters are those of :func:`explorer_data` (``mode_map``: a contact-mode map shown
-    as one more map); ``title`` is the page's heading (default: "dexplan explorer").
+    as one more map; ``atlas``: the formations layer; ``intercell``: inter-cell plans);
+    ``title`` is the page's heading (default: "dexplan explorer").
 
     Returns
     -------
@@ -206,6 +240,8 @@ def explorer_html(
         sheet=sheet,
         map_key=map_key,
         mode_map=mode_map,
+        atlas=atlas,
+        intercell=intercell,
     )
     plotly_js = _plotly_js()
     head = html.escape(title if title is not None else "dexplan explorer")
@@ -235,6 +271,8 @@ def write_explorer(
     map_key: str = "label",
     title: str | None = None,
     mode_map: ModeMap | None = None,
+    atlas: CellAtlas | None = None,
+    intercell: Sequence[InterCellPlan] = (),
 ) -> Path:
     """Write the explorer page (:func:`explorer_html`) to ``path`` atomically.
 
@@ -252,6 +290,8 @@ def write_explorer(
         map_key=map_key,
         title=title,
         mode_map=mode_map,
+        atlas=atlas,
+        intercell=intercell,
     )
     dest = Path(path)
     write_text_atomic(dest, text)

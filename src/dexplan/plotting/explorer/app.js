@@ -53,6 +53,37 @@
       SHEETS[name].ambiguous = amb;
     }
   }
+  // the formations layer (optional): per sheet the first valid formation of each cell
+  // (its position in FD.formations, 255: none) and each formation's valid cells as bits
+  const FORM_KEY = "formations", FD = D.formations || null;
+  if (FD !== null) {
+    for (const name of Object.keys(FD.sheets)) {
+      const src = FD.sheets[name];
+      SHEETS[name].ftop = bytes(src.top);
+      SHEETS[name].fvalid = src.valid.map(function (b) { return b === null ? null : bytes(b); });
+    }
+  }
+  const TRANSITION_COLOUR = FD !== null ? FD.transition_colour : "#b2182b";
+  // the formations valid at a cell (positions in FD.formations)
+  function formationsAt(sheet, c) {
+    const out = [];
+    SHEETS[sheet].fvalid.forEach(function (bits, n) {
+      if (bits !== null && ((bits[c >> 3] >> (c & 7)) & 1)) out.push(n);
+    });
+    return out;
+  }
+  function formationName(n) {
+    const f = FD.formations[n];
+    return f.label + (f.own ? " (the scene's)" : "");
+  }
+  function formationsText(sheet, c) {
+    const at = formationsAt(sheet, c);
+    if (!at.length) return "no formation valid";
+    return (at.length > 1 ? "valid formations " : "valid formation ") +
+      at.map(formationName).join(", ");
+  }
+  const INTERCELL = D.paths.some(function (P) { return P.kind === "intercell"; });
+
   // a cell's mode in words: its code and what it means, contact by contact
   function modeText(sheet, c) {
     const S = SHEETS[sheet], v = S.mode[c], cat = MM.categories[MODE_CAT[v]];
@@ -102,6 +133,11 @@
     const st = { source: "cell", sheet: sheet, i: i, j: j, theta: [T1[i], T2[j]],
       label: S.label[c], pose: null, cn: [], ct: [], mu_max: NaN, margin: NaN, tau: [] };
     if (MM !== null) st.mode = modeCode(sheet, c);
+    if (FD !== null) {
+      st.formation = formationsAt(sheet, c).map(function (n) {
+        return FD.formations[n].label;
+      }).join(", ") || "none valid";
+    }
     if (p < 0) return st;
     const v = S.v;
     st.pose = [v.pose[3 * p], v.pose[3 * p + 1], v.pose[3 * p + 2]];
@@ -117,9 +153,23 @@
   function nullInf(x) { return x === null ? Infinity : x; }
   function pathState(pi, k) {
     const P = D.paths[pi];
-    return { source: "path", path: pi, waypoint: k, sheet: P.sheet, theta: P.theta_deg[k],
+    const st = { source: "path", path: pi, waypoint: k, sheet: P.sheet, theta: P.theta_deg[k],
       label: 4, pose: P.pose[k], cn: P.normal_forces[k], ct: P.tangential_forces[k],
       mu_max: nullInf(P.mu_max[k]), margin: P.velocity_margin_deg[k], tau: P.joint_torques[k] };
+    if (P.kind === "intercell") {  // the waypoint's segment: its formation and sheet
+      const seg = P.segments[P.segment[k]];
+      st.sheet = seg.sheet;
+      st.vertices = seg.vertices;
+      st.formation = P.formation_labels[k];
+      st.flush = null;
+      st.rolling = null;
+      P.transitions.forEach(function (t) {
+        if (t.waypoint === k) st.flush = t;
+        // "rolling onto ..." on the waypoints next to a transition too
+        if (Math.abs(t.waypoint - k) <= 2) st.rolling = t;
+      });
+    }
+    return st;
   }
   function cellValue(sheet, key, c) {
     const S = SHEETS[sheet], m = MAPS[key];
@@ -148,6 +198,14 @@
     });
     const pu = [G.palm.end[0] - G.palm.start[0], G.palm.end[1] - G.palm.start[1]];
     const pl = Math.hypot(pu[0], pu[1]);
+    const vx = st.vertices || G.contacts.map(function (ct) { return ct.vertex; });
+    out.vertices = vx;
+    out.flush = null;
+    if (st.flush) {  // at a transition both vertices of the edge touch the link
+      const e = st.flush.edge;
+      out.flush = { contact: st.flush.contact, ends: [out.world[e[0]], out.world[e[1]]],
+        edge: e };
+    }
     for (const ct of G.contacts) {
       let n;
       if (ct.finger < 0) {
@@ -155,7 +213,7 @@
       } else {
         n = J(dirs[ct.finger]).map(function (x) { return G.fingers[ct.finger].side * x; });
       }
-      out.contacts.push(out.world[ct.vertex]);
+      out.contacts.push(out.world[vx[out.normals.length]]);
       out.normals.push(n);
     }
     return out;
@@ -188,8 +246,18 @@
     const th = "\u03b8 = (" + st.theta[0].toFixed(2) + ", " + st.theta[1].toFixed(2) + ")\u00b0";
     if (st.source === "path") {
       const P = D.paths[st.path];
-      return th + ", sheet " + st.sheet + ": " + P.objective + " path, waypoint " +
-        (st.waypoint + 1) + " of " + P.n_waypoints;
+      if (P.kind !== "intercell") {
+        return th + ", sheet " + st.sheet + ": " + P.objective + " path, waypoint " +
+          (st.waypoint + 1) + " of " + P.n_waypoints;
+      }
+      let text = th + ", sheet " + st.sheet + ": formation " + st.formation.replace("|", " | ") +
+        ", waypoint " + (st.waypoint + 1) + "/" + P.n_waypoints;
+      if (st.rolling) {
+        text += "<br><b style='color:" + TRANSITION_COLOUR + "'>" + st.rolling.text +
+          (st.flush ? " (edge " + (st.flush.edge[0] + 1) + "-" + (st.flush.edge[1] + 1) +
+            " flush: both vertices touch)" : "") + "</b>";
+      }
+      return text;
     }
     if (st.pose === null) return th + ": no pose on sheet " + st.sheet;
     return th + ", sheet " + st.sheet + ": label " + labelName(st.label);
@@ -250,9 +318,19 @@
         hovertemplate: "centre of mass (" + fmt(g.com[0]) + ", " + fmt(g.com[1]) + "), \u03c6 = " +
           fmt(st.pose[2]) + "\u00b0<extra></extra>" });
       const contactText = G.contacts.map(function (ct, k) {
-        return "contact " + (k + 1) + ": " + ct.name + "<br>c_n = " + fmt(st.cn[k]) + " N, c_t = " +
+        const name = st.vertices ? "vertex " + (g.vertices[k] + 1) + " on " + ct.link : ct.name;
+        return "contact " + (k + 1) + ": " + name + "<br>c_n = " + fmt(st.cn[k]) + " N, c_t = " +
           fmt(st.ct[k]) + " N";
       });
+      if (g.flush !== null) {  // the edge lying flush on the link, both ends touching
+        const e = g.flush.ends;
+        traces.push({ x: [e[0][0], e[1][0]], y: [e[0][1], e[1][1]], mode: "lines+markers",
+          line: { color: TRANSITION_COLOUR, width: 7 },
+          marker: { size: 9, color: TRANSITION_COLOUR }, showlegend: false,
+          name: "flush edge", hovertemplate: st.flush.text + ": edge " +
+            (g.flush.edge[0] + 1) + "-" + (g.flush.edge[1] + 1) + " flush on " + st.flush.link +
+            "<extra></extra>" });
+      }
       traces.push({ x: g.contacts.map(function (p) { return p[0]; }),
         y: g.contacts.map(function (p) { return p[1]; }), mode: "markers",
         marker: { size: 8, color: "black" }, name: "contacts", showlegend: false,
@@ -263,7 +341,7 @@
         return [p[0] + 0.06 * SIZE * d[0] / l, p[1] + 0.06 * SIZE * d[1] / l];
       });
       G.contacts.forEach(function (ct, k) {
-        const v = g.world[ct.vertex], n = g.normals[k], u = [n[1], -n[0]];
+        const v = g.world[g.vertices[k]], n = g.normals[k], u = [n[1], -n[0]];
         const f = [st.cn[k] * n[0] - st.ct[k] * n[1], st.cn[k] * n[1] + st.ct[k] * n[0]];
         let along = f[0] * u[0] + f[1] * u[1];
         if (Math.abs(along) <= 1e-9 * (Math.hypot(f[0], f[1]) + 1)) {
@@ -272,7 +350,7 @@
         const side = along >= 0 ? 1 : -1;
         const d = [0.75 * side * u[0] - 0.65 * n[0], 0.75 * side * u[1] - 0.65 * n[1]];
         const l = Math.hypot(d[0], d[1]);
-        pos[ct.vertex] = [v[0] + 0.07 * SIZE * d[0] / l, v[1] + 0.07 * SIZE * d[1] / l];
+        pos[g.vertices[k]] = [v[0] + 0.07 * SIZE * d[0] / l, v[1] + 0.07 * SIZE * d[1] / l];
       });
       pos.forEach(function (p, k) {
         ann.push({ x: p[0], y: p[1], text: "<b>" + (k + 1) + "</b>", showarrow: false,
@@ -297,7 +375,7 @@
         fmt(D.force_scale.force_per_unit) + " N" +
         (st.source === "path" ? ", forces of the path (direction of motion)" : "") +
         "</span>" + frictionWarning(st), font: { size: 14 } },
-      margin: { l: 50, r: 20, t: 80, b: 45 },
+      margin: { l: 50, r: 20, t: st.rolling ? 100 : 80, b: 45 },
       xaxis: { range: D.view.x, constrain: "domain", zeroline: false, title: { text: "x" } },
       yaxis: { range: D.view.y, scaleanchor: "x", scaleratio: 1, constrain: "domain",
         zeroline: false, title: { text: "y" } },
@@ -311,6 +389,9 @@
     handDiv.dataset.label = String(st.label);
     handDiv.dataset.source = st.source;
     handDiv.dataset.hasPose = st.pose === null ? "0" : "1";
+    handDiv.dataset.contacts = g.vertices ?
+      g.vertices.map(function (v) { return v + 1; }).join(",") : "";
+    handDiv.dataset.flush = g.flush ? (g.flush.edge[0] + 1) + "-" + (g.flush.edge[1] + 1) : "";
   }
 
   // ---- readout ------------------------------------------------------------------------
@@ -318,8 +399,11 @@
     ["object x", ""], ["object y", ""], ["object \u03c6 (\u00b0)", ""], ["mu_max", ""],
     ["velocity margin (\u00b0)", ""]];
   if (MM !== null) ROWS.push(["contact mode (mu = " + MM.friction_text + ")", ""]);
+  if (FD !== null || INTERCELL) ROWS.push(["contact formation", ""]);
+  // with other formations the contact on a link changes vertex: name the link only
   G.contacts.forEach(function (ct, k) {
-    ROWS.push(["c_n," + (k + 1) + " " + ct.name + " (N)", ""]);
+    const name = FD !== null || INTERCELL ? ct.link : ct.name;
+    ROWS.push(["c_n," + (k + 1) + " " + name + " (N)", ""]);
   });
   G.contacts.forEach(function (ct, k) { ROWS.push(["c_t," + (k + 1) + " (N)", ""]); });
   G.fingers.forEach(function (f, j) {
@@ -341,6 +425,12 @@
       st.pose === null ? "\u2013" : fmt(st.pose[2]),
       fmt(st.mu_max), fmt(st.margin)];
     if (MM !== null) vals.push(st.source === "cell" ? st.mode : "\u2013");
+    if (FD !== null || INTERCELL) {
+      vals.push(st.formation !== undefined ? st.formation.replace("|", " | ") :
+        (st.source === "path" ? D.geometry.contacts.map(function (ct) {
+          return ct.vertex + 1;
+        }).join("-") : "\u2013"));
+    }
     for (let k = 0; k < NC; k++) vals.push(st.pose === null ? "\u2013" : fmt(st.cn[k]));
     for (let k = 0; k < NC; k++) vals.push(st.pose === null ? "\u2013" : fmt(st.ct[k]));
     for (let k = 0; k < NJ; k++) vals.push(st.pose === null ? "\u2013" : fmt(st.tau[k]));
@@ -367,6 +457,9 @@
         } else if (key === MODE_KEY) {
           row[i] = MODE_CAT[S.mode[c]];
           t += "<br>" + modeText(sheet, c);
+        } else if (key === FORM_KEY) {
+          row[i] = S.ftop[c] === FD.no_formation ? null : S.ftop[c];
+          t += "<br>" + formationsText(sheet, c);
         } else {
           const v = cellValue(sheet, key, c);
           const shown = lab === 4 && Number.isFinite(v);
@@ -435,9 +528,137 @@
         MM.contact_links.join(", ") + ":<br>" + letters + "</span>"
     };
   }
+  // the formations layer of a sheet: a flat colour band per formation (legend: those
+  // valid on the sheet, with their cells), the scene's own formation outlined, and the
+  // valid parts of the edge-flush transitions
+  function formationLayer(sheet) {
+    const F = FD.formations, K = F.length, scale = [], S = SHEETS[sheet];
+    F.forEach(function (f, n) {
+      scale.push([n / K, f.colour]);
+      scale.push([(n + 1) / K, f.colour]);
+    });
+    const ticks = [], ticktext = [];
+    F.forEach(function (f, n) {
+      if (!f.counts[sheet]) return;
+      ticks.push(n);
+      ticktext.push((f.own ? "<b>" + f.label + "</b> (scene's)" : f.label) + " (" +
+        f.counts[sheet] + ")");
+    });
+    const extra = [];
+    const own = F.findIndex(function (f) { return f.own; });
+    if (own >= 0 && S.fvalid[own] !== null) {
+      const bits = S.fvalid[own], z = [];
+      for (let j = 0; j < N2; j++) {
+        const row = new Array(N1);
+        for (let i = 0; i < N1; i++) {
+          const c = i * N2 + j;
+          row[i] = (bits[c >> 3] >> (c & 7)) & 1;
+        }
+        z.push(row);
+      }
+      extra.push({ type: "contour", x: T1, y: T2, z: z, showscale: false, hoverinfo: "skip",
+        contours: { start: 0.5, end: 0.5, size: 1, coloring: "none" },
+        line: { color: "black", width: 2.2, smoothing: 0 },
+        name: "the scene's formation " + FD.own + " (outlined)", showlegend: true });
+    }
+    let first = true;
+    FD.transitions.forEach(function (t) {
+      const pieces = t.pieces[sheet];
+      if (!pieces || !pieces.length) return;
+      const xs = [], ys = [];
+      pieces.forEach(function (pc) {
+        pc.forEach(function (q) { xs.push(q[0]); ys.push(q[1]); });
+        xs.push(null); ys.push(null);
+      });
+      extra.push({ type: "scatter", x: xs, y: ys, mode: "lines+markers", connectgaps: false,
+        line: { color: TRANSITION_COLOUR, width: 3.5 },
+        marker: { size: 4, color: TRANSITION_COLOUR },
+        name: "edge-flush transition (valid)", legendgroup: "transitions", showlegend: first,
+        hovertemplate: t.text + "<br>\u03b8 = (%{x:.2f}, %{y:.2f})\u00b0<extra></extra>" });
+      first = false;
+    });
+    const none = S.fvalid.every(function (b) { return b === null; });
+    return {
+      heatmap: { zmin: -0.5, zmax: K - 0.5, colorscale: scale, showscale: ticks.length > 0,
+        colorbar: { tickvals: ticks, ticktext: ticktext, title: { text: "formation" },
+          tickfont: { size: 11 } } },
+      extra: extra,
+      title: "sheet " + sheet + ": contact formations (vertices on " +
+        G.contacts.map(function (ct) { return ct.link; }).join(", ") + ")" +
+        "<br><span style='font-size:12px'>" +
+        (none ? "no formation is valid on this sheet" :
+          "valid cells in each formation's colour (overlaps: the lowest listed;<br>hover for " +
+          "all), the scene's " + FD.own + " outlined, transitions in red") + "</span>"
+    };
+  }
+  // the waypoints lo..hi of a path as x, y arrays of its full length (null elsewhere), so
+  // that a point's index in the trace is its waypoint
+  function pathPart(P, lo, hi) {
+    const xs = new Array(P.n_waypoints).fill(null), ys = new Array(P.n_waypoints).fill(null);
+    for (let k = lo; k <= hi; k++) { xs[k] = P.theta_deg[k][0]; ys[k] = P.theta_deg[k][1]; }
+    return [xs, ys];
+  }
+  function pathHover(P) {
+    return P.mu_max.map(function (m, k) {
+      return "waypoint " + (k + 1) + " of " + P.n_waypoints + "<br>mu_max along it = " +
+        fmt(nullInf(m)) + (P.kind === "intercell" ? "<br>formation " +
+          P.formation_labels[k].replace("|", " | ") : "");
+    });
+  }
+  function intercellTraces(P, pi, out) {
+    const stroke = D.path_strokes[pi % D.path_strokes.length] === "#ffffff" ? "#000000" :
+      D.path_strokes[pi % D.path_strokes.length];
+    const hover = pathHover(P);
+    P.segments.forEach(function (seg) {
+      if (seg.sheet !== currentSheet) return;
+      const xy = pathPart(P, seg.start, seg.end);
+      out.push({ x: xy[0], y: xy[1], mode: "lines", hoverinfo: "skip", showlegend: false,
+        meta: pi, connectgaps: false, line: { color: stroke, width: 7 } });
+      out.push({ x: xy[0], y: xy[1], mode: "lines", connectgaps: false,
+        line: { color: seg.colour, width: 3.5 }, name: P.objective + " path in " + seg.formation,
+        meta: pi, customdata: hover,
+        hovertemplate: P.objective + " path, %{customdata}<br>\u03b8 = (%{x:.2f}, %{y:.2f})" +
+          "\u00b0<extra></extra>" });
+    });
+    // the transition points: on the sheet of either segment they join
+    const tx = new Array(P.n_waypoints).fill(null), ty = new Array(P.n_waypoints).fill(null);
+    const ttext = new Array(P.n_waypoints).fill("");
+    let any = false;
+    P.transitions.forEach(function (t, n) {
+      const a = P.segments[n], b = P.segments[n + 1];
+      if (a.sheet !== currentSheet && b.sheet !== currentSheet) return;
+      tx[t.waypoint] = P.theta_deg[t.waypoint][0];
+      ty[t.waypoint] = P.theta_deg[t.waypoint][1];
+      ttext[t.waypoint] = "transition " + (n + 1) + ": " + t.text + " (" + t.from + " \u2192 " +
+        t.to + ")";
+      any = true;
+    });
+    if (any) {
+      out.push({ x: tx, y: ty, mode: "markers", meta: pi, text: ttext,
+        marker: { size: 13, symbol: "diamond", color: TRANSITION_COLOUR,
+          line: { color: "white", width: 2 } },
+        name: P.label + ": transition", showlegend: false,
+        hovertemplate: "%{text}<br>\u03b8 = (%{x:.2f}, %{y:.2f})\u00b0<extra></extra>" });
+    }
+    const last = P.segments[P.segments.length - 1], n = P.n_waypoints;
+    const ends = [];
+    if (P.segments[0].sheet === currentSheet) ends.push(0);
+    if (last.sheet === currentSheet) ends.push(n - 1);
+    if (ends.length) {
+      out.push({ x: ends.map(function (k) { return P.theta_deg[k][0]; }),
+        y: ends.map(function (k) { return P.theta_deg[k][1]; }), mode: "markers+text",
+        marker: { size: ends.map(function (k) { return k ? 15 : 11; }),
+          symbol: ends.map(function (k) { return k ? "star" : "circle"; }),
+          color: "white", line: { color: "black", width: 2 } },
+        text: ends.map(function (k) { return k ? "G" : "I"; }),
+        textposition: ends.map(function (k) { return k ? "top left" : "bottom right"; }),
+        textfont: { size: 14, color: "black" }, hoverinfo: "skip", showlegend: false, meta: pi });
+    }
+  }
   function pathTraces() {
     const out = [];
     D.paths.forEach(function (P, pi) {
+      if (P.kind === "intercell") { intercellTraces(P, pi, out); return; }
       if (P.sheet !== currentSheet) return;
       const xs = P.theta_deg.map(function (t) { return t[0]; });
       const ys = P.theta_deg.map(function (t) { return t[1]; });
@@ -485,6 +706,12 @@
       traces.push(mode.outline);
       title = mode.title;
       top = 110;
+    } else if (currentMap === FORM_KEY) {
+      const layer = formationLayer(currentSheet);
+      Object.assign(hm, layer.heatmap);
+      layer.extra.forEach(function (t) { traces.push(t); });
+      title = layer.title;
+      top = 95;
     } else {
       const r = S.ranges[currentMap];
       Object.assign(hm, { zmin: r.zmin, zmax: r.zmax, colorscale: D.colourscales[r.colourscale],
@@ -536,7 +763,8 @@
     k = Math.max(0, Math.min(P.n_waypoints - 1, k));
     slider.value = String(k);
     pathPos.textContent = "waypoint " + (k + 1) + " / " + P.n_waypoints + ", mu_max " +
-      fmt(nullInf(P.mu_max[k]), 3);
+      fmt(nullInf(P.mu_max[k]), 3) +
+      (P.kind === "intercell" ? ", formation " + P.formation_labels[k].replace("|", " | ") : "");
     show(pathState(currentPath, k));
   }
   function stop() {
@@ -632,6 +860,7 @@
   }
   window.dexplanExplorer = {
     data: D, cellState: cellState, pathState: pathState, geometry: geometry,
+    formationsAt: FD !== null ? formationsAt : null,
     show: show, setWaypoint: setWaypoint, selectPath: selectPath,
     drawn: function () { return drawn; }
   };

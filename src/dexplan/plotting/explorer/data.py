@@ -22,6 +22,27 @@ cells, which modes are consistent (``ambiguous_cells`` as ``uint32`` cell indice
 ``ambiguous_set`` as ``uint16`` indices into ``ambiguous_sets``, lists of codes). The
 maps list then has a ``"contact_mode"`` entry with ``"categorical": true``.
 
+With a cell atlas (:class:`~dexplan.formations.CellAtlas`), ``"formations"`` holds the
+contact formations with valid cells (``{"index", "label", "vertices", "contacts",
+"description", "colour", "own", "counts", "shown", ...}``: ``index`` into the atlas,
+``vertices`` 0-based as ``geometry``'s contacts, the scene's own formation first and
+``"own": true``; ``counts`` per sheet its valid page cells, ``shown`` those it colours),
+per sheet ``"top"`` (``uint8`` per page cell: the position in that list of the first
+formation valid there, 255 where none is) and ``"valid"`` (per formation its valid page
+cells as bits, ``np.packbits(..., bitorder="little")`` in cell order, or ``null`` where it
+has none on the sheet), each page cell taking the nearest atlas point, and the
+``"transitions"`` (``{"source", "target"`` atlas indices, ``"link", "contact", "edge"``
+0-based, ``"pieces"`` per sheet: runs of valid flush points, degrees``}``). The maps list
+then has a ``"formations"`` entry with ``"categorical": true``.
+
+Inter-cell plans (:class:`~dexplan.planning.InterCellPlan`) are paths with ``"kind":
+"intercell"``: the whole trajectory's fields as above, and ``"formation_labels"`` and
+``"segment"`` per waypoint, ``"segments"`` (``{"formation", "vertices"`` (0-based),
+``"sheet", "start", "end"`` (waypoint indices, inclusive; a transition point ends one
+segment and starts the next), ``"colour"}``) and ``"transitions"`` (``{"waypoint",
+"contact", "link", "edge"`` (0-based vertices before and after), ``"text"}``: at the
+transition waypoint both vertices of the edge touch the link).
+
 The hand drawing's fixed view and force scale are computed here with
 :func:`~dexplan.plotting.scene_artist.place_scene`, the placement every figure uses; the
 page draws the hand itself, from the scene's geometry in the document.
@@ -51,13 +72,15 @@ from matplotlib import colormaps
 from numpy.typing import NDArray
 
 from dexplan.errors import ConfigurationError
+from dexplan.formations import CellAtlas, Formation, formation_of
 from dexplan.maps import MapSet, SheetMaps
 from dexplan.maps.modes import ModeMap, mode_label
 from dexplan.mechanics import LABEL_NAMES, SHEETS, VALID, Sheet, check_sheet
 from dexplan.mechanics.modes import AMBIGUOUS, JAM, LETTERS, NO_POSE, mode_code
 from dexplan.model import PALM, Scene
-from dexplan.planning import Plan
+from dexplan.planning import InterCellPlan, Plan
 from dexplan.plotting._common import LABEL_COLOURS, NO_POSE_COLOUR, NOT_VALID_COLOUR, nice_step
+from dexplan.plotting.cells import FORMATION_COLOURS, formation_colours
 from dexplan.plotting.modes import AMBIGUOUS_COLOUR, JAM_COLOUR, MAX_MODE_COLOURS, MODE_COLOURS
 from dexplan.plotting.objectives import path_label
 from dexplan.plotting.scene_artist import (
@@ -75,16 +98,22 @@ __all__ = [
     "DATA_VERSION",
     "FORCE_ARROW_FRACTION",
     "FORCE_PERCENTILE",
+    "FORMATIONS_KEY",
     "HAND_COLOURS",
     "MODE_LETTER_MEANINGS",
     "MODE_MAP_KEY",
+    "NO_FORMATION",
     "OTHER_MODES_COLOUR",
     "PAGE_GRID",
     "PATH_COLOURS",
     "PATH_STROKES",
     "ROBUST_PERCENTILES",
+    "TRANSITION_COLOUR",
     "VIEW_PAD",
     "explorer_data",
+    "formation_colour_map",
+    "formations_part",
+    "intercell_entry",
     "mode_map_part",
     "page_indices",
     "path_entry",
@@ -93,8 +122,9 @@ __all__ = [
 Array = NDArray[np.float64]
 
 #: Version of the page's data document (bump when its layout changes). 2: the optional
-#: contact-mode layer (``"mode_map"``, a categorical entry of ``"maps"``).
-DATA_VERSION: Final = 2
+#: contact-mode layer (``"mode_map"``, a categorical entry of ``"maps"``). 3: the optional
+#: formations layer (``"formations"``) and inter-cell plans among the paths.
+DATA_VERSION: Final = 3
 
 #: Default page resolution (points per axis). 201 x 201 cells on both sheets keep the
 #: embedded data at about 3 MB next to plotly.js's 4.8 MB, and are every second point
@@ -134,6 +164,12 @@ _COLOUR_STOPS: Final = 11
 MODE_MAP_KEY: Final = "contact_mode"
 #: The colour of the modes past the MAX_MODE_COLOURS most frequent (as in modes.png).
 OTHER_MODES_COLOUR: Final = "#bbbbbb"
+#: The key of the formations layer in the page's map selector.
+FORMATIONS_KEY: Final = "formations"
+#: The valid parts of the edge-flush transitions (as in the cell atlas figure).
+TRANSITION_COLOUR: Final = "#b2182b"
+#: ``"top"`` of a page cell where no formation is valid.
+NO_FORMATION: Final = 255
 #: What each letter of a mode code says about its contact.
 MODE_LETTER_MEANINGS: Final = dict(
     zip(LETTERS, ("slides along +t", "slides along -t", "sticks", "separates"), strict=True)
@@ -352,27 +388,47 @@ def _scene_geometry(scene: Scene) -> dict[str, Any]:
     }
 
 
+def _path_rows(p: Plan) -> tuple[Array, Array, Array, Array]:
+    return (
+        np.asarray(p.theta_deg, dtype=np.float64),
+        np.asarray(p.pose, dtype=np.float64),
+        np.asarray(p.normal_forces, dtype=np.float64),
+        np.asarray(p.tangential_forces, dtype=np.float64),
+    )
+
+
 def _configurations(
-    scene: Scene, cells: list[tuple[Array, Array, Array, Array]], paths: Sequence[Plan]
+    scene: Scene,
+    cells: list[tuple[Array, Array, Array, Array]],
+    paths: Sequence[Plan],
+    intercell: Sequence[InterCellPlan] = (),
 ) -> Placement:
     """The placement of the shown cells and of the paths' waypoints, from their
-    (theta_deg, pose with phi in degrees, c_n, c_t)."""
-    parts = list(cells) + [
-        (
-            np.asarray(p.theta_deg, dtype=np.float64),
-            np.asarray(p.pose, dtype=np.float64),
-            np.asarray(p.normal_forces, dtype=np.float64),
-            np.asarray(p.tangential_forces, dtype=np.float64),
-        )
-        for p in paths
+    (theta_deg, pose with phi in degrees, c_n, c_t); an inter-cell plan's segments each
+    in its own formation (the contacts are at its vertices)."""
+    groups: list[tuple[Scene, list[tuple[Array, Array, Array, Array]]]] = [
+        (scene, list(cells) + [_path_rows(p) for p in paths])
     ]
+    for plan in intercell:
+        for seg in plan.segments:
+            groups.append((seg.formation.scene_of(scene), [_path_rows(seg.plan)]))
     nc, nj = scene.n_contacts, scene.n_joints
-    if parts:
-        th, pose, cn, ct = (np.concatenate([q[k] for q in parts]) for k in range(4))
-    else:
-        th, pose, cn, ct = np.zeros((0, nj)), np.zeros((0, 3)), np.zeros((0, nc)), np.zeros((0, nc))
-    q = np.concatenate([pose[:, :2], np.radians(pose[:, 2:3])], axis=-1)
-    return place_scene(scene, np.radians(th), q, cn, ct)
+    placed = []
+    for sc, parts in groups:
+        if parts:
+            th, pose, cn, ct = (np.concatenate([q[k] for q in parts]) for k in range(4))
+        else:
+            th, pose = np.zeros((0, nj)), np.zeros((0, 3))
+            cn, ct = np.zeros((0, nc)), np.zeros((0, nc))
+        q = np.concatenate([pose[:, :2], np.radians(pose[:, 2:3])], axis=-1)
+        placed.append(place_scene(sc, np.radians(th), q, cn, ct))
+    if len(placed) == 1:
+        return placed[0]
+    fields = ("theta", "directions", "tips", "vertices", "com", "contacts", "normals", "forces")
+    return Placement(
+        **{name: np.concatenate([getattr(p, name) for p in placed]) for name in fields},
+        weight=placed[0].weight,
+    )
 
 
 def _view(
@@ -493,14 +549,14 @@ def _sheet_part(
 def _initial(
     maps: MapSet,
     sheet: Sheet,
-    paths: Sequence[Plan],
+    first_path_sheet: str | None,
     ii: NDArray[np.int64],
     jj: NDArray[np.int64],
 ) -> dict[str, Any]:
     """The configuration drawn first: the first path's start (if on the shown sheet), else
     the valid cell of the shown sheet nearest the centroid of its valid cells (grid
     index), else the cell with a pose nearest theirs, else the middle cell."""
-    if paths and paths[0].sheet == sheet:
+    if first_path_sheet is not None and first_path_sheet == sheet:
         return {"path": 0, "waypoint": 0}
     sm = maps.sheets[sheet]
     cand = np.argwhere(sm.label[np.ix_(ii, jj)] == VALID)
@@ -528,14 +584,16 @@ def _grid(maps: MapSet, ii: NDArray[np.int64], jj: NDArray[np.int64]) -> dict[st
     }
 
 
-def _nearest_indices(axis: Array, at: Array, name: str) -> NDArray[np.int64]:
+def _nearest_indices(
+    axis: Array, at: Array, name: str, what: str = "mode map"
+) -> NDArray[np.int64]:
     """The index of the point of ``axis`` (increasing) nearest each of ``at``; every one
-    of ``at`` must lie within half a step of the axis."""
+    of ``at`` must lie within half a step of the axis (``what`` names the axis' owner)."""
     half = 0.5 * float(np.max(np.diff(axis))) if axis.size > 1 else 0.0
     tol = half + 1e-9 * max(1.0, float(np.max(np.abs(axis))))
     if at.size and (at[0] < axis[0] - tol or at[-1] > axis[-1] + tol):
         raise ConfigurationError(
-            f"the mode map's {name} window ({axis[0]:g} .. {axis[-1]:g} deg) does not cover "
+            f"the {what}'s {name} window ({axis[0]:g} .. {axis[-1]:g} deg) does not cover "
             f"the maps' ({at[0]:g} .. {at[-1]:g} deg)"
         )
     hi = np.clip(np.searchsorted(axis, at), 1, max(axis.size - 1, 1))
@@ -724,6 +782,259 @@ def mode_map_part(
     return doc, spec
 
 
+# ----------------------------------------------------------------------------
+# contact formations and inter-cell plans
+# ----------------------------------------------------------------------------
+
+
+def _describe_formation(f: Formation) -> str:
+    """``"vertex 1 on finger1, 5 on palm, 3 on finger2"``."""
+    return "vertex " + ", ".join(
+        f"{v + 1} on {link}" for v, link in zip(f.vertices, f.links, strict=True)
+    )
+
+
+def formation_colour_map(
+    scene: Scene,
+    atlas: CellAtlas | None,
+    plans: Sequence[InterCellPlan] = (),
+) -> dict[tuple[int, ...], str]:
+    """The colour of each formation (0-based vertices -> colour): the atlas' colours
+    (:func:`~dexplan.plotting.cells.formation_colours`, as in the atlas figure) if there
+    is an atlas, else the scene's own formation first and then the plans' formations in
+    the order they appear; formations of the plans the atlas has no colour for get the
+    next colours."""
+    out: dict[tuple[int, ...], str] = {}
+    if atlas is not None:
+        for k, colour in formation_colours(atlas).items():
+            out[atlas.formations[k].vertices] = colour
+    else:
+        out[formation_of(scene).vertices] = FORMATION_COLOURS[0]
+    for plan in plans:
+        for seg in plan.segments:
+            if seg.formation.vertices not in out:
+                out[seg.formation.vertices] = FORMATION_COLOURS[len(out) % len(FORMATION_COLOURS)]
+    return out
+
+
+def _check_atlas(scene: Scene, atlas: CellAtlas) -> None:
+    own = formation_of(scene)
+    first = atlas.formations[0] if atlas.formations else None
+    if (
+        first is None
+        or first.vertices != own.vertices
+        or first.links != own.links
+        or atlas.scene.object.n_vertices != scene.object.n_vertices
+    ):
+        got = "no formations" if first is None else f"formation {first.label} on {first.links}"
+        raise ConfigurationError(
+            f"the cell atlas of scene {atlas.scene.name!r} ({got}) does not belong to scene "
+            f"{scene.name!r} (formation {own.label} on {', '.join(own.links)})"
+        )
+
+
+def _flush_pieces(points: Array, keep: NDArray[np.bool_], step: float) -> list[Any]:
+    """Runs of consecutive kept points (ordered along their curve), split where two
+    neighbours are more than three grid steps apart (another branch of the curve)."""
+    out: list[Any] = []
+    run: list[int] = []
+    for k in range(points.shape[0]):
+        if not keep[k]:
+            if run:
+                out.append(_nums(points[run]))
+            run = []
+            continue
+        if run and float(np.hypot(*(points[k] - points[run[-1]]))) > 3.0 * step:
+            out.append(_nums(points[run]))
+            run = []
+        run.append(k)
+    if run:
+        out.append(_nums(points[run]))
+    return out
+
+
+def formations_part(
+    scene: Scene,
+    maps: MapSet,
+    atlas: CellAtlas,
+    ii: NDArray[np.int64],
+    jj: NDArray[np.int64],
+    colours: dict[tuple[int, ...], str] | None = None,
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The formations layer on the page grid (points ``ii``, ``jj`` of ``maps``' grid):
+    the document's ``"formations"`` and its entry of the map selector.
+
+    Every formation with valid cells gets its colour; a page cell takes the value of the
+    nearest atlas point (never interpolated) and is coloured by the first formation valid
+    there (the scene's own first, then in atlas order); hovering names all of them. The
+    valid points of each transition are drawn as curves.
+
+    Raises
+    ------
+    ConfigurationError
+        If the atlas is of another scene (its first formation is not the scene's
+        contacts) or does not cover the maps' window.
+    """
+    _check_atlas(scene, atlas)
+    if colours is None:
+        colours = formation_colour_map(scene, atlas)
+    t1a = np.asarray(atlas.theta1_deg, dtype=np.float64)
+    t2a = np.asarray(atlas.theta2_deg, dtype=np.float64)
+    mi = _nearest_indices(t1a, maps.theta1_deg[ii], "theta1", "cell atlas")
+    mj = _nearest_indices(t2a, maps.theta2_deg[jj], "theta2", "cell atlas")
+    sel = np.ix_(mi, mj)
+    live = [k for k, r in enumerate(atlas.regions) if r.any_valid]
+    masks = {
+        str(sh): [np.asarray(atlas.regions[k].valid[str(sh)])[sel].reshape(-1) for k in live]
+        for sh in SHEETS
+    }
+    sheets: dict[str, Any] = {}
+    tops: dict[str, NDArray[np.uint8]] = {}
+    for sh, ms in masks.items():
+        top = np.full(ii.size * jj.size, NO_FORMATION, dtype=np.uint8)
+        for n in range(len(ms) - 1, -1, -1):  # the first valid formation wins
+            top[ms[n]] = n
+        tops[sh] = top
+        sheets[sh] = {
+            "top": _b64(top, "u1"),
+            "valid": [
+                _b64(np.packbits(m, bitorder="little"), "u1") if m.any() else None for m in ms
+            ],
+            "n_any": int((top != NO_FORMATION).sum()),
+        }
+    entries = []
+    for n, k in enumerate(live):
+        f, r = atlas.formations[k], atlas.regions[k]
+        entries.append(
+            {
+                "index": k,
+                "label": f.label,
+                "vertices": list(f.vertices),
+                "contacts": f.to_list(),
+                "description": _describe_formation(f),
+                "colour": colours.get(f.vertices, FORMATION_COLOURS[n % len(FORMATION_COLOURS)]),
+                "own": k == 0,
+                "counts": {sh: int(ms[n].sum()) for sh, ms in masks.items()},
+                "shown": {sh: int((tops[sh] == n).sum()) for sh in masks},
+                "atlas_counts": {str(sh): r.valid_cells(str(sh)) for sh in SHEETS},
+                "components": {str(sh): int(r.components[str(sh)]) for sh in SHEETS},
+            }
+        )
+    step = float(max(np.diff(t1a).max(initial=0.0), np.diff(t2a).max(initial=0.0)))
+    transitions = []
+    for t in atlas.transitions:
+        if not t.valid.any():
+            continue
+        src, tgt = atlas.formations[t.source], atlas.formations[t.target]
+        pieces: dict[str, list[Any]] = {}
+        for sh in SHEETS:
+            o = sh.ordinal
+            # the points are ordered along the curve per source sheet
+            on = [_flush_pieces(t.points, t.valid & (t.source_sheet == o), step)]
+            on.append(
+                _flush_pieces(
+                    t.points, t.valid & (t.source_sheet != o) & (t.target_sheet == o), step
+                )
+            )
+            pieces[str(sh)] = [p for group in on for p in group]
+        transitions.append(
+            {
+                "source": int(t.source),
+                "target": int(t.target),
+                "from": src.label,
+                "to": tgt.label,
+                "link": t.link,
+                "contact": int(t.contact),
+                "edge": [int(t.edge[0]), int(t.edge[1])],
+                "text": f"{src.label} \u2192 {tgt.label}: vertex {t.edge[0] + 1} \u2194 "
+                f"{t.edge[1] + 1} on {t.link} (edge {t.edge[0] + 1}-{t.edge[1] + 1} flush)",
+                "n_valid": int(t.valid.sum()),
+                "valid_length_deg": float(t.valid_length_deg),
+                "pieces": pieces,
+            }
+        )
+    own = formation_of(scene)
+    title = "contact formations: valid cells, transitions"
+    doc = {
+        "title": title,
+        "own": own.label,
+        "own_valid": bool(atlas.regions[0].any_valid),
+        "n_formations": len(atlas.formations),
+        "n_curves": len(atlas.transitions),
+        "grid": {
+            "map": [int(t1a.size), int(t2a.size)],
+            "same_as_maps": bool(
+                np.array_equal(t1a, maps.theta1_deg) and np.array_equal(t2a, maps.theta2_deg)
+            ),
+        },
+        "no_formation": NO_FORMATION,
+        "transition_colour": TRANSITION_COLOUR,
+        "formations": entries,
+        "sheets": sheets,
+        "transitions": transitions,
+    }
+    spec = {
+        "key": FORMATIONS_KEY,
+        "title": title,
+        "short": "formation",
+        "unit": "",
+        "categorical": True,
+    }
+    return doc, spec
+
+
+def intercell_entry(
+    plan: InterCellPlan,
+    colours: dict[tuple[int, ...], str] | None = None,
+    *,
+    label: str | None = None,
+) -> dict[str, Any]:
+    """An inter-cell plan in the page's format: :func:`path_entry` of its whole
+    trajectory with its segments (formation, sheet, waypoint range, colour), its
+    transitions (waypoint, contact, edge) and each waypoint's formation and segment."""
+    chain = [s.formation.label for s in plan.segments]
+    if label is None:
+        label = f"{path_label(plan.path, short=True)}, " + " \u2192 ".join(chain)
+    entry = path_entry(plan.path, label=label)
+    entry["sheet"] = str(plan.segments[0].plan.sheet)
+    entry["kind"] = "intercell"
+    entry["formation_labels"] = list(plan.formation_labels)
+    entry["segment"] = [int(i) for i in plan.segment_index]
+    segments = []
+    start = 0
+    for n, seg in enumerate(plan.segments):
+        end = start + seg.plan.n_waypoints - 1
+        colour = (colours or {}).get(seg.formation.vertices)
+        segments.append(
+            {
+                "formation": seg.formation.label,
+                "vertices": list(seg.formation.vertices),
+                "contacts": seg.formation.to_list(),
+                "description": _describe_formation(seg.formation),
+                "sheet": str(seg.plan.sheet),
+                "start": start,
+                "end": end,
+                "length_deg": float(seg.plan.length_deg),
+                "colour": colour or FORMATION_COLOURS[n % len(FORMATION_COLOURS)],
+            }
+        )
+        start = end
+    entry["segments"] = segments
+    entry["transitions"] = [
+        {
+            "waypoint": segments[i]["end"],
+            "contact": int(t.contact),
+            "link": t.link,
+            "edge": [int(t.edge[0]), int(t.edge[1])],
+            "from": t.source.label,
+            "to": t.target.label,
+            "text": f"rolling onto vertex {t.edge[1] + 1} on {t.link}",
+        }
+        for i, t in enumerate(plan.transitions)
+    ]
+    return entry
+
+
 def explorer_data(
     scene: Scene,
     maps: MapSet,
@@ -733,6 +1044,8 @@ def explorer_data(
     sheet: str | None = None,
     map_key: str = "label",
     mode_map: ModeMap | None = None,
+    atlas: CellAtlas | None = None,
+    intercell: Sequence[InterCellPlan] = (),
 ) -> dict[str, Any]:
     """The JSON document the explorer page reads (see the module docstring for its format).
 
@@ -753,6 +1066,13 @@ def explorer_data(
     mode_map : ModeMap, optional
         A contact-mode map of the scene (any grid covering the maps' window): the page
         gets one more map, ``"contact_mode"``, coloured by mode (:func:`mode_map_part`).
+    atlas : CellAtlas, optional
+        The scene's cell atlas (:func:`~dexplan.formations.cell_atlas`, any grid covering
+        the maps' window): the page gets one more map, ``"formations"``, each formation's
+        valid cells in its colour with the transitions drawn (:func:`formations_part`).
+    intercell : sequence of InterCellPlan
+        Inter-cell plans of the scene, drawn after ``paths`` (:func:`intercell_entry`):
+        their segments coloured by formation, the hand in each waypoint's formation.
 
     Returns
     -------
@@ -773,15 +1093,22 @@ def explorer_data(
     if mode_map is not None:
         modes_doc, mode_spec = mode_map_part(scene, maps, mode_map, ii, jj)
         specs.insert(1, mode_spec)
+    colours = formation_colour_map(scene, atlas, intercell)
+    formations_doc: dict[str, Any] | None = None
+    if atlas is not None:
+        formations_doc, formations_spec = formations_part(scene, maps, atlas, ii, jj, colours)
+        specs.insert(1, formations_spec)
     if map_key not in [s["key"] for s in specs]:
         raise ConfigurationError(
             f"map must be one of {', '.join(s['key'] for s in specs)}, got {map_key!r}"
         )
     parts = {sh: _sheet_part(maps, sh, ii, jj, specs) for sh in SHEETS}
+    entries = [path_entry(p) for p in paths] + [intercell_entry(p, colours) for p in intercell]
+    first_sheet = entries[0]["sheet"] if entries else None
     if sheet is None:
-        sheet = paths[0].sheet if paths else max(SHEETS, key=lambda s: parts[s].n_valid)
+        sheet = first_sheet if entries else max(SHEETS, key=lambda s: parts[s].n_valid)
     sh0 = check_sheet(sheet)
-    shown = _configurations(scene, [part.shown for part in parts.values()], paths)
+    shown = _configurations(scene, [part.shown for part in parts.values()], paths, intercell)
     xr, yr, size, force_per_unit = _view(scene, shown, (maps.theta1_deg[ii], maps.theta2_deg[jj]))
     return {
         "version": DATA_VERSION,
@@ -800,7 +1127,7 @@ def explorer_data(
         "maps": [{k: v for k, v in s.items() if k not in ("zero_floor", "signed")} for s in specs],
         "initial_map": map_key,
         "initial_sheet": str(sh0),
-        "initial": _initial(maps, sh0, paths, ii, jj),
+        "initial": _initial(maps, sh0, first_sheet, ii, jj),
         "sheets": {str(sh): part.doc for sh, part in parts.items()},
         "geometry": _scene_geometry(scene),
         "view": {"x": xr, "y": yr, "size": size},
@@ -811,6 +1138,7 @@ def explorer_data(
         "colours": dict(HAND_COLOURS),
         "path_colours": list(PATH_COLOURS),
         "path_strokes": list(PATH_STROKES),
-        "paths": [path_entry(p) for p in paths],
+        "paths": entries,
         "mode_map": modes_doc,
+        "formations": formations_doc,
     }
