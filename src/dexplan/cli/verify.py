@@ -32,7 +32,7 @@ from dexplan.mechanics import SHEETS
 from dexplan.model import Scene
 
 if TYPE_CHECKING:  # the package itself is imported only when a check runs
-    from dexplan.sim import ModeCheck, Motion, MuBracket, Settle
+    from dexplan.sim import IntercellReplay, ModeCheck, Motion, MuBracket, Settle
 
 __all__ = ["MAX_JSON_SAMPLES", "register", "run_verify", "verify_document"]
 
@@ -58,7 +58,10 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
             "separate with forces, against dexplan recomputed at the simulated state; with "
             "--bracket: bisect on mu for where the simulated mode leaves 'all contacts "
             "sliding', beside dexplan's mu_max; with --plan or --start/--goal: replay a "
-            "planned path at each --mu. Exit code 1 if a check disagrees."
+            "planned path at each --mu; with --goal-contacts (and --start/--goal), or --plan "
+            "with an inter-cell plan.json: replay the inter-cell plan without friction, every "
+            "vertex able to touch every link, and check where the contacts switch vertex and "
+            "the final pose. Exit code 1 if a check disagrees."
         ),
     )
     add_scene_argument(p)
@@ -135,6 +138,20 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
         "--objective", choices=tuple(OBJECTIVES), default="mu", help="objective of the plan (mu)"
     )
     p.add_argument("--grid", type=int, default=None, help="grid of the plan (default: scene's)")
+    p.add_argument(
+        "--goal-contacts",
+        nargs="+",
+        type=int,
+        default=None,
+        metavar="V",
+        help="with --start/--goal: plan an inter-cell plan to the goal with these object "
+        "vertices (1-based) on the contact links, in the scene's contact order (as 'dexplan "
+        "plan --goal-contacts'), and replay it without friction at --speed: the object "
+        "collides as its whole polygon, the report compares the joint angles where a link's "
+        "contact switches vertex with the plan's transition points and the final pose with "
+        "the goal formation's (section 'intercell' of verify.json). A --plan FILE.json of an "
+        "inter-cell plan is replayed the same way",
+    )
     p.add_argument(
         "--modes",
         action="store_true",
@@ -213,12 +230,15 @@ def verify_document(
     bracket: MuBracket | None = None,
     replays: list[Motion] | None = None,
     modes: list[ModeCheck] | None = None,
+    intercell: IntercellReplay | None = None,
 ) -> dict[str, Any]:
     """The ``dexplan verify --json`` document (also written as ``verify.json``)."""
     slides = slides or []
     replays = replays or []
     checks = [m.keeps_mode for m in [*slides, *replays]]
     checks += [c.agrees for c in modes or []]
+    if intercell is not None:
+        checks.append(intercell.agrees)
     if settle is not None:
         checks.append(settle.agrees())
     if bracket is not None:
@@ -233,6 +253,9 @@ def verify_document(
         "bracket": None if bracket is None else bracket.to_dict(),
         "replays": [m.to_dict(every=_every(m.n_samples)) for m in replays],
         "modes": None if modes is None else [c.to_dict() for c in modes],
+        "intercell": (
+            None if intercell is None else intercell.to_dict(every=_every(intercell.n_samples))
+        ),
     }
 
 
@@ -368,7 +391,15 @@ def _check_args(args: argparse.Namespace) -> bool:
     if args.bracket and args.theta is None:
         raise ConfigurationError("--bracket needs --theta")
     replaying = args.plan is not None or args.start is not None
-    if replaying and not args.mu:
+    intercell = args.goal_contacts is not None or _is_intercell_file(args.plan)
+    if args.goal_contacts is not None and args.start is None:
+        raise ConfigurationError("--goal-contacts needs --start and --goal")
+    if intercell and args.mu:
+        raise ConfigurationError(
+            "an inter-cell replay is frictionless: leave out --mu (it checks the vertex "
+            "switches and the final pose, not friction modes)"
+        )
+    if replaying and not args.mu and not intercell:
         raise ConfigurationError("replaying a plan needs --mu")
     for mu in args.mu:
         if not (math.isfinite(mu) and mu >= 0):
@@ -414,6 +445,91 @@ def _point_experiments(
             scene, theta, sheet=sheet, joint_velocity=args.velocity, tol=args.tol
         )
     return settle, slides, bracket
+
+
+def _is_intercell_file(path: str | None) -> bool:
+    """Whether ``path`` is a readable plan.json of an inter-cell plan (``transitions``);
+    any other file is left to :func:`_load_plan` to refuse."""
+    if path is None:
+        return False
+    try:
+        doc = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        return False
+    return isinstance(doc, dict) and "transitions" in doc and "segments" in doc
+
+
+def _intercell(
+    args: argparse.Namespace, scene: Scene, note: Callable[[str], None]
+) -> IntercellReplay:
+    """Plan the inter-cell plan of --goal-contacts (or read the --plan file) and replay it."""
+    from dexplan import sim
+
+    plan: Any
+    if args.plan is not None:
+        plan = json.loads(Path(args.plan).read_text(encoding="utf-8"))
+        name = plan.get("scene")
+        if name is not None and name != scene.name:
+            raise ConfigurationError(
+                f"--plan {args.plan} is a plan for scene {name!r}, but the scene is {scene.name!r}"
+            )
+    else:
+        from dexplan.planning import plan_intercell
+
+        note("planning the inter-cell plan ...")
+        plan = plan_intercell(
+            scene,
+            start_deg=args.start,
+            goal_deg=args.goal,
+            goal_contacts=args.goal_contacts,
+            objective=args.objective,
+            sheet=args.sheet,
+            grid=args.grid,
+        )
+    note(f"replaying the inter-cell plan without friction, {args.speed:.3g} deg/s ...")
+    return sim.replay_intercell(scene, plan, speed=math.radians(args.speed))
+
+
+def _intercell_table(r: IntercellReplay) -> list[str]:
+    """The inter-cell replay's report: the switches, the final pose and the verdict."""
+    verdict = "agrees" if r.agrees else "DISAGREES"
+    lines = [
+        f"inter-cell replay (frictionless, {math.degrees(r.speed):.3g} deg/s) "
+        f"{' -> '.join(r.chain)}, sheets {' -> '.join(r.sheets)}: {verdict} with dexplan",
+        f"  formations seen in MuJoCo: {' -> '.join(r.observed_chain)} "
+        f"({r.n_samples} samples, {r.seconds:.1f} s)",
+    ]
+    if r.switches:
+        lines.append(
+            f"  {'switch':<20} {'planned theta (deg)':>22} {'MuJoCo theta (deg)':>22} "
+            f"{'error deg':>10} {'along path':>11}"
+        )
+    for sw in r.switches:
+        name = f"{sw.edge[0] + 1} -> {sw.edge[1] + 1} on {sw.link}"
+        planned = f"({sw.predicted_theta_deg[0]:.4f}, {sw.predicted_theta_deg[1]:.4f})"
+        seen = (
+            f"({sw.theta_deg[0]:.4f}, {sw.theta_deg[1]:.4f})"
+            if math.isfinite(sw.error_deg)
+            else "not seen"
+        )
+        along = f"{sw.travel_error_deg:+.4f}" if math.isfinite(sw.travel_error_deg) else "-"
+        lines.append(
+            f"  {name:<20} {planned:>22} {seen:>22} {_f(sw.error_deg):>10} {along:>11}"
+            + ("" if sw.agrees else "  DISAGREES")
+        )
+    if r.switches:
+        lines.append(
+            f"  (switch: the new vertex carries half the link's force; tolerance "
+            f"{r.switches[0].tol_deg:g} deg)"
+        )
+    lines += [
+        f"  final pose: position error {r.final_position_error:.2e} of the scene's size "
+        f"(tolerance {r.position_rtol:g}), angle error {r.final_angle_error_deg:.4f} deg "
+        f"(tolerance {r.angle_tol_deg:g})",
+        f"  along the plan: largest position error {r.path_position_error:.2e}, angle error "
+        f"{r.path_angle_error_deg:.4f} deg",
+    ]
+    return lines
 
 
 def _replays(args: argparse.Namespace, scene: Scene, note: Callable[[str], None]) -> list[Motion]:
@@ -487,9 +603,20 @@ def run_verify(args: argparse.Namespace) -> int:
     modes = _mode_checks(args, scene, note) if args.modes else None
     if args.theta is not None and not args.modes:
         settle, slides, bracket = _point_experiments(args, scene, note)
-    replays = _replays(args, scene, note) if replaying else []
+    inter = (
+        _intercell(args, scene, note)
+        if args.goal_contacts is not None or _is_intercell_file(args.plan)
+        else None
+    )
+    replays = _replays(args, scene, note) if replaying and inter is None else []
     doc = verify_document(
-        scene, settle=settle, slides=slides, bracket=bracket, replays=replays, modes=modes
+        scene,
+        settle=settle,
+        slides=slides,
+        bracket=bracket,
+        replays=replays,
+        modes=modes,
+        intercell=inter,
     )
     written: list[str] = []
     if args.out is not None:
@@ -502,6 +629,9 @@ def run_verify(args: argparse.Namespace) -> int:
         if modes is not None:
             head, _, tail = report.rpartition("\n\n")
             report = "\n".join([head, "", *_modes_table(modes), "", tail])
+        if inter is not None:
+            head, _, tail = report.rpartition("\n\n")
+            report = "\n".join([head, "", *_intercell_table(inter), "", tail])
         print(report)
         if args.out is not None:
             info(args, f"wrote {', '.join(written)} into {args.out}/")

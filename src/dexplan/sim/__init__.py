@@ -21,6 +21,9 @@ contacts and Coulomb friction), places the object at dexplan's pose and
 - :func:`replay_path`: drives the joints along a planned path (for instance a
   :class:`dexplan.planning.Plan`) and reports whether the contacts keep the planned
   mode along the whole path, and where they first do not.
+- :func:`replay_intercell`: replays an inter-cell plan without friction in a model where
+  every vertex can touch every link (:func:`polygon_model_xml`) and compares the vertex
+  switches and the final pose with the plan (``dexplan verify --goal-contacts``).
 
 Modules by kind:
 
@@ -34,6 +37,8 @@ Modules by kind:
 * :mod:`.experiments` - :func:`settle`, :func:`slide`, :func:`bracket_mu_max`,
   :func:`replay_path`;
 * :mod:`.modes` - :func:`check_modes`, :class:`ModeCheck`, per-pair friction.
+* :mod:`.intercell` - :func:`replay_intercell`, :class:`IntercellReplay`, the whole-polygon
+  model :func:`polygon_model_xml`.
 
 The model (see :func:`model_xml`): MuJoCo is 3-D, so dexplan's plane (x, y) is
 MuJoCo's (x, z), gravity points along the scene's direction in that plane, and every
@@ -86,6 +91,15 @@ Examples
 """
 
 from dexplan.sim.experiments import bracket_mu_max, replay_path, settle, slide
+from dexplan.sim.intercell import (
+    INTERCELL_ANGLE_TOL_DEG,
+    INTERCELL_POSITION_RTOL,
+    INTERCELL_SWITCH_TOL_DEG,
+    IntercellReplay,
+    VertexSwitch,
+    polygon_model_xml,
+    replay_intercell,
+)
 from dexplan.sim.mjcf import model_xml
 from dexplan.sim.modes import (
     DEFAULT_MODE_POINTS,
@@ -131,6 +145,9 @@ __all__ = [
     "DEFAULT_SLIDE_DEG",
     "DEFAULT_SPEED",
     "FRICTIONLESS_LEAD",
+    "INTERCELL_ANGLE_TOL_DEG",
+    "INTERCELL_POSITION_RTOL",
+    "INTERCELL_SWITCH_TOL_DEG",
     "JAM_GROWTH",
     "JAM_SLIP",
     "JUDGE_TIME",
@@ -145,17 +162,21 @@ __all__ = [
     "SLIDE_POSITIVE",
     "SLIDING_MAJORITY",
     "STICK",
+    "IntercellReplay",
     "ModeCheck",
     "ModeTolerances",
     "Motion",
     "MuBracket",
     "Settle",
     "SimSettings",
+    "VertexSwitch",
     "bracket_mu_max",
     "check_modes",
     "contact_pairs",
     "model_xml",
     "mujoco_available",
+    "polygon_model_xml",
+    "replay_intercell",
     "replay_path",
     "require_mujoco",
     "set_contact_friction",
