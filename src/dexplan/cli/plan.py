@@ -45,6 +45,8 @@ from dexplan.planning import (
     InterCellPlan,
     Plan,
 )
+from dexplan.planning.bounds import PARETO_LEVELS, TIE_TOL, TIES, ParetoFront
+from dexplan.planning.objectives import Kind
 
 __all__ = [
     "DEFAULT_SPEED_DEG_S",
@@ -184,6 +186,27 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
         default=8,
         metavar="N",
         help="with --goal-contacts: candidate transition points per transition curve (8)",
+    )
+    p.add_argument(
+        "--tie",
+        choices=TIES,
+        default="none",
+        help="bottleneck objectives: 'length' returns the shortest path found whose "
+        f"bottleneck is within {TIE_TOL:g} (relative) of the optimum; 'none' (default) the "
+        "optimum as planned",
+    )
+    p.add_argument(
+        "--pareto",
+        action="store_true",
+        help="with a bottleneck --objective: the Pareto front of length against it (a table, "
+        "pareto.png and 'pareto' in plan.json)",
+    )
+    p.add_argument(
+        "--pareto-levels",
+        type=int,
+        default=PARETO_LEVELS,
+        metavar="N",
+        help=f"levels of the Pareto front ({PARETO_LEVELS})",
     )
     p.add_argument("--out", default="dexplan-plan", metavar="DIR", help="output folder")
     p.add_argument("--json", action="store_true", help="print the plan.json document")
@@ -400,23 +423,77 @@ def run_plan(args: argparse.Namespace) -> int:
     scene = scene_from_args(args)
     check_command_memory(args, scene, "plan", figures=not args.no_figures)
     if args.goal_contacts is not None or args.start_contacts is not None:
+        if args.pareto or args.tie != "none":
+            raise ConfigurationError("--pareto and --tie cannot be used with --goal-contacts")
         return _run_intercell(args, scene)
-    OutputFolder.check_names(
-        plan_output_names(
-            scene,
-            _figure_objectives(args.objective, args.compare),
-            primary=args.objective,
-            figures=not args.no_figures,
-            comparison=bool(args.compare),
+    if args.pareto and OBJECTIVES[args.objective].kind is not Kind.BOTTLENECK:
+        raise ConfigurationError(
+            "--pareto needs a bottleneck --objective ("
+            + ", ".join(o.name for o in OBJECTIVES.values() if o.kind is Kind.BOTTLENECK)
+            + f"), got {args.objective!r}"
         )
+    if args.pareto and args.pareto_levels < 2:
+        raise ConfigurationError(f"--pareto-levels must be >= 2, got {args.pareto_levels!r}")
+    names = plan_output_names(
+        scene,
+        _figure_objectives(args.objective, args.compare),
+        primary=args.objective,
+        figures=not args.no_figures,
+        comparison=bool(args.compare),
+    )
+    OutputFolder.check_names(
+        names + (["pareto.png"] if args.pareto and not args.no_figures else [])
     )
     with output_folder(args.out, command="plan") as folder:
         return _plan_into(args, scene, folder)
 
 
+def _bound_lines(paths: Mapping[str, Plan]) -> list[str]:
+    """One line per bottleneck plan: its value, the proven bound and the gap, and the
+    grid's connectivity bound where it is tighter."""
+    lines = []
+    for o, p in paths.items():
+        b = p.bounds
+        if p.objective_bound is None or b is None:
+            continue
+        q = OBJECTIVES[o].quantity
+        unit = f" {q.unit}" if q is not None and q.unit else ""
+        word = "at most" if b["kind"] == "upper" else "at least"
+        gap = b.get("gap")
+        gap_text = f" (gap {100 * gap:.1f} %)" if gap is not None else ""
+        line = (
+            f"  {o} {_fmt(p.objective_value)}{unit}, {word} {_fmt(p.objective_bound)}{unit}"
+            f"{gap_text}"
+        )
+        c = b.get("connectivity")
+        if b.get("tighter") == "connectivity" and c is not None:
+            line += f"; on the grid's cells {word} {_fmt(c)}{unit} (connectivity)"
+        tie = p.tie
+        if tie is not None and tie.get("source") != "optimum":
+            saved = float(tie["untied_length_deg"]) - p.length_deg
+            line += f"; tie broken by length: {saved:.3g} deg shorter ({p.length_deg:.4g} deg)"
+        lines.append(line)
+    return lines
+
+
+def _pareto_lines(front: ParetoFront) -> list[str]:
+    """The Pareto front as a table: level, shortest length found, its bottleneck."""
+    unit = f" ({front.unit})" if front.unit else ""
+    lines = [
+        f"  Pareto front, length against {front.objective}{unit}:",
+        f"  {'level':>11} {'length':>9} {'achieved':>11}  path",
+    ]
+    for pt in front.points:
+        lines.append(
+            f"  {_fmt(pt.level, 6):>11} {_fmt(pt.length_deg):>9} {_fmt(pt.value, 6):>11}  "
+            f"{pt.source}"
+        )
+    return lines
+
+
 def _plan_into(args: argparse.Namespace, scene: Scene, folder: OutputFolder) -> int:
     from dexplan.maps import compute_maps, load_maps
-    from dexplan.planning import plan_paths
+    from dexplan.planning import plan_bounded
 
     if args.maps is not None:
         try:
@@ -435,12 +512,16 @@ def _plan_into(args: argparse.Namespace, scene: Scene, folder: OutputFolder) -> 
             close()
     primary = args.objective
     objectives = _figure_objectives(primary, args.compare)
-    paths = plan_paths(
+    planned = plan_bounded(
         scene,
         maps,
         start_deg=args.start,
         goal_deg=args.goal,
         objectives=objectives,
+        tie=args.tie,
+        pareto=primary if args.pareto else None,
+        pareto_levels=args.pareto_levels,
+        constraints={name: getattr(args, name) for name in CONSTRAINTS},
         sheet=args.sheet,
         grid=args.grid if args.maps is not None else None,
         mu=args.mu,
@@ -449,8 +530,8 @@ def _plan_into(args: argparse.Namespace, scene: Scene, folder: OutputFolder) -> 
         connectivity=args.connectivity,
         backend=args.backend,
         strict=args.strict,
-        **{name: getattr(args, name) for name in CONSTRAINTS},
     )
+    paths = planned.paths
     with warnings.catch_warnings():  # e.g. --mu above the path's mu_max: a note line each
         warnings.simplefilter("always")
         for p in paths.values():
@@ -468,6 +549,15 @@ def _plan_into(args: argparse.Namespace, scene: Scene, folder: OutputFolder) -> 
         figures=not args.no_figures,
         comparison=bool(args.compare),
     )
+    front = planned.pareto
+    if front is not None:
+        doc["pareto"] = front.to_dict()
+        write_json(folder.path / "plan.json", doc)
+        if not args.no_figures:
+            from dexplan import plotting
+
+            plotting.save_figure(plotting.plot_pareto(front), folder.path / "pareto.png")
+            files.append("pareto.png")
     if args.json:
         print(json_text(doc), end="")
         return 0
@@ -479,6 +569,11 @@ def _plan_into(args: argparse.Namespace, scene: Scene, folder: OutputFolder) -> 
     )
     for line in _summary_lines(paths, primary):
         info(args, line)
+    for line in _bound_lines(paths):
+        info(args, line)
+    if front is not None:
+        for line in _pareto_lines(front):
+            info(args, line)
     info(args, "  wrote " + ", ".join(files))
     return 0
 

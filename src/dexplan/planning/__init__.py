@@ -11,7 +11,9 @@
 * :mod:`.intercell` - :func:`plan_intercell`: plans through a chain of contact
   formations (:class:`InterCellPlan`);
 * :mod:`.planner` - :class:`PlanRequest`, :class:`Planner`, :func:`plan_path`,
-  :func:`plan_paths`.
+  :func:`plan_paths`;
+* :mod:`.bounds` - proven bounds on the bottleneck objectives, ties broken by length,
+  the Pareto front of length against a bottleneck (:func:`plan_bounded`).
 
 Objectives (all exact on the grid graph; the registry lists them):
 
@@ -55,6 +57,20 @@ numba kernels (results equal to rounding, so plans equal up to floating-point ti
 labels only is kept on the map set and shared by every plan on it.
 """
 
+from dexplan.planning.bounds import (
+    TIE_TOL,
+    TIES,
+    BoundedPlans,
+    ObjectiveBound,
+    ParetoFront,
+    ParetoPoint,
+    connectivity_bound,
+    direction_bests,
+    objective_bounds,
+    pareto_front,
+    plan_bounded,
+    tie_break,
+)
 from dexplan.planning.graph import (
     Adjacency,
     Route,
@@ -113,8 +129,11 @@ __all__ = [
     "MOVES_8",
     "OBJECTIVES",
     "PATH_QUANTITIES",
+    "TIES",
+    "TIE_TOL",
     "TRANSITION_CANDIDATES",
     "Adjacency",
+    "BoundedPlans",
     "Constraint",
     "DirectionMode",
     "GridGraph",
@@ -122,6 +141,9 @@ __all__ = [
     "InterCellPlan",
     "Kind",
     "Objective",
+    "ObjectiveBound",
+    "ParetoFront",
+    "ParetoPoint",
     "PathChecker",
     "PathMeasures",
     "PathQuantity",
@@ -134,10 +156,15 @@ __all__ = [
     "TransitionPoint",
     "best_route",
     "check_direction",
+    "connectivity_bound",
     "constraint",
+    "direction_bests",
     "json_float",
     "objective",
+    "objective_bounds",
+    "pareto_front",
     "path_measures",
+    "plan_bounded",
     "plan_intercell",
     "plan_path",
     "plan_paths",
@@ -146,4 +173,5 @@ __all__ = [
     "route_graph",
     "route_value",
     "summary_keys",
+    "tie_break",
 ]

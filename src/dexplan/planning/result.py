@@ -99,6 +99,15 @@ class Plan:
     friction : tuple of float
         The friction coefficient of each contact (``mu`` is the largest; mu_max along the
         path is the bound on that scale for these ratios).
+    objective_bound : float, optional
+        A bottleneck plan's proven bound (:mod:`dexplan.planning.bounds`): no path from
+        start to goal can do better (an upper bound for a maximised objective, a lower
+        one for a minimised one). None: not computed.
+    bounds : mapping, optional
+        The bound's details (endpoint and grid connectivity bounds, which is tighter,
+        the gap): :meth:`~dexplan.planning.bounds.ObjectiveBound.to_dict`.
+    tie : mapping, optional
+        How a tie was broken (:func:`~dexplan.planning.bounds.tie_break`), if it was.
     """
 
     scene_name: str
@@ -119,6 +128,9 @@ class Plan:
     smoothed: bool = False
     warnings: tuple[str, ...] = ()
     friction: tuple[float, ...] = ()
+    objective_bound: float | None = None
+    bounds: Mapping[str, Any] | None = None
+    tie: Mapping[str, Any] | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "constraints", MappingProxyType(dict(self.constraints)))
@@ -231,5 +243,10 @@ class Plan:
             "replans": self.replans,
             "smoothed": self.smoothed,
             "warnings": list(self.warnings),
+            "objective_bound": (
+                None if self.objective_bound is None else json_float(self.objective_bound)
+            ),
+            **({"bounds": dict(self.bounds)} if self.bounds is not None else {}),
+            **({"tie": dict(self.tie)} if self.tie is not None else {}),
             "waypoints": waypoints,
         }
