@@ -220,7 +220,11 @@ def test_tie_length_is_no_longer_and_within_the_tolerance(
 
 
 def test_tie_length_shortens_the_margin_plan(scene: Scene, maps101: MapSet) -> None:
-    kw = {"start_deg": (105, 75), "goal_deg": (130, 110), "objectives": ["margin"]}
+    # on the 16-direction grid the margin optimum wanders (32 directions find a shorter one)
+    kw = {
+        "start_deg": (105, 75), "goal_deg": (130, 110), "objectives": ["margin"],
+        "connectivity": 16,
+    }  # fmt: skip
     untied = plan_bounded(scene, maps101, **kw).paths["margin"]  # type: ignore[arg-type]
     tied = plan_bounded(scene, maps101, tie="length", **kw).paths["margin"]  # type: ignore[arg-type]
     assert tied.length_deg < untied.length_deg

@@ -50,6 +50,11 @@ RTOL = 1e-9
 MISMATCH_FRACTION = 1e-4
 #: Absolute agreement of v = 1 / mu_max (v is of order 0.1-10 where it means something).
 V_ATOL = 1e-12
+#: Relative agreement of v: near a double root of beta or alpha_i (two sign changes of a
+#: force close together) a root is fixed by the coefficients only to about sqrt(rounding)
+#: = 1e-8 relative, whatever the formula, and the two engines round differently there
+#: (hypothesis found a random scene with 1.0e-8 at v = 2854).
+V_RTOL = 1e-7
 #: Floats are compared where the object sits within this distance of the origin (the scenes
 #: here are of size ~1-10). Farther out two contact lines are nearly parallel (a grid point
 #: exactly on a degenerate joint angle of a scene tilted by 1e-9 puts the object ~1e9 away,
@@ -96,7 +101,7 @@ def _assert_mu_max_match(a: NDArray[np.float64], b: NDArray[np.float64], where: 
     ok = ~np.isnan(b) & (b != 0)
     with np.errstate(divide="ignore"):
         va, vb = 1.0 / a[ok], 1.0 / b[ok]  # unbounded: v = 0
-    np.testing.assert_allclose(va, vb, rtol=RTOL, atol=V_ATOL, err_msg=where)
+    np.testing.assert_allclose(va, vb, rtol=V_RTOL, atol=V_ATOL, err_msg=where)
 
 
 def assert_maps_match(got: MapSet, ref: MapSet) -> None:

@@ -287,6 +287,7 @@ def test_path_summary_is_the_extreme_of_its_waypoints(
         objectives=OBJECTIVES,
         mu=0.1,
         smooth=smooth,
+        connectivity=16,
     )
     for p in paths.values():
         assert p.smoothed == smooth
@@ -665,6 +666,7 @@ def test_straightening_never_worsens_the_objective_or_a_constraint(
     scene: Scene, maps101: MapSet
 ) -> None:
     kw: dict[str, Any] = {"start_deg": START, "goal_deg": GOAL, "objectives": OBJECTIVES}
+    kw["connectivity"] = 16  # the grid's 16 directions: its length plan is not straight
     grid = plan_paths(scene, maps101, smooth=False, mu=0.1, **kw)
     smooth = plan_paths(scene, maps101, mu=0.1, **kw)
     for o in OBJECTIVES:

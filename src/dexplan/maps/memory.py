@@ -74,16 +74,14 @@ MEMORY_LIMIT_ENV: Final = "DEXPLAN_MEMORY_LIMIT"
 #   map --grid 512                (figures)      582 MiB       718 MiB    1.23
 #   map --grid 1024               (figures)     1027 MiB      1178 MiB    1.15
 #   map --grid 2048               (figures)     2711 MiB      3176 MiB    1.17
-#   plan --grid 512 --no-figures                 328 MiB       456 MiB    1.39
-#   plan --grid 1024 --no-figures                495 MiB       610 MiB    1.23
-#   plan --grid 512               (figures)      723 MiB       758 MiB    1.05
-#   plan --grid 1024              (figures)      849 MiB      1242 MiB    1.46
-#   plan --grid 2048 --no-figures               1324 MiB      1384 MiB    1.05
+#   plan --grid 512 --no-figures                 322 MiB       476 MiB    1.48
+#   plan --grid 1024 --no-figures                561 MiB       690 MiB    1.23
+#   plan --grid 512               (figures)      554 MiB       778 MiB    1.40
+#   plan --grid 1024              (figures)      956 MiB      1322 MiB    1.38
+#   plan --grid 2048 --no-figures               1656 MiB      1704 MiB    1.03
 #
-# (plan --grid 512 with figures measured 547 MiB on a second run: the first one compiles
-# the planner's kernels; the table has the first.)
-#
-# (plan: --start 105 75 --goal 130 110, objectives length and mu.) For comparison
+# (plan: --start 105 75 --goal 130 110, objectives length and mu, 32 move directions;
+# measured again when the default connectivity went from 16 to 32.) For comparison
 # ``map --grid 2 --no-figures`` peaks at 62 MiB (the NumPy engine: numba not imported) and
 # ``map --grid 2`` at 213 MiB: the fixed parts below are those of the compiled engine.
 
@@ -102,10 +100,10 @@ FIGURE_BYTES_PER_POINT: Final = 440
 #: The planner's fixed part (its kernels; the first run compiles them).
 PLAN_BASE_BYTES: Final = 32 * 2**20
 #: The planner per grid point on top of the map set: the grid graph of the valid cells
-#: (16 moves each), their directional mechanics, the searches' arrays. The default scene's
+#: (32 moves each), their directional mechanics, the searches' arrays. The default scene's
 #: valid region is 4.3 % of the window, and the plans measured no more than the map set
 #: itself; a scene valid over most of its window needs more (about 1 kB per valid cell).
-PLAN_BYTES_PER_POINT: Final = 32
+PLAN_BYTES_PER_POINT: Final = 112
 
 #: The measurements above as (command, grid, options of estimate_peak_bytes, peak RSS in
 #: KiB): a test keeps the estimate between 1 and 1.5 times each.
@@ -117,11 +115,11 @@ CALIBRATION: Final = (
     ("map", 512, {"figures": True}, 595788),
     ("map", 1024, {"figures": True}, 1051924),
     ("map", 2048, {"figures": True}, 2776028),
-    ("plan", 512, {"figures": False}, 335668),
-    ("plan", 1024, {"figures": False}, 507244),
-    ("plan", 512, {"figures": True}, 739856),
-    ("plan", 1024, {"figures": True}, 869356),
-    ("plan", 2048, {"figures": False}, 1355748),
+    ("plan", 512, {"figures": False}, 329552),
+    ("plan", 1024, {"figures": False}, 574080),
+    ("plan", 512, {"figures": True}, 567008),
+    ("plan", 1024, {"figures": True}, 979200),
+    ("plan", 2048, {"figures": False}, 1695252),
 )
 
 _SUFFIXES: Final = {"": 1, "B": 1, "K": 2**10, "M": 2**20, "G": 2**30, "T": 2**40, "P": 2**50}

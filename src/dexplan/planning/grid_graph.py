@@ -2,8 +2,15 @@
 direction-aware mechanics of every move.
 
 The valid cells (label 4) of one component are the nodes; the edges are moves to other
-valid cells: the 8 neighbours and (with ``connectivity=16``) the 8 knight moves (2, 1),
-(1, 2), ..., which need the two cells they pass between to be valid as well. A move has
+valid cells: the 8 neighbours, with ``connectivity=16`` also the 8 knight moves (2, 1),
+(1, 2), ..., and with 32, 48 or 80 every primitive move (di, dj) (gcd 1) with
+``max(|di|, |dj|)`` at most 3, 4 or 5 (:data:`MOVES`). A move is an edge only if every
+cell its straight segment passes through is valid (:data:`PASSED_CELLS`, a supercover of
+the segment on the cell grid: the cells whose interior it enters; a knight move's two
+cells it passes between, none for the 8 neighbours, whose diagonals only touch corners).
+The more directions, the closer the grid's direction-aware optimum comes to a path that
+may move in any direction (the mode of motion, and with it mu_max, changes only across
+the lines K_i d = 0, so narrow sectors of good directions need many moves). A move has
 a joint-velocity direction (its step in degrees, ``(di * dtheta1, dj * dtheta2)``; cells
 may be non-square), and the mode of motion depends on it, so every edge carries the
 mechanics *for its own direction*: each path quantity is evaluated by the engine at both
@@ -18,7 +25,10 @@ engine evaluation of every (cell, direction) pair shared by all of them.
 
 from __future__ import annotations
 
+import itertools
+import math
 from collections.abc import Callable, Iterator, Mapping
+from fractions import Fraction
 from typing import Any, Final
 
 import numpy as np
@@ -35,7 +45,10 @@ __all__ = [
     "KNIGHT_MOVES",
     "MOVES",
     "MOVES_8",
+    "PASSED_CELLS",
     "GridGraph",
+    "passed_cells",
+    "primitive_moves",
 ]
 
 Array = NDArray[np.float64]
@@ -46,13 +59,107 @@ MOVES_8: Final = ((1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (
 #: The 8 knight moves that a 16-connected grid adds: they give the moves 16 directions
 #: instead of 8, which matters because the mode of motion depends on the direction.
 KNIGHT_MOVES: Final = ((2, 1), (1, 2), (-1, 2), (-2, 1), (-2, -1), (-1, -2), (1, -2), (2, -1))
-#: Moves of each supported connectivity.
-MOVES: Final[Mapping[int, tuple[tuple[int, int], ...]]] = {8: MOVES_8, 16: MOVES_8 + KNIGHT_MOVES}
-#: Default connectivity of the grid graph.
-DEFAULT_CONNECTIVITY: Final = 16
 
-#: Border of the padded grid (the longest move: a knight's 2).
-_PAD: Final = 2
+
+def primitive_moves(reach: int) -> tuple[tuple[int, int], ...]:
+    """The primitive grid moves (di, dj) (``gcd(|di|, |dj|) = 1``) with
+    ``max(|di|, |dj|) == reach``, counter-clockwise from the +theta1 axis.
+
+    Parameters
+    ----------
+    reach : int
+        The moves' length in the maximum norm, >= 1.
+
+    Returns
+    -------
+    tuple of (int, int)
+        ``8 * phi(reach)`` moves (phi: Euler's totient): 8 for reach 1, 8 for 2 (the
+        knight moves), 16 for 3, 16 for 4, 32 for 5.
+
+    Examples
+    --------
+    >>> primitive_moves(2)[:3]
+    ((2, 1), (1, 2), (-1, 2))
+    """
+    if reach < 1:
+        raise ValueError(f"reach must be >= 1, got {reach!r}")
+    found = [
+        (di, dj)
+        for di in range(-reach, reach + 1)
+        for dj in range(-reach, reach + 1)
+        if max(abs(di), abs(dj)) == reach and math.gcd(di, dj) == 1
+    ]
+    return tuple(sorted(found, key=lambda m: math.atan2(m[1], m[0]) % math.tau))
+
+
+def passed_cells(di: int, dj: int) -> tuple[tuple[int, int], ...]:
+    """The cells, other than its two ends, whose interior the straight segment from cell
+    (0, 0) to cell (di, dj) enters (each cell a unit square around its grid point).
+
+    This is the supercover of the segment on the cell grid without the cells it only
+    touches at a corner: for a knight move (2, 1) the two cells (1, 0) and (1, 1) it
+    passes between, for the diagonal (1, 1) none (as an 8-connected grid allows), for
+    (3, 1) the cells (1, 0) and (2, 1) (it crosses the corner between them and (1, 1),
+    (2, 0)). Exact (rational arithmetic).
+
+    Parameters
+    ----------
+    di, dj : int
+        The move, in grid indices.
+
+    Returns
+    -------
+    tuple of (int, int)
+        The cells' offsets from the start cell, in order along the segment.
+
+    Examples
+    --------
+    >>> passed_cells(2, 1)
+    ((1, 0), (1, 1))
+    >>> passed_cells(1, 1)
+    ()
+    """
+    # the segment t (di, dj), t in [0, 1], crosses a cell border where t di or t dj is
+    # half an odd integer; between two such t it is inside one cell: the one around the
+    # point at the middle
+    ts = {Fraction(0), Fraction(1)}
+    for d in (di, dj):
+        if d:
+            ts.update(Fraction(2 * k + 1, 2 * abs(d)) for k in range(abs(d)))
+    knots = sorted(ts)
+    out: list[tuple[int, int]] = []
+    for a, b in itertools.pairwise(knots):
+        t = (a + b) / 2
+        c = (round(t * di), round(t * dj))  # never a half: t is off every border
+        if c not in ((0, 0), (di, dj)) and c not in out:
+            out.append(c)
+    return tuple(out)
+
+
+#: Moves of each supported connectivity: the 8 neighbours, then the primitive moves of
+#: maximum-norm length 2 (the knight moves, 16), 3 (32), 4 (48) and 5 (80 directions).
+MOVES: Final[Mapping[int, tuple[tuple[int, int], ...]]] = {
+    8: MOVES_8,
+    16: MOVES_8 + KNIGHT_MOVES,
+    32: MOVES_8 + KNIGHT_MOVES + primitive_moves(3),
+    48: MOVES_8 + KNIGHT_MOVES + primitive_moves(3) + primitive_moves(4),
+    80: MOVES_8 + KNIGHT_MOVES + primitive_moves(3) + primitive_moves(4) + primitive_moves(5),
+}
+#: The cells each move passes through (:func:`passed_cells`), which must be valid too.
+PASSED_CELLS: Final[Mapping[tuple[int, int], tuple[tuple[int, int], ...]]] = {
+    m: passed_cells(*m) for m in MOVES[max(MOVES)]
+}
+#: Default connectivity of the grid graph: 32 directions. Measured on nine start-goal pairs
+#: of the default scene at grid 401 (``bench/directions.py``): against 16 the ``mu`` plans
+#: gain up to 3.4x (0.120 -> 0.412) and the ``margin`` plans 1-11 % on every pair, for
+#: about 0.1 s per plan; 48 and 80 directions add at most 4 % more, for more time and
+#: memory (at grid 2048 the plan's peak is 1.36 GB with 16, 1.72 with 32, 2.72 with 80).
+DEFAULT_CONNECTIVITY: Final = 32
+
+
+def _pad(connectivity: int) -> int:
+    """Border of the padded grid: the longest move of ``connectivity`` (maximum norm)."""
+    return max(max(abs(di), abs(dj)) for di, dj in MOVES[connectivity])
 
 
 class _EdgeValues(Mapping[str, Array]):
@@ -249,29 +356,26 @@ class GridGraph:
     ) -> tuple[IntArray, IntArray, IntArray]:
         """The moves between the kept valid cells (node numbers ``new_id``), sorted by
         (src, dst): (src, dst, index of the move in MOVES[connectivity])."""
-        ids, valid = region.padded_ids(_PAD)
-        width = region.valid.shape[1] + 2 * _PAD
+        pad = _pad(connectivity)
+        ids, valid = region.padded_ids(pad)
+        width = region.valid.shape[1] + 2 * pad
         cells = region.cells[keep]
-        base = (cells[:, 0] + _PAD) * width + (cells[:, 1] + _PAD)
+        base = (cells[:, 0] + pad) * width + (cells[:, 1] + pad)
         moves_i = MOVES[connectivity]
         # moves in lexicographic (di, dj) order: then, as node numbers follow the row-major
         # order of the cells, every cell's targets come out in increasing node order
         order = sorted(range(len(moves_i)), key=lambda d: moves_i[d])
         targets = np.empty((base.size, len(order)), dtype=np.int64)
-        for c, d in enumerate(order):  # a loop over the 8 or 16 moves
+        for c, d in enumerate(order):  # a loop over the moves
             di, dj = moves_i[d]
             t = ids.take(base + (di * width + dj))  # -1: not a valid cell
             ok = t >= 0
             t = np.where(ok, t, 0)
             ok &= keep.take(t)  # the same component
-            if max(abs(di), abs(dj)) == 2:
-                # a knight move passes half-way between two cells: both must be valid
-                if abs(di) == 2:
-                    h1, h2 = (di // 2, 0), (di // 2, dj)
-                else:
-                    h1, h2 = (0, dj // 2), (di, dj // 2)
-                for hi, hj in (h1, h2):
-                    ok &= valid.take(base + (hi * width + hj))
+            # every cell the move's segment passes through must be valid as well (a
+            # knight move: the two it passes between)
+            for hi, hj in PASSED_CELLS[(di, dj)]:
+                ok &= valid.take(base + (hi * width + hj))
             targets[:, c] = np.where(ok, new_id.take(t), -1)
         has = targets >= 0
         src, c_idx = np.nonzero(has)  # strided views of one (E, 2) array

@@ -674,9 +674,12 @@ def plan_path(
         constraint and does not worsen the objective, then for the bottleneck objectives
         move its corners off the grid where that raises the bottleneck
         (:mod:`~dexplan.planning.smoothing`); False returns the exact grid optimum.
-    connectivity : {8, 16}
-        Moves of the grid graph: to the 8 neighbours, or (default) also the 8 knight moves
-        (2, 1), ..., which give 16 directions of motion.
+    connectivity : {8, 16, 32, 48, 80}
+        Directions of the moves of the grid graph (:data:`~dexplan.planning.MOVES`): the 8
+        neighbours, also the 8 knight moves (2, 1), ... (16), or every primitive move of at
+        most 3 (32, default), 4 (48) or 5 (80) cells; a move only where every cell its
+        segment passes through is valid. More directions come closer to the any-angle
+        optimum (``bench/directions.py``).
     backend : str
         The engine (:data:`dexplan.engine.BACKENDS`) of the plan and of the maps it
         computes when ``maps`` is None, chosen as :func:`~dexplan.maps.compute_maps`
