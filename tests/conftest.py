@@ -30,6 +30,23 @@ class ExampleCase:
     points: list[dict[str, Any]]
 
 
+def cli_usage_error(capsys: pytest.CaptureFixture[str], argv: list[str]) -> str:
+    """Run a command that must fail with exit code 2; return its one stderr line."""
+    from dexplan.cli import main
+
+    rc: object
+    try:
+        rc = main(argv)
+    except SystemExit as exc:  # a usage error from argparse
+        rc = exc.code
+    assert rc == 2
+    out, err = capsys.readouterr()
+    assert out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    return lines[0]
+
+
 def load_example(name: str) -> ExampleCase:
     folder = SCENES_DIR
     scene = load_scene(folder / f"{name}.toml")

@@ -9,24 +9,13 @@ from pathlib import Path
 import pytest
 from matplotlib.figure import Figure
 
+from conftest import cli_usage_error
 from dexplan.cli import build_parser, main
 from dexplan.errors import ConfigurationError
 from dexplan.model import DEFAULT_SCENE_TOML
 from dexplan.plotting._common import MissingGlyphWarning, _font_with_glyphs, save_figure
 
-
-def _fail(capsys: pytest.CaptureFixture[str], argv: list[str]) -> str:
-    """Run a command that must fail with exit code 2; return its one stderr line."""
-    try:
-        rc = main(argv)
-    except SystemExit as exc:  # a usage error from argparse
-        rc = exc.code
-    assert rc == 2
-    out, err = capsys.readouterr()
-    assert out == ""
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    return lines[0]
+_fail = cli_usage_error
 
 
 # ---------------------------------------------------------------------------- memory

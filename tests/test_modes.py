@@ -24,6 +24,7 @@ from hypothesis import strategies as st
 from numpy.typing import NDArray
 from scipy.optimize import linprog
 
+from conftest import cli_usage_error
 from dexplan.cli import main
 from dexplan.maps import grid_axes
 from dexplan.maps.modes import compute_mode_map
@@ -734,17 +735,8 @@ def test_cli_modes_jam_and_text(capsys: pytest.CaptureFixture[str]) -> None:
 
 
 def test_cli_modes_wrong_mu_count(capsys: pytest.CaptureFixture[str]) -> None:
-    rc: object
-    try:
-        rc = main(["modes", "--theta", "105", "75", "--mu", "0.1", "0.5"])
-    except SystemExit as exc:  # pragma: no cover - an argparse usage error
-        rc = exc.code
-    assert rc == 2
-    out, err = capsys.readouterr()
-    assert out == ""
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    assert "mu" in lines[0] and "(3)" in lines[0] and "got 2" in lines[0]
+    line = cli_usage_error(capsys, ["modes", "--theta", "105", "75", "--mu", "0.1", "0.5"])
+    assert "mu" in line and "(3)" in line and "got 2" in line
 
 
 def test_cli_point_mu_max_cause(capsys: pytest.CaptureFixture[str]) -> None:

@@ -16,11 +16,13 @@ from dexplan._io import write_text_atomic
 from dexplan.model import Scene, default_scene, load_scene
 
 __all__ = [
+    "add_contacts_argument",
     "add_memory_check_argument",
     "add_mu_argument",
     "add_scene_argument",
     "add_start_goal_arguments",
     "add_theta_argument",
+    "add_velocity_argument",
     "add_velocity_mu_arguments",
     "check_command_memory",
     "finite_float",
@@ -59,15 +61,22 @@ def add_scene_argument(p: argparse.ArgumentParser) -> None:
     )
 
 
-def add_theta_argument(p: argparse.ArgumentParser, *, name: str = "--theta") -> None:
-    """``--theta T1 T2`` in degrees."""
+def add_theta_argument(
+    p: argparse.ArgumentParser,
+    *,
+    name: str = "--theta",
+    required: bool = True,
+    help: str = "joint angles in degrees (T1: first finger listed in the scene)",
+) -> None:
+    """``--theta T1 T2`` in degrees (default None when not required)."""
     p.add_argument(
         name,
         nargs=2,
         type=finite_float,
         metavar=("T1", "T2"),
-        required=True,
-        help="joint angles in degrees (T1: first finger listed in the scene)",
+        required=required,
+        default=None,
+        help=help,
     )
 
 
@@ -130,17 +139,34 @@ def fmt_mu(mu: Any) -> str:
     return "(" + ", ".join(f"{float(v):g}" for v in a) + ")"
 
 
-def add_velocity_mu_arguments(p: argparse.ArgumentParser) -> None:
-    """``--mu`` and ``--velocity``."""
-    add_mu_argument(p)
+def add_velocity_argument(
+    p: argparse.ArgumentParser,
+    *,
+    help: str = "joint-velocity direction (default: the scene's nominal_joint_velocity)",
+) -> None:
+    """``--velocity V1 V2``: a joint-velocity direction (default None: the scene's)."""
     p.add_argument(
         "--velocity",
         nargs=2,
         type=finite_float,
         metavar=("V1", "V2"),
         default=None,
-        help="joint-velocity direction (default: the scene's nominal_joint_velocity)",
+        help=help,
     )
+
+
+def add_velocity_mu_arguments(p: argparse.ArgumentParser) -> None:
+    """``--mu`` and ``--velocity``."""
+    add_mu_argument(p)
+    add_velocity_argument(p)
+
+
+def add_contacts_argument(
+    p: argparse.ArgumentParser, *, help: str, name: str = "--goal-contacts"
+) -> None:
+    """``--goal-contacts V1 .. Vk`` (or ``name``): an object vertex (1-based) per contact
+    link, in the scene's contact order (default None)."""
+    p.add_argument(name, nargs="+", type=int, default=None, metavar="V", help=help)
 
 
 def add_memory_check_argument(p: argparse.ArgumentParser) -> None:

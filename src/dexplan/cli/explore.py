@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from dexplan.cli._common import (
+    add_contacts_argument,
     add_memory_check_argument,
     add_mu_argument,
     add_scene_argument,
@@ -82,12 +83,8 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
         help=f"objectives planned for each --plan ({', '.join(OBJECTIVES)}; "
         f"default: {' '.join(DEFAULT_EXPLORE_OBJECTIVES)})",
     )
-    e.add_argument(
-        "--goal-contacts",
-        nargs="+",
-        type=int,
-        default=None,
-        metavar="V",
+    add_contacts_argument(
+        e,
         help="with --plan: inter-cell plans to a goal with this object vertex (1-based) on each "
         "contact link, in the scene's contact order (default objective length); shows "
         "the formations map too",
@@ -146,12 +143,8 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
         default="length",
         help=f"what to optimise ({', '.join(OBJECTIVES)}; default length)",
     )
-    a.add_argument(
-        "--goal-contacts",
-        nargs="+",
-        type=int,
-        default=None,
-        metavar="V",
+    add_contacts_argument(
+        a,
         help="an inter-cell plan: the goal's object vertex (1-based) on each contact link, in "
         "the scene's contact order; the object rolls through edge-flush transitions",
     )

@@ -12,6 +12,7 @@ import numpy as np
 from dexplan.cli._common import (
     add_scene_argument,
     add_theta_argument,
+    add_velocity_argument,
     finite_float,
     info,
     json_text,
@@ -38,14 +39,7 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
     )
     add_scene_argument(p)
     add_theta_argument(p)
-    p.add_argument(
-        "--velocity",
-        nargs=2,
-        type=finite_float,
-        metavar=("V1", "V2"),
-        default=None,
-        help="joint-velocity direction (default: the scene's nominal_joint_velocity)",
-    )
+    add_velocity_argument(p)
     p.add_argument("--sheet", choices=list(SHEETS), default="+", help="solution sheet")
     p.add_argument(
         "--max-mu",

@@ -18,6 +18,7 @@ import numpy as np
 
 from dexplan._io import OutputFolder, file_stems, output_folder, write_text_atomic
 from dexplan.cli._common import (
+    add_contacts_argument,
     add_memory_check_argument,
     add_mu_argument,
     add_scene_argument,
@@ -124,9 +125,11 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
     p.add_argument(
         "--connectivity",
         type=int,
-        choices=[8, 16],
-        default=16,
-        help="grid moves: the 8 neighbours, or also the knight moves (16 directions; default)",
+        choices=[8, 16, 32, 48, 80],  # dexplan.planning.MOVES
+        default=32,  # dexplan.planning.DEFAULT_CONNECTIVITY
+        help="directions of the grid moves: 8 (the neighbours), 16 (and the knight moves), "
+        "32 (default), 48, 80 (every primitive move of at most 3, 4, 5 cells); a move only "
+        "where every cell it passes through is valid",
     )
     p.add_argument(
         "--no-smooth",
@@ -155,22 +158,15 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
         metavar="O",
         help="also plan with these objectives; draw all paths with a table of their measures",
     )
-    p.add_argument(
-        "--goal-contacts",
-        nargs="+",
-        type=int,
-        default=None,
-        metavar="V",
+    add_contacts_argument(
+        p,
         help="an inter-cell plan: the goal's object vertex (1-based) on each contact link, in "
         "the scene's contact order; the plan passes through edge-flush transitions",
     )
-    p.add_argument(
-        "--start-contacts",
-        nargs="+",
-        type=int,
-        default=None,
-        metavar="V",
+    add_contacts_argument(
+        p,
         help="with --goal-contacts: the start's vertices (default: the scene's contacts)",
+        name="--start-contacts",
     )
     p.add_argument(
         "--transition-penalty",
@@ -239,16 +235,29 @@ def trajectory_csv(scene: Scene, path: Plan, *, speed: float) -> str:
     quantity's waypoint value (``max_normal_force``, ``min_normal_force``, ...: the worse
     of arriving and leaving, so that the summary's numbers are these columns' worst).
     """
+    head = [
+        f"normal_force_{i + 1}_vertex{c.vertex + 1}_{safe_name(c.link)}"
+        for i, c in enumerate(scene.contacts)
+    ]
+    return _waypoints_csv(scene, path, speed=speed, force_head=head)
+
+
+def _waypoints_csv(
+    scene: Scene,
+    path: Plan,
+    *,
+    speed: float,
+    force_head: Sequence[str],
+    columns: Sequence[tuple[str, Sequence[Any]]] = (),
+) -> str:
+    """The CSV of :func:`trajectory_csv`, the normal forces headed ``force_head`` and the
+    ``columns`` (name, value per waypoint) inserted after ``time_s``."""
     if not (math.isfinite(speed) and speed > 0):
         raise ConfigurationError(f"--speed must be a positive number of deg/s, got {speed!r}")
     seg = np.hypot(*np.diff(path.theta_deg, axis=0).T) if path.n_waypoints > 1 else []
     time = np.concatenate([[0.0], np.cumsum(seg)]) / speed
-    head = ["index", "time_s", "theta1_deg", "theta2_deg", "x", "y", "phi_deg"]
-    head += [
-        f"normal_force_{i + 1}_vertex{c.vertex + 1}_{safe_name(c.link)}"
-        for i, c in enumerate(scene.contacts)
-    ]
-    head += ["mu_max", "velocity_margin_deg"]
+    head = ["index", "time_s", *(name for name, _ in columns), "theta1_deg", "theta2_deg"]
+    head += ["x", "y", "phi_deg", *force_head, "mu_max", "velocity_margin_deg"]
     head += [f"torque_{safe_name(f.name)}" for f in scene.fingers]
     extra = [name for name in path.values if name not in head]
     head += extra
@@ -261,6 +270,7 @@ def trajectory_csv(scene: Scene, path: Plan, *, speed: float) -> str:
             [
                 k,
                 repr(float(time[k])),
+                *(values[k] for _, values in columns),
                 *(repr(float(v)) for v in path.theta_deg[k]),
                 *(repr(float(v)) for v in path.pose[k]),
                 *(repr(float(v)) for v in path.normal_forces[k]),
@@ -664,39 +674,10 @@ def intercell_csv(scene: Scene, plan: InterCellPlan, *, speed: float) -> str:
     once): as :func:`trajectory_csv`, with ``segment`` (1-based) and ``formation`` (the
     waypoint's formation label; "1-5-3|1-5-4" at a transition point) after ``time_s``, and
     the normal forces named by contact and link only (the vertex changes along the plan)."""
-    if not (math.isfinite(speed) and speed > 0):
-        raise ConfigurationError(f"--speed must be a positive number of deg/s, got {speed!r}")
-    path = plan.path
-    seg = np.hypot(*np.diff(path.theta_deg, axis=0).T) if path.n_waypoints > 1 else []
-    time = np.concatenate([[0.0], np.cumsum(seg)]) / speed
-    head = ["index", "time_s", "segment", "formation", "theta1_deg", "theta2_deg"]
-    head += ["x", "y", "phi_deg"]
-    head += [f"normal_force_{i + 1}_{safe_name(c.link)}" for i, c in enumerate(scene.contacts)]
-    head += ["mu_max", "velocity_margin_deg"]
-    head += [f"torque_{safe_name(f.name)}" for f in scene.fingers]
-    extra = [name for name in path.values if name not in head]
-    head += extra
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(head)
-    for k in range(path.n_waypoints):
-        mm = float(path.mu_max[k])
-        w.writerow(
-            [
-                k,
-                repr(float(time[k])),
-                int(plan.segment_index[k]) + 1,
-                plan.formation_labels[k],
-                *(repr(float(v)) for v in path.theta_deg[k]),
-                *(repr(float(v)) for v in path.pose[k]),
-                *(repr(float(v)) for v in path.normal_forces[k]),
-                "inf" if math.isinf(mm) else repr(mm),
-                repr(float(path.velocity_margin_deg[k])),
-                *(repr(float(v)) for v in path.joint_torques[k]),
-                *(repr(float(path.values[name][k])) for name in extra),
-            ]
-        )
-    return buf.getvalue()
+    head = [f"normal_force_{i + 1}_{safe_name(c.link)}" for i, c in enumerate(scene.contacts)]
+    segment = [int(x) + 1 for x in plan.segment_index]
+    columns = (("segment", segment), ("formation", plan.formation_labels))
+    return _waypoints_csv(scene, plan.path, speed=speed, force_head=head, columns=columns)
 
 
 def _run_intercell(args: argparse.Namespace, scene: Scene) -> int:

@@ -19,8 +19,11 @@ import numpy as np
 
 from dexplan._io import output_folder
 from dexplan.cli._common import (
+    add_contacts_argument,
     add_scene_argument,
     add_start_goal_arguments,
+    add_theta_argument,
+    add_velocity_argument,
     finite_float,
     info,
     json_text,
@@ -65,13 +68,8 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
         ),
     )
     add_scene_argument(p)
-    p.add_argument(
-        "--theta",
-        nargs=2,
-        type=finite_float,
-        metavar=("T1", "T2"),
-        default=None,
-        help="joint angles in degrees of the configuration to check",
+    add_theta_argument(
+        p, required=False, help="joint angles in degrees of the configuration to check"
     )
     p.add_argument(
         "--sheet",
@@ -87,12 +85,8 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
         metavar="MU",
         help="friction coefficients of the slides (with --theta) and plan replays",
     )
-    p.add_argument(
-        "--velocity",
-        nargs=2,
-        type=finite_float,
-        metavar=("V1", "V2"),
-        default=None,
+    add_velocity_argument(
+        p,
         help="joint-velocity direction of the slides and the bracket "
         "(default: the scene's nominal_joint_velocity)",
     )
@@ -138,12 +132,8 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
         "--objective", choices=tuple(OBJECTIVES), default="mu", help="objective of the plan (mu)"
     )
     p.add_argument("--grid", type=int, default=None, help="grid of the plan (default: scene's)")
-    p.add_argument(
-        "--goal-contacts",
-        nargs="+",
-        type=int,
-        default=None,
-        metavar="V",
+    add_contacts_argument(
+        p,
         help="with --start/--goal: plan an inter-cell plan to the goal with these object "
         "vertices (1-based) on the contact links, in the scene's contact order (as 'dexplan "
         "plan --goal-contacts'), and replay it without friction at --speed: the object "

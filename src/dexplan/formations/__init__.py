@@ -86,6 +86,14 @@ class Formation:
         return "-".join(str(v + 1) for v in self.vertices)
 
     @property
+    def description(self) -> str:
+        """The 1-based vertex on each link, in words ("vertex 1 on finger1, 5 on palm, 3 on
+        finger2")."""
+        return "vertex " + ", ".join(
+            f"{v + 1} on {link}" for v, link in zip(self.vertices, self.links, strict=True)
+        )
+
+    @property
     def contacts(self) -> tuple[VertexOnLink, ...]:
         """The formation's contacts."""
         return tuple(

@@ -593,6 +593,17 @@ def _combine(obj: Objective, a: float, b: float) -> float:
     return a + b
 
 
+def _extend(
+    obj: Objective, seg: Segment, before: tuple[float, float] | None = None
+) -> tuple[tuple[float, float], float, float]:
+    """Sort key, value and length of the partial plan ``before`` (its value and length;
+    None: nothing) followed by ``seg``."""
+    v, ln = seg.plan.objective_value, seg.plan.length_deg
+    if before is not None:
+        v, ln = _combine(obj, before[0], v), before[1] + ln
+    return _key(obj, v, ln), v, ln
+
+
 def _whole(segments: Sequence[Segment]) -> tuple[PathMeasures, list[str], NDArray[np.int64]]:
     """The measures of the whole plan (see :attr:`InterCellPlan.path`), each waypoint's
     formation label and segment."""
@@ -1092,8 +1103,7 @@ def _dp(
     for k in first.candidates:
         seg = sp.segment(start_cell, s_end, first.end_in(start_cell, int(k)))
         if seg is not None:
-            v, ln = seg.plan.objective_value, seg.plan.length_deg
-            cur[int(k)] = (_key(obj, v, ln), v, ln, -1, seg)
+            cur[int(k)] = (*_extend(obj, seg), -1, seg)
     stages.append(cur)
     for i in range(1, len(links)):
         lk, prev_lk = links[i], links[i - 1]
@@ -1105,9 +1115,7 @@ def _dp(
                 seg = sp.segment(cell, pc.end_in(cell, j), c.end_in(cell, int(k)))
                 if seg is None:
                     continue
-                v = _combine(obj, pv, seg.plan.objective_value)
-                ln = pl + seg.plan.length_deg
-                cand: State = (_key(obj, v, ln), v, ln, j, seg)
+                cand: State = (*_extend(obj, seg, (pv, pl)), j, seg)
                 if int(k) not in nxt or cand[0] < nxt[int(k)][0]:
                     nxt[int(k)] = cand
         stages.append(nxt)
@@ -1117,8 +1125,7 @@ def _dp(
         seg = sp.segment(goal_cell, last.end_in(goal_cell, j), g_end)
         if seg is None:
             continue
-        v = _combine(obj, pv, seg.plan.objective_value)
-        key = _key(obj, v, pl + seg.plan.length_deg)
+        key = _extend(obj, seg, (pv, pl))[0]
         if best is None or key < best[0]:
             best = (key, j, seg)
     if best is None:

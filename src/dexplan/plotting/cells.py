@@ -64,11 +64,6 @@ def formation_colours(atlas: CellAtlas) -> dict[int, str]:
     return {k: FORMATION_COLOURS[n % len(FORMATION_COLOURS)] for n, k in enumerate(live)}
 
 
-def _describe(atlas: CellAtlas, k: int) -> str:
-    f = atlas.formations[k]
-    return ", ".join(f"{v + 1} on {link}" for v, link in zip(f.vertices, f.links, strict=True))
-
-
 def _pieces(points: NDArray[np.float64], keep: NDArray[np.bool_], step: float) -> list[Any]:
     """Runs of consecutive points (ordered along the curve) with ``keep``, split where two
     neighbours are more than three grid steps apart (another branch of the curve)."""
@@ -93,6 +88,28 @@ def _step(atlas: CellAtlas) -> float:
 
 def _transition_tag(atlas: CellAtlas, t: Transition) -> str:
     return f"{t.link} {t.edge[0] + 1}\u2192{t.edge[1] + 1}"
+
+
+def _transition_name(atlas: CellAtlas, t: Transition) -> str:
+    """``"source\u2192target"``: the formation labels."""
+    return f"{atlas.formations[t.source].label}\u2192{atlas.formations[t.target].label}"
+
+
+def _legend(
+    fig: Figure, atlas: CellAtlas, handles: list[Any], *, ncol: int, what: str, note: str = ""
+) -> None:
+    """The figure's legend below the axes, titled "``what`` = vertex on <the contact
+    links> (1-based)``note``"."""
+    links = ", ".join(c.link for c in atlas.scene.contacts)
+    fig.legend(
+        handles=handles,
+        loc="outside lower center",
+        ncol=ncol,
+        fontsize=FONT_LEGEND,
+        title=f"{what} = vertex on {links} (1-based){note}",
+        title_fontsize=FONT_LEGEND,
+        frameon=False,
+    )
 
 
 #: More valid transitions than this: the atlas numbers them and lists them below.
@@ -135,11 +152,14 @@ def _draw_transitions(ax: Axes, atlas: CellAtlas, sheet: str, step: float) -> in
             n_valid += 1
             longest = max(pieces, key=lambda p: float(np.hypot(*np.diff(p, axis=0).T).sum()))
             mid = longest[longest.shape[0] // 2]
-            a, b = atlas.formations[t.source].label, atlas.formations[t.target].label
             # the label goes towards the middle of the panel, so that it stays inside
             right = mid[0] < 0.5 * (atlas.theta1_deg[0] + atlas.theta1_deg[-1])
             up = mid[1] < 0.5 * (atlas.theta2_deg[0] + atlas.theta2_deg[-1])
-            text = f"{a}\u2192{b}\n{_transition_tag(atlas, t)}" if inline else f"{numbers[k_t]}"
+            text = (
+                f"{_transition_name(atlas, t)}\n{_transition_tag(atlas, t)}"
+                if inline
+                else f"{numbers[k_t]}"
+            )
             ax.annotate(
                 text,
                 xy=(float(mid[0]), float(mid[1])),
@@ -210,7 +230,6 @@ def plot_cell_atlas(atlas: CellAtlas) -> Figure:
         ax.grid(True, lw=0.3, color="0.85", zorder=0)
         if drawn == 0:
             message(ax, "no formation is valid on this sheet")
-    links = ", ".join(c.link for c in atlas.scene.contacts)
     handles: list[Any] = []
     for k, colour in colours.items():
         f = atlas.formations[k]
@@ -230,19 +249,9 @@ def plot_cell_atlas(atlas: CellAtlas) -> Figure:
     if len(numbers) > _MAX_INLINE_LABELS:  # the numbered transitions, as legend entries
         for k, n in numbers.items():
             t = atlas.transitions[k]
-            a, b = atlas.formations[t.source].label, atlas.formations[t.target].label
-            handles.append(
-                Line2D([], [], ls="", label=f"{n}: {a}\u2192{b} ({_transition_tag(atlas, t)})")
-            )
-    fig.legend(
-        handles=handles,
-        loc="outside lower center",
-        ncol=min(6, len(handles)),
-        fontsize=FONT_LEGEND,
-        title=f"formation = vertex on {links} (1-based)",
-        title_fontsize=FONT_LEGEND,
-        frameon=False,
-    )
+            name = f"{_transition_name(atlas, t)} ({_transition_tag(atlas, t)})"
+            handles.append(Line2D([], [], ls="", label=f"{n}: {name}"))
+    _legend(fig, atlas, handles, ncol=min(6, len(handles)), what="formation")
     fig.suptitle(
         f"contact formations of scene {atlas.scene.name!r}: valid regions and transitions",
         fontsize=FONT_TITLE + 1,
@@ -380,7 +389,6 @@ def plot_formation_graph(atlas: CellAtlas) -> Figure:
             path_effects=[patheffects.withStroke(linewidth=2.5, foreground="white")],
             zorder=7,  # above the edge labels: a node is never hidden
         )
-    links = ", ".join(c.link for c in atlas.scene.contacts)
     handles = [
         Line2D([], [], marker="o", ls="", ms=9, mfc="0.8", mec="black", mew=2.4,
                label=f"scene's own formation ({atlas.formations[0].label})"),
@@ -388,13 +396,5 @@ def plot_formation_graph(atlas: CellAtlas) -> Figure:
                label="node area ~ valid area (both sheets)"),
         Line2D([], [], color=TRANSITION_COLOUR, lw=4, label="transition: width ~ valid length"),
     ]  # fmt: skip
-    fig.legend(
-        handles=handles,
-        loc="outside lower center",
-        ncol=3,
-        fontsize=FONT_LEGEND,
-        title=f"label = vertex on {links} (1-based); edges labelled link a\u2192b",
-        title_fontsize=FONT_LEGEND,
-        frameon=False,
-    )
+    _legend(fig, atlas, handles, ncol=3, what="label", note="; edges labelled link a\u2192b")
     return fig

@@ -603,9 +603,8 @@ def plot_intercell_segments(
         marks = mark_transitions(ax, plan)
         ends = _start_and_goal(ax, plan.path)
         f = seg.formation
-        where = ", ".join(f"{v + 1} on {lk}" for v, lk in zip(f.vertices, f.links, strict=True))
         ax.set_title(
-            f"segment {i + 1}: formation {f.label} (vertex {where})\n"
+            f"segment {i + 1}: formation {f.label} ({f.description})\n"
             f"its own valid region (vermillion), sheet {seg.plan.sheet}",
             fontsize=FONT_TEXT,
         )

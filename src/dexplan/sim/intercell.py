@@ -78,17 +78,18 @@ from dexplan.mechanics import (
     wrap_angle,
 )
 from dexplan.model import PALM, Scene
-from dexplan.sim.experiments import _force_scale
+from dexplan.planning.result import json_float
+from dexplan.sim.experiments import _check_speed, _force_scale
 from dexplan.sim.mjcf import (
     _actuators,
     _f,
     _finger_bodies,
     _header,
+    _object_body_head,
     _palm_body,
-    _polygon_inertia,
     _v3,
 )
-from dexplan.sim.results import _freeze_arrays, _pose_deg
+from dexplan.sim.results import _freeze_arrays, _json_floats, _pose_deg
 from dexplan.sim.settings import (
     DEFAULT_MODE_TOLERANCES,
     DEFAULT_SETTINGS,
@@ -197,21 +198,12 @@ def polygon_model_xml(
     thick = s.link_thickness * scale
     depth = s.depth * scale
     radius = s.vertex_radius * scale
-    o = scene.object
-    inertia = _polygon_inertia(scene)
-    centres = corner_centres(o.offsets, radius)
+    centres = corner_centres(scene.object.offsets, radius)
     lines = [
         *_header(scene, s, depth),
         *_palm_body(scene, thick, depth),
         *_finger_bodies(scene, s, thick, depth),
-        '    <body name="object">',
-        '      <joint name="object_x" type="slide" axis="1 0 0"/>',
-        '      <joint name="object_y" type="slide" axis="0 0 1"/>',
-        '      <joint name="object_phi" type="hinge" axis="0 -1 0"/>',
-        f'      <inertial pos="0 0 0" mass="{_f(o.mass)}" '
-        f'diaginertia="{_f(inertia)} {_f(inertia)} {_f(inertia)}"/>',
-        '      <geom name="object" type="mesh" mesh="object" contype="0" conaffinity="0" '
-        'group="1" rgba="0.9 0.6 0.2 0.4"/>',
+        *_object_body_head(scene),
         *(
             f'      <geom name="vertex{k}" type="sphere" size="{_f(radius)}" '
             f'pos="{_v3(float(c[0]), float(c[1]))}" contype="0" conaffinity="0" '
@@ -255,22 +247,11 @@ class _PolygonSimulation(_Simulation):
     state, motion and joint helpers), measuring the contacts per (link, vertex)."""
 
     def __init__(self, scene: Scene, settings: SimSettings) -> None:
-        mj = require_mujoco()
-        self.mj = mj
-        self.scene = scene
-        self.settings = settings
-        self.model = mj.MjModel.from_xml_string(polygon_model_xml(scene, settings=settings))
-        self.data = mj.MjData(self.model)
+        self._load(scene, settings, polygon_model_xml(scene, settings=settings))
         m = self.model
-        self.finger_q = np.array([m.joint(f.name).qposadr[0] for f in scene.fingers])
-        self.finger_v = np.array([m.joint(f.name).dofadr[0] for f in scene.fingers])
-        names = ("object_x", "object_y", "object_phi")
-        self.object_q = np.array([m.joint(n).qposadr[0] for n in names])
-        self.object_v = np.array([m.joint(n).dofadr[0] for n in names])
         self.links = _links(scene)
         self.link_geom = {int(m.geom(name).id): i for i, name in enumerate(self.links)}
         self.offsets = np.asarray(scene.object.offsets, dtype=np.float64)
-        self._force = np.zeros(6)
 
     def pose(self) -> Array:
         """The object's pose (x, y, phi), phi wrapped to (-pi, pi]."""
@@ -364,23 +345,15 @@ class VertexSwitch:
             "edge": [self.edge[0] + 1, self.edge[1] + 1],
             "predicted_theta_deg": self.predicted_theta_deg.tolist(),
             "predicted_travel_deg": self.predicted_travel_deg,
-            "theta_deg": _list(self.theta_deg),
-            "travel_deg": _num(self.travel_deg),
-            "travel_error_deg": _num(self.travel_error_deg),
-            "first_touch_deg": _num(self.first_touch_deg),
-            "last_touch_deg": _num(self.last_touch_deg),
-            "error_deg": _num(self.error_deg),
+            "theta_deg": _json_floats(self.theta_deg),
+            "travel_deg": json_float(self.travel_deg),
+            "travel_error_deg": json_float(self.travel_error_deg),
+            "first_touch_deg": json_float(self.first_touch_deg),
+            "last_touch_deg": json_float(self.last_touch_deg),
+            "error_deg": json_float(self.error_deg),
             "tol_deg": self.tol_deg,
             "agrees": self.agrees,
         }
-
-
-def _num(x: float) -> float | None:
-    return float(x) if math.isfinite(x) else None
-
-
-def _list(a: Array) -> list[float | None]:
-    return [_num(float(v)) for v in a]
 
 
 @dataclass(frozen=True)
@@ -513,7 +486,7 @@ class IntercellReplay:
             "sheets": list(self.sheets),
             "speed_deg_per_s": math.degrees(self.speed),
             "switches": [s.to_dict() for s in self.switches],
-            "max_switch_error_deg": _num(self.max_switch_error_deg),
+            "max_switch_error_deg": json_float(self.max_switch_error_deg),
             "final_pose": _pose_deg(self.final_pose),
             "goal_pose": _pose_deg(self.goal_pose),
             "final_position_error": self.final_position_error,
@@ -783,9 +756,7 @@ def replay_intercell(
     """
     t_start = time.perf_counter()
     require_mujoco()
-    v = float(speed)
-    if not math.isfinite(v) or v <= 0:
-        raise ConfigurationError(f"joint speed must be positive and finite (rad/s), got {speed!r}")
+    v = _check_speed(speed)
     spec = _spec_of(plan)
     _check_spec(scene, spec)
     pts = spec.waypoints

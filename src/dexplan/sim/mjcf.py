@@ -162,11 +162,12 @@ def _finger_bodies(scene: Scene, s: SimSettings, thick: float, depth: float) -> 
     return lines
 
 
-def _object_body(scene: Scene, g: SheetGeometry, radius: float) -> list[str]:
-    """The object on x/z slides and a hinge, with one vertex sphere per contact."""
+def _object_body_head(scene: Scene) -> list[str]:
+    """The opening of the object's body: its x/z slides and hinge, its inertia and its
+    (non-colliding) mesh; the collision geoms and ``</body>`` follow."""
     o = scene.object
     inertia = _polygon_inertia(scene)
-    lines = [
+    return [
         '    <body name="object">',
         # slides first: MuJoCo composes a body's joints in order, and the slide axes
         # must stay the world's x and z whatever the hinge angle.
@@ -178,6 +179,12 @@ def _object_body(scene: Scene, g: SheetGeometry, radius: float) -> list[str]:
         '      <geom name="object" type="mesh" mesh="object" contype="0" conaffinity="0" '
         'group="1" rgba="0.9 0.6 0.2 0.4"/>',
     ]
+
+
+def _object_body(scene: Scene, g: SheetGeometry, radius: float) -> list[str]:
+    """The object on x/z slides and a hinge, with one vertex sphere per contact."""
+    o = scene.object
+    lines = _object_body_head(scene)
     cp, sp = math.cos(float(g.phi)), math.sin(float(g.phi))
     for i, c in enumerate(scene.contacts):
         # the link normal in the object frame at the start pose: R(-phi) n

@@ -56,6 +56,7 @@ from dexplan.mechanics import (
 from dexplan.mechanics.friction import as_friction
 from dexplan.mechanics.modes import ContactMode, ModeSet, contact_modes, mode_problem
 from dexplan.model import Scene
+from dexplan.planning.result import json_float
 from dexplan.sim.experiments import (
     _check_lead,
     _check_positive,
@@ -66,7 +67,7 @@ from dexplan.sim.experiments import (
     _ramp,
 )
 from dexplan.sim.mjcf import as_configuration
-from dexplan.sim.results import _freeze_arrays
+from dexplan.sim.results import _freeze_arrays, _json_floats
 from dexplan.sim.settings import (
     DEFAULT_MODE_TOLERANCES,
     DEFAULT_SPEED,
@@ -348,13 +349,6 @@ class ModeCheck:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready summary (angles in degrees; no per-sample arrays)."""
-
-        def arr(a: Array) -> list[float | None]:
-            return [float(x) if math.isfinite(float(x)) else None for x in a]
-
-        def num(x: float) -> float | None:
-            return float(x) if math.isfinite(x) else None
-
         sel = self.judged
         return {
             "scene": self.scene_name,
@@ -362,7 +356,7 @@ class ModeCheck:
             "theta_deg": np.degrees(self.theta).tolist(),
             "joint_velocity": self.joint_velocity.tolist(),
             "mu": self.mu.tolist(),
-            "pair_friction": arr(self.pair_friction),
+            "pair_friction": _json_floats(self.pair_friction),
             "speed": self.speed,
             "analysis_modes": list(self.analysis_codes),
             "analysis_determinate": list(self.analysis_determinate),
@@ -370,19 +364,19 @@ class ModeCheck:
             "observed": self.observed,
             "observed_fraction": self.observed_fraction,
             "judged_samples": int(sel.sum()),
-            "predicted_normal_forces": arr(self.predicted_normal_forces),
-            "predicted_tangential_forces": arr(self.predicted_tangential_forces),
-            "normal_forces": arr(self.normal_forces),
-            "tangential_forces": arr(self.tangential_forces),
-            "force_error": num(self.force_error),
-            "state_force_error": num(self.state_force_error),
-            "predicted_slip": arr(self.predicted_slip),
-            "slip": arr(np.median(self.slip[sel], axis=0)) if sel.any() else None,
+            "predicted_normal_forces": _json_floats(self.predicted_normal_forces),
+            "predicted_tangential_forces": _json_floats(self.predicted_tangential_forces),
+            "normal_forces": _json_floats(self.normal_forces),
+            "tangential_forces": _json_floats(self.tangential_forces),
+            "force_error": json_float(self.force_error),
+            "state_force_error": json_float(self.state_force_error),
+            "predicted_slip": _json_floats(self.predicted_slip),
+            "slip": _json_floats(np.median(self.slip[sel], axis=0)) if sel.any() else None,
             "penetration_start": self.penetration_start,
             "penetration_end": self.penetration_end,
             "force_start": self.force_start,
             "force_end": self.force_end,
-            "force_growth": num(self.force_growth),
+            "force_growth": json_float(self.force_growth),
             "force_peak": self.force_peak,
             "frictionless_force": self.frictionless_force,
             "compliant_slip": self.compliant_slip,

@@ -28,6 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dexplan.errors import ConfigurationError
+from dexplan.planning.result import json_float
 from dexplan.sim.settings import BRACKET_RTOL, MODE_NAMES, SETTLE_TOL, SLIDING_MAJORITY
 
 __all__ = ["Motion", "MuBracket", "Settle"]
@@ -45,6 +46,11 @@ def _freeze_arrays(result: Any) -> None:
             view = value.view()
             view.setflags(write=False)
             object.__setattr__(result, f.name, view)
+
+
+def _json_floats(a: Array) -> list[float | None]:
+    """An array as a JSON list, NaN and infinities as null."""
+    return [json_float(float(v)) for v in a]
 
 
 def _pose_deg(p: Array) -> list[float]:

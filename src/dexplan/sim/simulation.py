@@ -96,13 +96,20 @@ class _Simulation:
     """
 
     def __init__(self, scene: Scene, theta: Array, sheet: str, settings: SimSettings) -> None:
+        self._load(scene, settings, model_xml(scene, theta, sheet=sheet, settings=settings))
+        m = self.model
+        self.region_geom = {int(m.geom(f"vertex{i}").id): i for i in range(scene.n_contacts)}
+        # the contacting object points relative to the centre of mass, object frame
+        self.offsets = np.array([c.offset(scene.object) for c in scene.contacts])
+
+    def _load(self, scene: Scene, settings: SimSettings, xml: str) -> None:
+        """Compile the model ``xml`` (of :mod:`~dexplan.sim.mjcf`'s bodies and joints) and
+        find the fingers' and the object's joint addresses."""
         mj = require_mujoco()
         self.mj = mj
         self.scene = scene
         self.settings = settings
-        self.model = mj.MjModel.from_xml_string(
-            model_xml(scene, theta, sheet=sheet, settings=settings)
-        )
+        self.model = mj.MjModel.from_xml_string(xml)
         self.data = mj.MjData(self.model)
         m = self.model
         self.finger_q = np.array([m.joint(f.name).qposadr[0] for f in scene.fingers])
@@ -110,9 +117,6 @@ class _Simulation:
         names = ("object_x", "object_y", "object_phi")
         self.object_q = np.array([m.joint(n).qposadr[0] for n in names])
         self.object_v = np.array([m.joint(n).dofadr[0] for n in names])
-        self.region_geom = {int(m.geom(f"vertex{i}").id): i for i in range(scene.n_contacts)}
-        # the contacting object points relative to the centre of mass, object frame
-        self.offsets = np.array([c.offset(scene.object) for c in scene.contacts])
         self._force = np.zeros(6)
 
     # -- state

@@ -72,7 +72,7 @@ from matplotlib import colormaps
 from numpy.typing import NDArray
 
 from dexplan.errors import ConfigurationError
-from dexplan.formations import CellAtlas, Formation, formation_of
+from dexplan.formations import CellAtlas, formation_of
 from dexplan.maps import MapSet, SheetMaps
 from dexplan.maps.modes import ModeMap, mode_label
 from dexplan.mechanics import LABEL_NAMES, SHEETS, VALID, Sheet, check_sheet
@@ -787,13 +787,6 @@ def mode_map_part(
 # ----------------------------------------------------------------------------
 
 
-def _describe_formation(f: Formation) -> str:
-    """``"vertex 1 on finger1, 5 on palm, 3 on finger2"``."""
-    return "vertex " + ", ".join(
-        f"{v + 1} on {link}" for v, link in zip(f.vertices, f.links, strict=True)
-    )
-
-
 def formation_colour_map(
     scene: Scene,
     atlas: CellAtlas | None,
@@ -911,7 +904,7 @@ def formations_part(
                 "label": f.label,
                 "vertices": list(f.vertices),
                 "contacts": f.to_list(),
-                "description": _describe_formation(f),
+                "description": f.description,
                 "colour": colours.get(f.vertices, FORMATION_COLOURS[n % len(FORMATION_COLOURS)]),
                 "own": k == 0,
                 "counts": {sh: int(ms[n].sum()) for sh, ms in masks.items()},
@@ -1010,7 +1003,7 @@ def intercell_entry(
                 "formation": seg.formation.label,
                 "vertices": list(seg.formation.vertices),
                 "contacts": seg.formation.to_list(),
-                "description": _describe_formation(seg.formation),
+                "description": seg.formation.description,
                 "sheet": str(seg.plan.sheet),
                 "start": start,
                 "end": end,
