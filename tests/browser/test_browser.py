@@ -137,6 +137,8 @@ def test_click_on_a_valid_cell_draws_the_hand_there(browser: Browser, explorer_p
         "label": str(VALID),
         "source": "cell",
         "hasPose": "1",
+        "contacts": "1,5,3",  # the formation drawn: the scene's own (1-based vertices)
+        "flush": "",  # no edge lies flush on a link at a clicked cell
     }
     title = _hand_title(b)
     assert title != before and f"{theta[0]:.2f}, {theta[1]:.2f}" in title and "4 valid" in title
