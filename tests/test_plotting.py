@@ -404,7 +404,7 @@ def test_draw_configuration_valid() -> None:
     texts = {t.get_text() for t in ax.texts}
     assert {"1", "2", "3", "4", "5", "palm"} <= texts
     legend = _legend_texts(fig)
-    assert len(legend) == 7
+    assert len(legend) == 8  # normal, tangent, force, 3 contacts, weight, com
     assert any("1 length unit = 5 N" in t for t in legend)
     assert any("c_n = 10.35 N" in t for t in legend)
     assert ax.get_aspect() == 1.0
@@ -648,3 +648,116 @@ def test_comparison_table_has_a_row_per_path_quantity(every_plan: dict[str, Plan
     assert (
         cells[(rows["smallest normal contact force (N)"], c)].get_text().get_fontweight() == "bold"
     )
+
+
+def test_region_summary_isolated_cells_on_synthetic_labels() -> None:
+    from dexplan.maps.topology import ValidRegion
+
+    lab = np.full((8, 8), 1, dtype=np.int8)
+    lab[1:4, 1:4] = 4  # one component of 9 cells
+    lab[6, 6] = 4  # an isolated cell
+    lab[0, 7] = 4  # another
+    region = ValidRegion(lab)
+    sizes = np.bincount(region.component_map.ravel())[1:]
+    assert region.n_components == 3 and int(np.count_nonzero(sizes == 1)) == 2
+
+
+def test_eight_connectivity_is_the_planners_32_move_rule() -> None:
+    """A 32-direction move needs every cell its segment enters valid, so it never joins
+    two 8-connected components: labelling with the planner's moves gives the same."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    from dexplan.maps.topology import ValidRegion
+    from dexplan.planning.grid_graph import DEFAULT_CONNECTIVITY, MOVES, passed_cells
+
+    rng = np.random.default_rng(3)
+    valid = rng.random((30, 30)) < 0.55
+    n1, n2 = valid.shape
+    ids = -np.ones(valid.shape, dtype=np.int64)
+    ids[valid] = np.arange(int(valid.sum()))
+    src, dst = [], []
+    for i, j in np.argwhere(valid):
+        for di, dj in MOVES[DEFAULT_CONNECTIVITY]:
+            cells = [(di, dj), *passed_cells(di, dj)]
+            if all(0 <= i + a < n1 and 0 <= j + b < n2 and valid[i + a, j + b] for a, b in cells):
+                src.append(ids[i, j])
+                dst.append(ids[i + di, j + dj])
+    n = int(valid.sum())
+    graph = coo_matrix((np.ones(len(src)), (src, dst)), shape=(n, n))
+    n_planner, lab_planner = connected_components(graph, directed=False)
+    region = ValidRegion(np.where(valid, 4, 1).astype(np.int8))
+    assert region.n_components == n_planner
+    ours = region.component_map[valid]
+    # the same partition: a bijection between the two labellings
+    pairs = set(zip(ours.tolist(), lab_planner.tolist(), strict=True))
+    assert len(pairs) == n_planner
+
+
+def test_region_summary_reports_isolated_cells(maps: MapSet) -> None:
+    for sheet in region_summary(maps)["sheets"].values():
+        single = sum(1 for c in sheet["components"] if c["cells"] == 1)
+        assert sheet["isolated_cells"] == single
+        assert "n_components" in sheet and "n_holes" in sheet
+
+
+def test_drawing_has_a_tangent_arrow_per_contact() -> None:
+    scene = default_scene()
+    a = analyse(scene, np.radians([105.0, 75.0]), sheet="+")
+    fig = _drawn(draw_configuration(scene, a))
+    ax = fig.axes[0]
+    gids = [p.get_gid() for p in ax.patches if p.get_visible()]
+    for i in range(1, scene.n_contacts + 1):
+        assert f"tangent-{i}" in gids and f"normal-{i}" in gids
+    t_texts = [t for t in ax.texts if t.get_visible() and t.get_text() == "t"]
+    assert len(t_texts) == scene.n_contacts
+    # normals are drawn on top of the force arrows
+    z = {p.get_gid(): p.get_zorder() for p in ax.patches}
+    assert z["normal-1"] > z["force-1"]
+
+
+def test_drawing_force_scale_is_the_scenes() -> None:
+    from dexplan.plotting.scene_artist import force_scale
+
+    scene = default_scene()
+    want = f"1 length unit = {force_scale(scene):g} N"
+    for th in ([105.0, 75.0], [120.0, 95.0]):
+        a = analyse(scene, np.radians(th), sheet="+")
+        assert any(want in t for t in _legend_texts(_drawn(draw_configuration(scene, a))))
+
+
+def test_infeasible_title_names_the_reason() -> None:
+    scene = default_scene()
+    a = analyse(scene, np.radians([150.0, 30.0]), sheet="+")
+    title = _drawn(draw_configuration(scene, a)).axes[0].get_title()
+    assert "F_B2" in title and "penetrate" in title
+    a = analyse(scene, np.radians([90.0, 90.0]), sheet="+")
+    title = _drawn(draw_configuration(scene, a)).axes[0].get_title()
+    assert "no pose" in title and "no object angle" in title
+
+
+def test_vertex_labels_keep_off_the_links() -> None:
+    scene = default_scene()
+    a = analyse(scene, np.radians([105.0, 75.0]), sheet="+")
+    fig = _drawn(draw_configuration(scene, a))
+    ax = fig.axes[0]
+    p = place_scene(scene, a.theta, a.pose)
+    size = 1.0
+    segs = [(scene.palm.start, scene.palm.end)]
+    segs += [(f.joint, p.tips[j]) for j, f in enumerate(scene.fingers)]
+    for t in ax.texts:
+        if t.get_text() in {"1", "2", "3", "4", "5"}:
+            xy = np.array(t.get_position())
+            for a0, b0 in segs:
+                ab = b0 - a0
+                s = np.clip(np.dot(xy - a0, ab) / np.dot(ab, ab), 0, 1)
+                assert np.hypot(*(xy - (a0 + s * ab))) > 0.03 * size
+
+
+def test_hand_strip_panels_share_limits(mu_plan: Plan) -> None:
+    from dexplan.plotting.plan import plot_hand_strip
+
+    fig = _drawn(plot_hand_strip(default_scene(), mu_plan, frames=3))
+    axes = [ax for ax in fig.axes if ax.get_title().startswith("waypoint")]
+    assert len(axes) == 3
+    assert len({ax.get_xlim() for ax in axes}) == 1 and len({ax.get_ylim() for ax in axes}) == 1

@@ -6,10 +6,17 @@ one-cell dilation), computed once per label array and kept on its
 :class:`~dexplan.maps.mapset.SheetMaps` (the arrays are read-only, so it never goes
 stale). :func:`region_summary` describes the region of a map set.
 
-Components are 8-connected (as the planner moves and as ``summary.json`` counts them);
-holes are the 4-connected components of the non-valid cells that touch neither the grid
-border nor another component (the dual connectivity), each assigned to the component
-that surrounds it.
+Components are 8-connected. That is exactly the planner's connectivity: the planner
+moves along 32 (or 16, 48, 80) directions, but a move is allowed only if every cell its
+segment enters is valid, and those cells chain the move's two ends through 8-neighbours
+(the segment's supercover), while the 8 neighbour moves need no other cell; so a longer
+move never joins two 8-connected components, and the components of any of the planner's
+move sets are these (``tests/test_plotting.py`` checks it against
+:data:`dexplan.planning.grid_graph.MOVES`). A component of one cell is an *isolated
+cell*: the planner can neither reach nor leave it; :func:`region_summary` counts them
+apart (``isolated_cells``). Holes are the 4-connected components of the non-valid
+cells that touch neither the grid border nor another component (the dual
+connectivity), each assigned to the component that surrounds it.
 
 Examples
 --------
@@ -151,7 +158,9 @@ def region_summary(maps: MapSet) -> dict[str, Any]:
         ``{"grid": [n1, n2], "cell_area_deg2": float, "sheets": {"+": {...}, "-": {...}}}``
         with, per sheet, ``labels`` (name -> count and area fraction), ``components``
         (list with cells, area in square degrees, bounding box, centroid, holes) and the
-        totals ``n_components`` and ``n_holes``.
+        totals ``n_components`` (isolated cells included), ``isolated_cells`` (the
+        components of a single cell, which no planner move reaches or leaves) and
+        ``n_holes``.
     """
     from scipy import ndimage
 
@@ -207,6 +216,7 @@ def region_summary(maps: MapSet) -> dict[str, Any]:
         res["sheets"][str(sheet)] = {
             "labels": labels,
             "n_components": ncomp,
+            "isolated_cells": int(np.count_nonzero(cells[1:] == 1)),
             "n_holes": n_holes,
             "components": components,
         }

@@ -56,7 +56,6 @@ from dexplan.plotting._common import (
     angle_axes,
     cell_outline,
     grid_extent,
-    nice_step,
     show_grid,
 )
 from dexplan.plotting.explorer.data import TRANSITION_COLOUR, formation_colour_map
@@ -66,6 +65,7 @@ from dexplan.plotting.scene_artist import (
     Placement,
     SceneArtist,
     arrow_tails,
+    force_scale,
     place_scene,
 )
 
@@ -276,11 +276,8 @@ def _frames(scene: Scene, path: Plan, intercell: InterCellPlan | None = None) ->
     )
     pts = pts[np.all(np.isfinite(pts), axis=1)]
     size = float(np.ptp(pts, axis=0).max()) or 1.0
-    mags = np.hypot(p.forces[..., 0], p.forces[..., 1]).max(axis=-1)
-    mags = mags[np.isfinite(mags)]
-    weight = float(np.hypot(*p.weight))
-    typical = max(weight, float(np.percentile(mags, FORCE_PERCENTILE)) if mags.size else 0.0)
-    force_per_unit = nice_step(typical / (FORCE_ARROW_FRACTION * size)) if typical > 0 else 1.0
+    # the one force scale of every drawing of the scene (still figures and animations)
+    force_per_unit = force_scale(scene)
     cap = ARROW_CAP_FRACTION * size
     tails, weight_tails = arrow_tails(p, force_per_unit, cap)
     allp = np.concatenate([pts, tails.reshape(-1, 2), weight_tails])

@@ -8,6 +8,7 @@ figure around it, and adds the legend and the title.
 from __future__ import annotations
 
 import math
+import textwrap
 from dataclasses import dataclass
 from typing import Any, Final
 
@@ -18,7 +19,7 @@ from matplotlib.lines import Line2D
 from numpy.typing import NDArray
 
 from dexplan.errors import ConfigurationError
-from dexplan.mechanics import LABEL_NAMES, GraspAnalysis
+from dexplan.mechanics import LABEL_NAMES, VALID, GraspAnalysis, why_invalid
 from dexplan.model import Scene
 from dexplan.plotting._common import (
     FONT_LABEL,
@@ -26,13 +27,13 @@ from dexplan.plotting._common import (
     FONT_TEXT,
     FONT_TITLE,
     new_figure,
-    nice_step,
 )
 from dexplan.plotting.scene_artist import (
     FIGURE_STYLE,
     Placement,
     SceneArtist,
     arrow_tails,
+    force_scale,
     palm_label_position,
     place_scene,
     text_alignment,
@@ -45,20 +46,22 @@ __all__ = ["draw_configuration"]
 
 Array = NDArray[np.float64]
 
-#: Longest force arrow as a fraction of the drawing's size (before rounding the scale).
-FORCE_ARROW_FRACTION: Final = 0.3
+#: Force arrows longer than this fraction of the drawing's size are shortened to it and
+#: dashed (the force scale is the scene's, :func:`~dexplan.plotting.scene_artist.force_scale`).
+ARROW_CAP_FRACTION: Final = 0.6
 #: Room around everything drawn (fraction of the span).
 VIEW_PAD: Final = 0.06
 
 
 @dataclass(frozen=True)
 class _View:
-    """The drawing's limits, size and force scale."""
+    """The drawing's limits, size, force scale and arrow cap."""
 
     xlim: tuple[float, float]
     ylim: tuple[float, float]
     size: float
     force_per_unit: float
+    cap: float
 
     @property
     def portrait(self) -> bool:
@@ -108,8 +111,8 @@ def _text_box(at: Array, text: str, align: dict[str, Any], em: float) -> list[Ar
 
 def _view(scene: Scene, p: Placement) -> _View:
     """Limits that hold the hand, the object, every arrow and every label; the size of
-    the drawing (the hand and the object) and the force scale (the longest arrow, contact
-    force or weight, about :data:`FORCE_ARROW_FRACTION` of the size)."""
+    the drawing (the hand and the object); the force scale is the scene's (the same in
+    every drawing of it), arrows beyond :data:`ARROW_CAP_FRACTION` of the size shortened."""
     style = FIGURE_STYLE
     palm = scene.palm
     pts = [palm.start, palm.end, *(f.joint for f in scene.fingers), *p.tips]
@@ -123,16 +126,17 @@ def _view(scene: Scene, p: Placement) -> _View:
     at = tip_label_positions(p, size)
     for xy, u, label in zip(at, p.directions, tip_labels(scene, p), strict=True):
         text_pts.extend(_text_box(xy, label, text_alignment(u), em))
-    mags = [float(np.hypot(*p.weight))]
+    force_per_unit = force_scale(scene)
+    cap = ARROW_CAP_FRACTION * size
     if p.has_pose:
-        mags.extend(np.hypot(p.forces[:, 0], p.forces[:, 1]).tolist())
-    force_per_unit = nice_step(max(mags) / (FORCE_ARROW_FRACTION * size))
-    if p.has_pose:
-        tails, weight_tail = arrow_tails(p, force_per_unit)
+        tails, weight_tail = arrow_tails(p, force_per_unit, cap)
         pts.extend(p.contacts + style.normal_length * size * p.normals)
+        pts.extend(p.contacts + style.tangent_length * size * p.tangents)
         pts.extend(tails)
         pts.append(weight_tail)
-        labels = vertex_label_positions(scene, p, size, style=style, weight_tail=weight_tail)
+        labels = vertex_label_positions(
+            scene, p, size, style=style, weight_tail=weight_tail, force_tails=tails
+        )
         text_pts.extend(labels)
     allp = np.vstack([np.array(pts), np.array(text_pts)])
     allp = allp[np.all(np.isfinite(allp), axis=1)]
@@ -143,6 +147,7 @@ def _view(scene: Scene, p: Placement) -> _View:
         ylim=(float(lo[1] - pad), float(hi[1] + pad)),
         size=size,
         force_per_unit=force_per_unit,
+        cap=cap,
     )
 
 
@@ -155,7 +160,7 @@ def _new_axes(view: _View, *, has_pose: bool, n_contacts: int) -> Axes:
     box_w = min(6.4, 7.2 * xs / ys)
     box_h = box_w * ys / xs
     legend_w = 4.6 if has_pose and view.portrait else 0.0
-    legend_h = 0.5 * (2 + n_contacts) / 2 + 0.3 if has_pose and not view.portrait else 0.0
+    legend_h = 0.5 * (3 + n_contacts) / 2 + 0.3 if has_pose and not view.portrait else 0.0
     fig = new_figure(box_w + 1.2 + legend_w, box_h + 1.6 + legend_h)
     return fig.subplots()
 
@@ -175,9 +180,11 @@ def _legend(
     weight = float(np.hypot(*(scene.object.mass * scene.gravity.vector)))
     handles: list[Line2D] = [
         artist.normal_handle("contact normal n (unit, fixed length)"),
+        artist.tangent_handle("contact tangent t = J n (n turned +90°):\nxi and c_t > 0 along t"),
         artist.force_handle(
             "contact force c_n n + c_t t on the object,\n"
-            f"ending at the contact: 1 length unit = {view.force_per_unit:g} N"
+            f"ending at the contact: 1 length unit = {view.force_per_unit:g} N\n"
+            "(the scene's scale; dashed: shortened)"
         ),
     ]
     for i, c in enumerate(scene.contacts):
@@ -215,10 +222,19 @@ def _title(scene: Scene, analysis: GraspAnalysis, head: str | None, *, has_pose:
     theta = np.asarray(analysis.theta, dtype=np.float64)
     deg = ", ".join(f"{math.degrees(t):.1f}" for t in theta)
     first = head if head is not None else f"Grasp configuration (paper fig. 1): {scene.name!r}"
-    if not has_pose:
-        return f"{first}\ntheta = ({deg}) deg: no pose on sheet {analysis.sheet}"
     label = int(analysis.label)
+    reason = ""
+    if not has_pose or label != VALID:
+        why = why_invalid(scene, np.degrees(theta), sheet=str(analysis.sheet))
+        reason = "\n" + "\n".join(textwrap.wrap(why, 90))
+    if not has_pose:
+        return (
+            f"{first}\ntheta = ({deg}) deg: no pose on sheet {analysis.sheet}: no object angle "
+            "puts the three contact vertices\non their links' lines at once "
+            "(|C| > rho in docs/mechanics.md)" + ("" if "no pose on sheet" in reason else reason)
+        )
     state = f"theta = ({deg}) deg, sheet {analysis.sheet}: label {label} {LABEL_NAMES[label]}"
+    state += reason
     if analysis.mu > 0:
         w = ", ".join(f"{float(x):.3g}" for x in np.asarray(analysis.joint_velocity))
         state += f"\nforces at mu = {analysis.mu:g} (3S mode, joint velocity ({w}))"
@@ -237,10 +253,13 @@ def draw_configuration(
     Draws the palm (thick, hatched on its back), each finger as a link of length
     L_j from its joint (circle) at angle theta_j, the object polygon at the pose
     with its vertices numbered from 1, its centre of mass, a unit contact normal at
-    each contact (fixed length), the contact force on the object
-    ``c_n n + c_t t`` as an arrow ending at the contact (to the scale named in
-    the legend) and the object's weight as an arrow ending at the centre of mass
-    (same scale).
+    each contact (fixed length), the unit contact tangent ``t = J n`` (thin, open head,
+    labelled t: the signs of xi and c_t are read along it), the contact force on the object
+    ``c_n n + c_t t`` as an arrow ending at the contact (to the scene's one force
+    scale, :func:`~dexplan.plotting.scene_artist.force_scale`, named in the legend)
+    and the object's weight as an arrow ending at the centre of mass (same scale). The
+    title gives why a configuration that is not valid is not (or has no pose), from
+    :func:`dexplan.mechanics.why_invalid`.
 
     Parameters
     ----------
@@ -275,7 +294,12 @@ def draw_configuration(
     ax.set_ylim(*view.ylim)
     ax.set_aspect("equal", adjustable="box")
     artist = SceneArtist(
-        ax, scene, size=view.size, force_per_unit=view.force_per_unit, style=FIGURE_STYLE
+        ax,
+        scene,
+        size=view.size,
+        force_per_unit=view.force_per_unit,
+        style=FIGURE_STYLE,
+        arrow_cap=view.cap,
     )
     artist.update(p)
     if has_pose:

@@ -295,13 +295,30 @@ def _plural(n: int, word: str) -> str:
     return f"{n} {word}" + ("" if n == 1 else "s")
 
 
+def _components_text(summary: dict[str, Any]) -> str:
+    """The components of a sheet's region for a title: those of several cells with their
+    sizes (the largest three), then the isolated cells apart, e.g. "1 connected
+    component of 6958 cells + 4 isolated cells" (the planner's connectivity: see
+    :mod:`dexplan.maps.topology`)."""
+    sizes = [int(c["cells"]) for c in summary["components"] if int(c["cells"]) > 1]
+    isolated = int(summary["isolated_cells"])
+    parts = []
+    if sizes:
+        shown = ", ".join(str(k) for k in sizes[:3]) + (", ..." if len(sizes) > 3 else "")
+        parts.append(f"{_plural(len(sizes), 'connected component')} of {shown} cells")
+    if isolated or not sizes:
+        parts.append(_plural(isolated, "isolated cell"))
+    return " + ".join(parts)
+
+
 def plot_valid_region(maps: MapSet, *, sheet: str = "+", zoom: bool = False) -> Figure:
     """The paper's figure 3: the valid region (label 4) of one sheet at full resolution.
 
     Valid cells are vermillion, cells with a pose that are not valid grey, cells
     without a pose white; the outline of the valid region (holes included) is
     drawn in black and the fold (edge of the cells with a pose) dashed. The title
-    gives the number of connected components and holes from
+    gives the connected components (with their sizes; single cells, which the planner
+    can neither reach nor leave, counted apart as isolated cells) and holes from
     :func:`dexplan.maps.region_summary`.
 
     Parameters
@@ -348,7 +365,7 @@ def plot_valid_region(maps: MapSet, *, sheet: str = "+", zoom: bool = False) -> 
     else:
         area = n_valid * maps.cell_area_deg2
         detail = (
-            f"{_plural(summary['n_components'], 'connected component')}, "
+            f"{_components_text(summary)}, "
             f"{_plural(summary['n_holes'], 'hole')}\n{n_valid} valid cells = "
             f"{area:.4g} deg² ({100.0 * n_valid / (n1 * n2):.3g} % of the window)"
         )

@@ -50,7 +50,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from dexplan.mechanics import contact_frames, contact_points, world_points
 from dexplan.model import Scene
-from dexplan.plotting._common import FONT_LABEL, FONT_TEXT
+from dexplan.plotting._common import FONT_LABEL, FONT_TEXT, nice_step
 
 __all__ = [
     "ANIMATION_STYLE",
@@ -62,6 +62,7 @@ __all__ = [
     "arrow_tails",
     "capped",
     "contact_vertices",
+    "force_scale",
     "palm_label_position",
     "place_scene",
     "text_alignment",
@@ -79,7 +80,12 @@ COLOURS: Final = {
     "force": "#d55e00",
     "weight": "#009e73",
     "normal": "#0072b2",
+    "tangent": "#cc79a7",
 }
+
+#: The contact force scale's target: the scene's load drawn this fraction of its length
+#: scale (:func:`force_scale`).
+FORCE_ARROW_FRACTION: Final = 0.3
 
 
 # ----------------------------------------------------------------------------
@@ -114,6 +120,12 @@ class Placement:
     normals: Array
     forces: Array
     weight: Array
+
+    @property
+    def tangents(self) -> Array:
+        """Unit contact tangents ``t = J n`` (..., n_contacts, 2): the +90 deg turn of the
+        normal; the signs of xi and c_t are read along it."""
+        return np.stack([-self.normals[..., 1], self.normals[..., 0]], axis=-1)
 
     @property
     def batch_shape(self) -> tuple[int, ...]:
@@ -194,6 +206,18 @@ def place_scene(
     )
 
 
+def force_scale(scene: Scene) -> float:
+    """The one force scale (N per length unit) of every drawing of ``scene``, the still
+    figures and the animation alike: the load on the object (its weight plus the external
+    force) drawn :data:`FORCE_ARROW_FRACTION` of the scene's length scale, rounded to a
+    nice number. It depends on the scene only, so that arrows compare across figures."""
+    load = scene.object.mass * scene.gravity.vector + scene.object.external_wrench[:2]
+    mag = float(np.hypot(*load)) or float(np.hypot(*(scene.object.mass * scene.gravity.vector)))
+    if not mag > 0:
+        return 1.0
+    return nice_step(mag / (FORCE_ARROW_FRACTION * scene.length_scale))
+
+
 def capped(vec: Array, cap: float) -> Array:
     """Vectors (..., 2) shortened to length ``cap`` where longer."""
     length = np.hypot(vec[..., 0], vec[..., 1])[..., None]
@@ -259,12 +283,17 @@ class SceneStyle:
         Line widths of the force and weight arrows and of the normals.
     normal_length : float
         Length of the unit-normal arrows.
+    tangent_length : float
+        Length of the unit-tangent arrows (drawn with the normals).
+    label_clearance : float
+        Least distance of a vertex number from a link or an arrow.
     head_size : float
         Largest arrow head (points); a head is never longer than 0.6 of its arrow.
     axes_width_pt : float
         About how wide the axes are, in points (to size the arrow heads).
     palm_label, tip_labels, normals : bool
-        Whether to write "palm" and each finger's name and angle, and draw the normals.
+        Whether to write "palm" and each finger's name and angle, and draw the normals
+        and tangents.
     """
 
     palm_width: float
@@ -282,6 +311,8 @@ class SceneStyle:
     force_width: float
     normal_width: float
     normal_length: float
+    tangent_length: float
+    label_clearance: float
     head_size: float
     axes_width_pt: float
     palm_label: bool
@@ -306,6 +337,8 @@ FIGURE_STYLE: Final = SceneStyle(
     force_width=2.6,
     normal_width=1.6,
     normal_length=0.09,
+    tangent_length=0.07,
+    label_clearance=0.04,
     head_size=16.0,
     axes_width_pt=6.0 * 72,
     palm_label=True,
@@ -330,6 +363,8 @@ ANIMATION_STYLE: Final = SceneStyle(
     force_width=2.2,
     normal_width=1.6,
     normal_length=0.09,
+    tangent_length=0.07,
+    label_clearance=0.045,
     head_size=13.0,
     axes_width_pt=4.2 * 72,
     palm_label=False,
@@ -371,6 +406,37 @@ def text_alignment(u: Array) -> dict[str, Any]:
     return {"ha": ha, "va": va}
 
 
+def _polygon_centroid(world: Array) -> Array:
+    """Area centroid (..., 2) of polygons (..., n, 2) (the vertex mean if degenerate)."""
+    x, y = world[..., 0], world[..., 1]
+    xn, yn = np.roll(x, -1, axis=-1), np.roll(y, -1, axis=-1)
+    cross = x * yn - xn * y
+    area = cross.sum(-1) / 2.0
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cx = ((x + xn) * cross).sum(-1) / (6.0 * area)
+        cy = ((y + yn) * cross).sum(-1) / (6.0 * area)
+    c = np.stack([cx, cy], axis=-1)
+    return np.where(np.isfinite(c) & (np.abs(area) > 0)[..., None], c, world.mean(axis=-2))
+
+
+def _push_off(points: Array, a: Array, b: Array, clearance: float, away: Array) -> Array:
+    """``points`` (..., n, 2) moved to at least ``clearance`` from the segment a-b
+    (..., 2): along the line from the nearest point of the segment (or, on the
+    segment, in direction ``away`` (..., n, 2))."""
+    a, b = a[..., None, :], b[..., None, :]
+    ab = b - a
+    len2 = (ab * ab).sum(-1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        s = np.clip(((points - a) * ab).sum(-1) / np.where(len2 > 0, len2, 1.0), 0.0, 1.0)
+    near = a + s[..., None] * ab
+    off = points - near
+    dist = np.hypot(off[..., 0], off[..., 1])
+    direction = np.where((dist > 1e-12 * clearance)[..., None], _unit(off), _unit(away))
+    moved = near + clearance * direction
+    hit = np.isfinite(dist) & (dist < clearance)
+    return np.where(hit[..., None], moved, points)
+
+
 def vertex_label_positions(
     scene: Scene,
     p: Placement,
@@ -378,39 +444,35 @@ def vertex_label_positions(
     *,
     style: SceneStyle = FIGURE_STYLE,
     weight_tail: Array | None = None,
+    force_tails: Array | None = None,
 ) -> Array:
     """Where each vertex's number goes (..., n_vertices, 2).
 
-    Outward from the centre of mass (moved sideways where that is on the weight arrow
-    from ``weight_tail`` to the centre of mass), except at contacts, where it goes beside
-    the link on its far side from the object and away from the force arrow (which ends
-    at the contact from outside).
+    Outward from the polygon's centroid by ``style.label_offset``, then pushed to at
+    least ``style.label_clearance`` from every link (palm and fingers) and from the
+    weight arrow (from ``weight_tail`` to the centre of mass) and the force arrows (from
+    ``force_tails`` to the contacts), so that no number sits on a line.
     """
-    world, com = p.vertices, p.com[..., None, :]
-    out = world + style.label_offset * size * _unit(world - com)
+    world = p.vertices
+    centre = _polygon_centroid(world)[..., None, :]
+    outward = _unit(world - centre)
+    out = world + style.label_offset * size * outward
+    clear = style.label_clearance * size
+    palm = scene.palm
+    batch = world.shape[:-2]
+    segments: list[tuple[Array, Array]] = [
+        (np.broadcast_to(palm.start, (*batch, 2)), np.broadcast_to(palm.end, (*batch, 2)))
+    ]
+    for j, f in enumerate(scene.fingers):
+        segments.append((np.broadcast_to(f.joint, (*batch, 2)), p.tips[..., j, :]))
     if weight_tail is not None:
-        tail = weight_tail[..., None, :]
-        seg = com - tail
-        seg_len2 = (seg * seg).sum(-1)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            s = np.clip(((out - tail) * seg).sum(-1) / seg_len2, 0.0, 1.0)
-            side = np.stack([-seg[..., 1], seg[..., 0]], axis=-1) / np.sqrt(seg_len2)[..., None]
-        gap = np.hypot(*np.moveaxis(out - (tail + s[..., None] * seg), -1, 0))
-        sign = np.where(((world - com) * side).sum(-1) >= 0, 1.0, -1.0)[..., None]
-        moved = world + style.label_offset * size * sign * side
-        hit = (seg_len2 > 0) & (gap < 0.04 * size)
-        out = np.where(hit[..., None], moved, out)
-    for i, v in enumerate(contact_vertices(scene)):
-        if v is None:
-            continue
-        at, n, f = world[..., v, :], p.normals[..., i, :], p.forces[..., i, :]
-        u = np.stack([n[..., 1], -n[..., 0]], axis=-1)  # along the link
-        along = (f * u).sum(-1)
-        flat = np.abs(along) <= 1e-9 * (np.hypot(f[..., 0], f[..., 1]) + 1.0)
-        along = np.where(flat, ((at - p.com) * u).sum(-1), along)
-        side = np.where(along >= 0, 1.0, -1.0)[..., None]
-        d = 0.75 * side * u - 0.65 * n
-        out[..., v, :] = at + style.contact_label_offset * size * _unit(d)
+        segments.append((weight_tail, p.com))
+    if force_tails is not None:
+        for i in range(scene.n_contacts):
+            segments.append((force_tails[..., i, :], p.contacts[..., i, :]))
+    for _ in range(2):  # a push off one line may land on another: twice
+        for a, b in segments:
+            out = _push_off(out, a, b, clear, outward)
     return out
 
 
@@ -445,7 +507,10 @@ class SceneArtist:
         The object.
     vertex_texts, tip_texts : list of Text
     com, contact_points : Line2D
-    normal_arrows, force_arrows : list of FancyArrowPatch
+    normal_arrows, tangent_arrows, force_arrows : list of FancyArrowPatch
+        (gids ``normal-i``, ``tangent-i``, ``force-i``, i counted from 1)
+    normal_texts, tangent_texts : list of Text
+        The labels "n" and "t" at the heads of the normals and tangents.
     weight_arrow : FancyArrowPatch
     """
 
@@ -554,30 +619,70 @@ class SceneArtist:
             [], [], marker="o", ms=style.contact_size, color="black", ls="none", zorder=7
         )
 
-    def _arrow(self, colour: str, lw: float) -> FancyArrowPatch:
+    def _arrow(
+        self,
+        colour: str,
+        lw: float,
+        gid: str,
+        *,
+        arrowstyle: str = "-|>",
+        zorder: float = 6.0,
+    ) -> FancyArrowPatch:
         a = FancyArrowPatch(
             (0.0, 0.0),
             (0.0, 0.0),
-            arrowstyle="-|>",
+            arrowstyle=arrowstyle,
             color=colour,
             lw=lw,
             shrinkA=0.0,
             shrinkB=0.0,
             mutation_scale=self.style.head_size,
-            zorder=6,
+            zorder=zorder,
             visible=False,
+            gid=gid,
         )
         self.ax.add_patch(a)
         return a
 
     def _arrows(self) -> None:
         style, nc = self.style, self.scene.n_contacts
-        self.normal_arrows = [
-            self._arrow(COLOURS["normal"], style.normal_width)
-            for _ in range(nc if style.normals else 0)
+        shown = range(nc if style.normals else 0)
+        # the force arrows below, the normals (thinner) and the tangents on top of them
+        self.force_arrows = [
+            self._arrow(COLOURS["force"], style.force_width, f"force-{i + 1}") for i in range(nc)
         ]
-        self.force_arrows = [self._arrow(COLOURS["force"], style.force_width) for _ in range(nc)]
-        self.weight_arrow = self._arrow(COLOURS["weight"], style.force_width)
+        self.weight_arrow = self._arrow(COLOURS["weight"], style.force_width, "weight")
+        self.normal_arrows = [
+            self._arrow(COLOURS["normal"], style.normal_width, f"normal-{i + 1}", zorder=6.5)
+            for i in shown
+        ]
+        self.tangent_arrows = [
+            self._arrow(
+                COLOURS["tangent"],
+                style.normal_width,
+                f"tangent-{i + 1}",
+                arrowstyle="->",
+                zorder=6.6,
+            )
+            for i in shown
+        ]
+        font: dict[str, Any] = {
+            "fontsize": style.vertex_font - 1,
+            "fontstyle": "italic",
+            "zorder": 7,
+        }
+        self.normal_texts = [
+            self.ax.text(
+                0, 0, "n", color=COLOURS["normal"], visible=False, gid=f"n-{i + 1}", **font
+            )
+            for i in shown
+        ]
+        self.tangent_texts = [
+            self.ax.text(
+                0, 0, "t", color=COLOURS["tangent"], visible=False, gid=f"t-{i + 1}", **font
+            )
+            for i in shown
+        ]
 
     @property
     def moving(self) -> list[Artist]:
@@ -591,15 +696,18 @@ class SceneArtist:
             self._com_cross,
             self.contact_points,
             *self.normal_arrows,
+            *self.tangent_arrows,
+            *self.normal_texts,
+            *self.tangent_texts,
             *self.force_arrows,
             self.weight_arrow,
         ]
 
     def vertex_label_positions(self, p: Placement) -> Array:
         """Where :meth:`update` writes the vertex numbers of configuration(s) ``p``."""
-        _, weight_tail = arrow_tails(p, self.force_per_unit, self.arrow_cap)
+        tails, weight_tail = arrow_tails(p, self.force_per_unit, self.arrow_cap)
         return vertex_label_positions(
-            self.scene, p, self.size, style=self.style, weight_tail=weight_tail
+            self.scene, p, self.size, style=self.style, weight_tail=weight_tail, force_tails=tails
         )
 
     def update(self, p: Placement) -> list[Artist]:
@@ -620,7 +728,14 @@ class SceneArtist:
         for a in (self.body, *self.vertex_texts, self.com, self._com_cross, self.contact_points):
             a.set_visible(shown)
         if not shown:
-            for a in (*self.normal_arrows, *self.force_arrows, self.weight_arrow):
+            for a in (
+                *self.normal_arrows,
+                *self.tangent_arrows,
+                *self.normal_texts,
+                *self.tangent_texts,
+                *self.force_arrows,
+                self.weight_arrow,
+            ):
                 a.set_visible(False)
             return self.moving
         self.body.set_xy(p.vertices)
@@ -630,8 +745,18 @@ class SceneArtist:
             m.set_data([p.com[0]], [p.com[1]])
         self.contact_points.set_data(p.contacts[:, 0], p.contacts[:, 1])
         ln = self.style.normal_length * self.size
+        lt = self.style.tangent_length * self.size
+        tangents = p.tangents
         for i, a in enumerate(self.normal_arrows):
-            self._place_arrow(a, p.contacts[i], p.contacts[i] + ln * p.normals[i], shortened=False)
+            head = p.contacts[i] + ln * p.normals[i]
+            self._place_arrow(a, p.contacts[i], head, shortened=False)
+            self._place_text(self.normal_texts[i], head, p.normals[i])
+        for i, a in enumerate(self.tangent_arrows):
+            # from the contact along t, lifted a little off the link to the object's side
+            tail = p.contacts[i] + 0.02 * self.size * p.normals[i]
+            head = tail + lt * tangents[i]
+            self._place_arrow(a, tail, head, shortened=False)
+            self._place_text(self.tangent_texts[i], head, p.normals[i])
         tails, weight_tail = arrow_tails(p, self.force_per_unit, self.arrow_cap)
         for i, a in enumerate(self.force_arrows):
             long = float(np.hypot(*p.forces[i])) / self.force_per_unit > self.arrow_cap
@@ -639,6 +764,13 @@ class SceneArtist:
         long = float(np.hypot(*p.weight)) / self.force_per_unit > self.arrow_cap
         self._place_arrow(self.weight_arrow, weight_tail, p.com, shortened=long)
         return self.moving
+
+    def _place_text(self, text: Any, at: Array, u: Array) -> None:
+        """``text`` just beyond ``at`` in direction ``u``."""
+        xy = at + 0.012 * self.size * u
+        text.set_position((float(xy[0]), float(xy[1])))
+        text.update(text_alignment(u))
+        text.set_visible(bool(np.all(np.isfinite(xy))))
 
     def _place_arrow(
         self, arrow: FancyArrowPatch, tail: Array, head: Array, *, shortened: bool
@@ -666,6 +798,10 @@ class SceneArtist:
     def normal_handle(self, label: str) -> Line2D:
         """A legend entry for the normals."""
         return self._handle(COLOURS["normal"], self.style.normal_width, ">", label, ms=7.0)
+
+    def tangent_handle(self, label: str) -> Line2D:
+        """A legend entry for the tangents."""
+        return self._handle(COLOURS["tangent"], self.style.normal_width, "4", label, ms=9.0)
 
     def com_handle(self, label: str = "centre of mass") -> Line2D:
         """A legend entry for the centre of mass."""
