@@ -308,6 +308,7 @@ def plan_output_names(
     if figures:
         names += ["paths_labels.png", "paths_region.png", "paths_mu_max.png"]
         names += ["paths_velocity_margin.png", *_per_item_figures(scene), "hand_strip.png"]
+        names.append("paths_profile.png")
         if comparison:
             names.append("comparison.png")
     return names
@@ -374,6 +375,7 @@ def write_plan_outputs(
             )
         )
     figs.append(("hand_strip.png", lambda: pplot.plot_hand_strip(scene, main)))
+    figs.append(("paths_profile.png", lambda: plotting.plot_path_profile(paths, scene=scene)))
     if comparison:
         figs.append(("comparison.png", lambda: pplot.plot_path_comparison(maps, paths)))
     for name, make in figs:

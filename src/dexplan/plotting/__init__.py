@@ -13,6 +13,7 @@ global state: figures can be made in any thread, without a GUI backend).
 - :func:`draw_configuration`: the hand and object at one configuration (fig. 1)
 - :func:`plot_cell_atlas`, :func:`plot_formation_graph`: contact formations' valid
   regions with the transitions between them, and their graph
+- :func:`plot_path_profile`: every path's values against arc length
 - :func:`plot_pareto`: a plan's Pareto front of length against a bottleneck
 - :func:`save_figure`: write a figure as PNG atomically
 
@@ -32,6 +33,7 @@ from dexplan.plotting.maps import QUANTITIES, plot_labels, plot_quantity, plot_v
 from dexplan.plotting.modes import plot_mode_map
 from dexplan.plotting.muspace import plot_equal_mu, plot_mu_slices
 from dexplan.plotting.pareto import plot_pareto
+from dexplan.plotting.profile import plot_path_profile
 
 __all__ = [
     "QUANTITIES",
@@ -43,6 +45,7 @@ __all__ = [
     "plot_mode_map",
     "plot_mu_slices",
     "plot_pareto",
+    "plot_path_profile",
     "plot_quantity",
     "plot_valid_region",
     "save_figure",

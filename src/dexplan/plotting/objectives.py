@@ -3,8 +3,9 @@
 Names come from :data:`dexplan.planning.OBJECTIVES` (each objective's ``title``, its
 quantity's ``label`` and ``unit``), table rows from
 :data:`dexplan.planning.PATH_QUANTITIES`, and the colour and line style of a plan from
-its objective's position in the registry. A newly registered objective is named,
-tabulated and styled without any change here.
+:data:`OBJECTIVE_STYLES` (one fixed style per objective, the same in every figure; an
+objective without one gets a spare style by its position in the registry). A newly
+registered objective is named, tabulated and styled without any change here.
 
 Examples
 --------
@@ -28,16 +29,24 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Final
 
+import numpy as np
+
 from dexplan.planning import OBJECTIVES, PATH_QUANTITIES, Kind, Objective, PathQuantity, Plan
 
 __all__ = [
+    "HALO",
+    "OBJECTIVE_STYLES",
     "PATH_COLOURS",
     "PATH_DASHES",
     "PATH_STROKES",
     "PathStyle",
     "TableRow",
+    "bottleneck_index",
+    "bottleneck_quantity",
+    "bottleneck_text",
     "format_measure",
     "objective_measure",
+    "objective_style",
     "objective_title",
     "path_label",
     "path_measure",
@@ -48,39 +57,42 @@ __all__ = [
     "worst_name",
 ]
 
-#: Path colours, by style slot: white and black read on the pale label colours, the
-#: vermillion valid region and the viridis / red-blue quantity maps alike (the paper's
-#: two paths); further paths get Okabe-Ito colours.
-PATH_COLOURS: Final = (
-    "#ffffff",
-    "#000000",
-    "#56b4e9",
-    "#cc79a7",
-    "#009e73",
-    "#e69f00",
-    "#0072b2",
-    "#f0e442",
-)
-#: The stroke under each path colour: black under white and the colours, white under black.
-PATH_STROKES: Final = tuple("#ffffff" if c == "#000000" else "#000000" for c in PATH_COLOURS)
-#: Line styles, by style slot (a different cycle length than the colours: 40 distinct pairs).
-PATH_DASHES: Final[tuple[Any, ...]] = (
-    "solid",
-    (0, (4, 1.5)),
-    (0, (1, 1.2)),
-    "dashdot",
-    (0, (8, 2, 2, 2)),
-)
+#: The halo under every path: dark, so that the light path colours read on the pale label
+#: colours, the vermillion valid region, viridis and the red-blue maps alike.
+HALO: Final = "#111111"
 
 
 @dataclass(frozen=True)
 class PathStyle:
-    """How one path is drawn: its colour, the colour of the wider stroke under it, its
-    dash pattern (a matplotlib line style)."""
+    """How one path is drawn: its colour, the colour of the wider stroke (halo) under it,
+    its dash pattern (a matplotlib line style) and the marker of its bottleneck point."""
 
     colour: str
     stroke: str
     dash: Any
+    marker: str = "o"
+
+
+#: One fixed style per registered objective, used by every path figure: light colours
+#: over a dark halo, never black and never dashed (black dashes are the maps' zero
+#: contours and outlines). An objective missing here gets a style of :data:`PATH_COLOURS`.
+OBJECTIVE_STYLES: Final[dict[str, PathStyle]] = {
+    "length": PathStyle("#ffffff", HALO, "solid", "o"),
+    "mu": PathStyle("#ff5fd2", HALO, "solid", "D"),
+    "mean-mu": PathStyle("#ffb000", HALO, "solid", "s"),
+    "margin": PathStyle("#2ee6ff", HALO, "solid", "P"),
+    "force": PathStyle("#9dff5c", HALO, "solid", "8"),
+    "torque": PathStyle("#c9a8ff", HALO, "solid", "p"),
+    "grip": PathStyle("#fff04d", HALO, "solid", "h"),
+}
+
+#: Spare path colours (an objective without a fixed style, a second path of one
+#: objective), each over the dark halo.
+PATH_COLOURS: Final = ("#ff8a5c", "#8fd3ff", "#e0e0e0", "#ffd6f0", "#b0ffd0", "#ffe0a0")
+#: The stroke under each spare colour.
+PATH_STROKES: Final = tuple(HALO for _ in PATH_COLOURS)
+#: Spare line styles (a different cycle length than the colours); no plain dashes.
+PATH_DASHES: Final[tuple[Any, ...]] = ("solid", "dashdot", (0, (1, 1.2)), (0, (8, 2, 1, 2)))
 
 
 def style_slot(objective: str) -> int:
@@ -90,14 +102,28 @@ def style_slot(objective: str) -> int:
     return names.index(objective) if objective in names else len(names)
 
 
-def _style(slot: int) -> PathStyle:
-    k = slot % len(PATH_COLOURS)
-    return PathStyle(PATH_COLOURS[k], PATH_STROKES[k], PATH_DASHES[slot % len(PATH_DASHES)])
+def objective_style(objective: str) -> PathStyle:
+    """The fixed style of an objective (:data:`OBJECTIVE_STYLES`, else by its slot)."""
+    return _style(style_slot(objective), objective)
+
+
+def _style(slot: int, objective: str | None = None) -> PathStyle:
+    names = list(OBJECTIVES)
+    name = objective if objective is not None else names[slot] if slot < len(names) else None
+    if slot < len(names) and name in OBJECTIVE_STYLES:
+        return OBJECTIVE_STYLES[name]
+    k = slot - len(names) if slot >= len(names) else slot
+    return PathStyle(
+        PATH_COLOURS[k % len(PATH_COLOURS)],
+        PATH_STROKES[k % len(PATH_STROKES)],
+        PATH_DASHES[k % len(PATH_DASHES)],
+        "X",
+    )
 
 
 def path_styles(paths: Sequence[Plan]) -> list[PathStyle]:
-    """The style of each path: its objective's slot; a path whose objective (or slot) is
-    already taken by an earlier one gets the next free slot after the registry's."""
+    """The style of each path: its objective's fixed style; a path whose objective is
+    already taken by an earlier one gets the next spare style."""
     taken: set[int] = set()
     spare = len(OBJECTIVES)
     out = []
@@ -110,6 +136,41 @@ def path_styles(paths: Sequence[Plan]) -> list[PathStyle]:
         taken.add(slot)
         out.append(_style(slot))
     return out
+
+
+def bottleneck_quantity(objective: str) -> PathQuantity | None:
+    """The path quantity whose worst waypoint is an objective's bottleneck: a bottleneck
+    objective's own quantity, mu_max for an integral of 1/mu_max, None for the length."""
+    o = OBJECTIVES.get(objective)
+    if o is None:
+        return None
+    if o.quantity is not None:
+        return o.quantity
+    if o.integrand is not None and "mu_max" in o.integrand.label:
+        return PATH_QUANTITIES.get("mu_max")
+    return None
+
+
+def bottleneck_index(path: Plan) -> int | None:
+    """The waypoint where the path's objective's value is worst (the first such), or None
+    (no bottleneck quantity, or no finite value)."""
+    q = bottleneck_quantity(path.objective)
+    if q is None or q.name not in path.values:
+        return None
+    v = np.asarray(path.values[q.name], dtype=float)
+    if v.size == 0 or np.all(np.isnan(v)):
+        return None
+    v = np.where(np.isnan(v), q.nan_value, v)
+    return int(np.argmin(v) if q.sign > 0 else np.argmax(v))
+
+
+def bottleneck_text(path: Plan, index: int) -> str:
+    """The label of a bottleneck point: ``"min mu_max 0.389"``, ``"min margin 61.9 deg"``."""
+    q = bottleneck_quantity(path.objective)
+    if q is None:
+        return ""
+    value = float(path.values[q.name][index])
+    return f"{q.heading} {value:.3g}" + (f" {q.unit}" if q.unit else "")
 
 
 def worst_name(q: PathQuantity) -> str:

@@ -43,6 +43,9 @@ from dexplan.plotting.hand import draw_configuration
 from dexplan.plotting.maps import plot_labels, plot_quantity, plot_valid_region
 from dexplan.plotting.objectives import (
     PATH_COLOURS,
+    PathStyle,
+    bottleneck_index,
+    bottleneck_text,
     format_measure,
     objective_title,
     path_label,
@@ -71,6 +74,12 @@ Array = NDArray[np.float64]
 #: Width of the coloured line and of the black stroke under it (points).
 PATH_WIDTH: Final = 2.4
 STROKE_WIDTH: Final = 4.6
+#: Extra width of each earlier path, so that paths sharing a stretch show nested (points).
+NEST_WIDTH: Final = 1.4
+#: Where the direction arrowheads sit (fractions of a path's arc length) and the
+#: stretch whose chord gives each its direction (fraction of the length).
+ARROW_AT: Final = (0.2, 0.5, 0.8)
+ARROW_CHORD: Final = 0.04
 #: Room around the paths and the valid region when a figure zooms in (fraction of span).
 ZOOM_PAD: Final = 0.12
 
@@ -103,30 +112,35 @@ def draw_paths(
     :func:`path_label`, then I and G); with ``legend`` an axes legend with them is added
     in the corner with the fewest valid cells of ``maps`` (if given) and path points
     (call it after setting the axes limits). Each path is styled by its objective
-    (:func:`dexplan.plotting.objectives.path_styles`).
+    (:func:`dexplan.plotting.objectives.path_styles`: the same style in every figure),
+    with a few arrowheads pointing from I to G, and its bottleneck (the waypoint where
+    its objective's value is worst) marked with the value (artist gids
+    ``"path:<objective>"`` and ``"bottleneck:<objective>"``).
     """
     ps = _check_paths(paths)
     names = [path_label(p) for p in ps] if labels is None else list(labels)
     if len(names) != len(ps):
         raise ConfigurationError(f"labels must have one entry per path ({len(ps)})")
     handles: list[Line2D] = []
+    n = len(ps)
     for k, (p, style) in enumerate(zip(ps, path_styles(ps), strict=True)):
-        stroke = [
-            patheffects.Stroke(linewidth=STROKE_WIDTH, foreground=style.stroke),
-            patheffects.Normal(),
-        ]
+        # earlier paths wider: paths that share a stretch show as nested lines
+        lw = PATH_WIDTH + NEST_WIDTH * (n - 1 - k)
         (line,) = ax.plot(
             p.theta_deg[:, 0],
             p.theta_deg[:, 1],
             color=style.colour,
             ls=style.dash,
-            lw=PATH_WIDTH,
+            lw=lw,
             solid_capstyle="round",
             zorder=8 + k,
             label=names[k],
         )
-        line.set_path_effects(stroke)
+        line.set_path_effects(_halo(lw, style.stroke))
+        line.set_gid(f"path:{p.objective}")
         handles.append(line)
+        _direction_arrows(ax, p, style.colour, style.stroke, zorder=8 + k)
+        _mark_bottleneck(ax, p, style, zorder=30 + k, slot=k)
     handles.extend(_start_and_goal(ax, ps[0]))
     if legend:
         ax.legend(
@@ -137,6 +151,89 @@ def draw_paths(
             edgecolor="0.3",
         )
     return handles
+
+
+def _halo(lw: float, colour: str) -> list[patheffects.AbstractPathEffect]:
+    return [
+        patheffects.Stroke(linewidth=lw + STROKE_WIDTH - PATH_WIDTH, foreground=colour),
+        patheffects.Normal(),
+    ]
+
+
+def _arc_length(path: Plan) -> Array:
+    """Cumulative arc length of the waypoints in joint space (degrees), (k,)."""
+    th = path.theta_deg
+    if th.shape[0] < 2:
+        return np.zeros(th.shape[0])
+    return np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(th, axis=0).T))])
+
+
+def _point_at(path: Plan, s: Array, at: float) -> Array:
+    th = path.theta_deg
+    return np.array([np.interp(at, s, th[:, 0]), np.interp(at, s, th[:, 1])])
+
+
+def _direction_arrows(ax: Axes, path: Plan, colour: str, stroke: str, *, zorder: int) -> None:
+    """A few arrowheads along a path pointing from I to G (each along the chord of a
+    short stretch of the path, so a zigzag of grid moves does not turn it)."""
+    s = _arc_length(path)
+    total = float(s[-1]) if s.size else 0.0
+    if total <= 0:
+        return
+    for frac in ARROW_AT:
+        tip = _point_at(path, s, frac * total)
+        tail = _point_at(path, s, max(0.0, frac * total - ARROW_CHORD * total))
+        if np.allclose(tip, tail):
+            continue
+        arrow = ax.annotate(
+            "",
+            xy=(float(tip[0]), float(tip[1])),
+            xytext=(float(tail[0]), float(tail[1])),
+            arrowprops={
+                "arrowstyle": "-|>,head_length=0.8,head_width=0.4",
+                "color": colour,
+                "lw": 0.0,
+                "mutation_scale": 11,
+                "shrinkA": 0,
+                "shrinkB": 0,
+            },
+            zorder=zorder + 0.5,
+        )
+        if arrow.arrow_patch is not None:
+            arrow.arrow_patch.set_edgecolor(stroke)
+            arrow.arrow_patch.set_linewidth(1.2)
+
+
+def _mark_bottleneck(ax: Axes, path: Plan, style: PathStyle, *, zorder: int, slot: int = 0) -> None:
+    """Mark the waypoint where the path's objective's value is worst, with its value
+    (the label of the ``slot``-th path further out, so that labels do not overlap)."""
+    i = bottleneck_index(path)
+    if i is None:
+        return
+    x, y = (float(v) for v in path.theta_deg[i])
+    (m,) = ax.plot(
+        x,
+        y,
+        marker=style.marker,
+        ms=11,
+        mfc=style.colour,
+        mec=style.stroke,
+        mew=1.8,
+        ls="none",
+        zorder=zorder,
+    )
+    m.set_gid(f"bottleneck:{path.objective}")
+    ax.annotate(
+        f"{path.objective} worst: {bottleneck_text(path, i)}",
+        xy=(x, y),
+        xytext=(10, -10 - 14 * slot),
+        textcoords="offset points",
+        va="top",
+        fontsize=FONT_TEXT,
+        bbox={"boxstyle": "round,pad=0.2", "facecolor": style.colour, "edgecolor": style.stroke},
+        arrowprops={"arrowstyle": "-", "color": style.stroke, "lw": 1.0},
+        zorder=zorder,
+    )
 
 
 def _start_and_goal(ax: Axes, path: Plan) -> list[Line2D]:
@@ -366,7 +463,8 @@ def plot_hand_strip(scene: Scene, path: Plan, *, frames: int = 5) -> Figure:
     the path's mu for the direction of the move leaving it), made compact for a strip:
     the per-panel legend and tip labels give way to a title with the joint angles,
     the normal forces, mu_max and the force scale, and one legend below names the
-    arrows.
+    arrows. Every panel has the same x- and y-range (the union of the panels' own) and
+    the same force scale (the scene's), so that panels compare at a glance.
     """
     if int(frames) < 2:
         raise ConfigurationError(f"frames must be at least 2, got {frames!r}")
@@ -407,8 +505,13 @@ def plot_hand_strip(scene: Scene, path: Plan, *, frames: int = 5) -> Figure:
         )
         if a:
             ax.set_ylabel("")
+    lo = np.array([[ax.get_xlim()[0], ax.get_ylim()[0]] for ax in axes]).min(axis=0)
+    hi = np.array([[ax.get_xlim()[1], ax.get_ylim()[1]] for ax in axes]).max(axis=0)
+    for ax in axes:
+        ax.set_xlim(float(lo[0]), float(hi[0]))
+        ax.set_ylim(float(lo[1]), float(hi[1]))
     handles.insert(
-        1,
+        min(2, len(handles)),
         Line2D(
             [],
             [],
