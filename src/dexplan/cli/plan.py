@@ -47,6 +47,7 @@ from dexplan.planning import (
     Plan,
 )
 from dexplan.planning.bounds import PARETO_LEVELS, TIE_TOL, TIES, ParetoFront
+from dexplan.planning.intercell import INTERCELL_CONNECTIVITY
 from dexplan.planning.objectives import Kind
 
 __all__ = [
@@ -71,6 +72,21 @@ DEFAULT_SPEED_DEG_S = 10.0
 #: The demo's start and goal: both in the default scene's valid band on sheet "+".
 DEMO_START = (105.0, 75.0)
 DEMO_GOAL = (130.0, 110.0)
+
+
+class _ExplicitAction(argparse.Action):
+    """Store the value and note that it was given (``<dest>_given``): inter-cell plans
+    default to another connectivity than intra-cell ones."""
+
+    def __call__(
+        self,
+        parser: argparse.ArgumentParser,
+        namespace: argparse.Namespace,
+        values: Any,
+        option_string: str | None = None,
+    ) -> None:
+        setattr(namespace, self.dest, values)
+        setattr(namespace, f"{self.dest}_given", True)
 
 
 def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentParser]) -> None:
@@ -127,9 +143,10 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
         type=int,
         choices=[8, 16, 32, 48, 80],  # dexplan.planning.MOVES
         default=32,  # dexplan.planning.DEFAULT_CONNECTIVITY
+        action=_ExplicitAction,
         help="directions of the grid moves: 8 (the neighbours), 16 (and the knight moves), "
-        "32 (default), 48, 80 (every primitive move of at most 3, 4, 5 cells); a move only "
-        "where every cell it passes through is valid",
+        "32 (default; 16 for inter-cell plans), 48, 80 (every primitive move of at most 3, 4, "
+        "5 cells); a move only where every cell it passes through is valid",
     )
     p.add_argument(
         "--no-smooth",
@@ -735,7 +752,9 @@ def _intercell_into(args: argparse.Namespace, scene: Scene, folder: OutputFolder
         maps=maps,
         direction=args.direction,
         smooth=not args.no_smooth,
-        connectivity=args.connectivity,
+        connectivity=args.connectivity
+        if getattr(args, "connectivity_given", False)
+        else INTERCELL_CONNECTIVITY,
         backend=args.backend,
         strict=args.strict,
         **{name: getattr(args, name) for name in CONSTRAINTS},

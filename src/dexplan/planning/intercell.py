@@ -65,7 +65,6 @@ from dexplan.mechanics import DEFAULT_TOLERANCES, SHEETS, Sheet, Tolerances, che
 from dexplan.mechanics.pose import sheet_geometry
 from dexplan.mechanics.statics import LABEL_NAMES, VALID, grasp_labels
 from dexplan.model import Scene
-from dexplan.planning.grid_graph import DEFAULT_CONNECTIVITY
 from dexplan.planning.measures import DirectionMode, PathMeasures, measure_path
 from dexplan.planning.objectives import PATH_QUANTITIES, Kind, Objective, integrands, objective
 from dexplan.planning.planner import MAX_REPLANS, Planner, PlanRequest
@@ -73,6 +72,7 @@ from dexplan.planning.result import Plan, json_float
 from dexplan.planning.verification import DEFAULT_SAMPLES_PER_STEP
 
 __all__ = [
+    "INTERCELL_CONNECTIVITY",
     "TRANSITION_CANDIDATES",
     "InterCellPlan",
     "Segment",
@@ -82,6 +82,13 @@ __all__ = [
 ]
 
 Array = NDArray[np.float64]
+
+#: Move directions of the segments' grids. 16, not the intra-cell planner's 32: on the
+#: default scene's query (105, 75) -> (136, 123) onto 1-5-4, 16 directions give the better
+#: mu plan (min mu_max 0.2901 against 0.2770 with 32, grid 401) and one that MuJoCo replays
+#: through exactly the planned formations, where the 32-direction plan's tighter corners
+#: open two contacts for a moment in the frictionless replay.
+INTERCELL_CONNECTIVITY: Final = 16
 
 #: Candidate transition points per crossing, spread evenly along its curve.
 TRANSITION_CANDIDATES: Final = 8
@@ -808,7 +815,7 @@ def plan_intercell(
     tol: Tolerances = DEFAULT_TOLERANCES,
     max_replans: int = MAX_REPLANS,
     smooth: bool = True,
-    connectivity: int = DEFAULT_CONNECTIVITY,
+    connectivity: int = INTERCELL_CONNECTIVITY,
     backend: str = "auto",
     strict: bool = False,
     **constraints: float | None,
