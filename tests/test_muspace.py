@@ -339,3 +339,31 @@ def test_cli_no_pose(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["muspace", "--theta", "0", "0"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "no pose" in err[0]
+
+
+def test_an_unstable_configuration_has_no_all_sliding_cube(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    """At (105, 75) on sheet "-" (label 3) the frictionless forces are negative: the
+    all-sliding region does not contain mu = 0, so no box [0, m]^3 lies in it."""
+    from dexplan.cli import main
+    from dexplan.model import default_scene as _default
+
+    sp = mu_space(_default(), np.radians([105.0, 75.0]), [1, 1], sheet="-")
+    assert sp.label == 3
+    assert sp.cube == 0.0 and sp.mu_max == 0.0 and np.all(sp.axis_bounds == 0.0)
+    # consistent with its own equal-mu intervals: no all-sliding mode at small mu
+    assert all(sp.all_sliding not in iv.modes for iv in sp.equal_mu if iv.lower < 1e-3)
+    assert main(["muspace", "--theta", "105", "75", "--sheet", "-"]) == 0
+    out = capsys.readouterr().out
+    assert "label 3 unstable" in out and "cube [0, m]^3 with m = 0" in out
+
+
+def test_a_bad_out_is_refused_before_any_work(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    from dexplan.cli import main
+
+    assert main(["muspace", "--theta", "105", "75", "--out", "/dev/null/x"]) == 2
+    cap = capsys.readouterr()
+    assert cap.out == "" and "--out /dev/null/x" in cap.err

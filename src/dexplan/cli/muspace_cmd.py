@@ -19,6 +19,7 @@ from dexplan.cli._common import (
     scene_from_args,
 )
 from dexplan.mechanics import SHEETS
+from dexplan.mechanics.statics import LABEL_NAMES
 
 __all__ = ["MUSPACE_FILES", "muspace_document", "register", "run_muspace"]
 
@@ -70,6 +71,7 @@ def muspace_document(space: Any) -> dict[str, Any]:
         "joint_velocity": [float(v) for v in space.joint_velocity],
         "contacts": list(space.contact_names),
         "max_mu": space.max_mu,
+        "label": space.label,
         "all_sliding": space.all_sliding,
         "mu_max": space.mu_max,
         "cube": space.cube,
@@ -98,6 +100,15 @@ def _table(doc: dict[str, Any]) -> str:
     lines = [
         f"scene {doc['scene']!r}   theta = ({deg}) deg   sheet {doc['sheet']}   "
         f"joint velocity = ({vel})   mu in [0, {doc['max_mu']:g}]^3",
+        *(
+            [
+                f"label {doc['label']} {LABEL_NAMES[doc['label']]}: the frictionless forces do "
+                "not hold the object, so the all-sliding region does not contain mu = 0 (its "
+                "bounds are 0)"
+            ]
+            if doc["label"] != 4
+            else []
+        ),
         f"all-sliding mode {doc['all_sliding']}: mu_max (equal friction) = "
         f"{_bound(doc['mu_max'])}, cube [0, m]^3 with m = {_bound(doc['cube'])}",
         "bound on each mu_i alone (the others 0):",
@@ -111,6 +122,18 @@ def _table(doc: dict[str, Any]) -> str:
     for v in doc["volume_fractions"]:
         lines.append(f"  {100 * v['fraction']:>7.2f} %   {_modes_text(v['modes'])}")
     return "\n".join(lines)
+
+
+def _check_out(out: Path) -> None:
+    """Refuse an --out that cannot be a folder before any work (its parent must be a
+    writable folder, or creatable)."""
+    from dexplan.errors import OutputError
+
+    parent = out.parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir() or (out.exists() and not out.is_dir()):
+        raise OutputError(f"--out {out}: not a folder that can be written")
 
 
 def run_muspace(args: argparse.Namespace) -> int:
@@ -127,6 +150,9 @@ def run_muspace(args: argparse.Namespace) -> int:
             f"--velocity must be non-zero, got ({args.velocity[0]:g}, {args.velocity[1]:g})"
         )
     scene = scene_from_args(args)
+    if args.out is not None:
+        OutputFolder.check_names(MUSPACE_FILES)
+        _check_out(Path(args.out))
     theta = np.radians(np.asarray(args.theta, dtype=np.float64))
     kw: dict[str, Any] = {"sheet": args.sheet, "max_mu": args.max_mu}
     space = mu_space(scene, theta, args.velocity, **kw)

@@ -36,7 +36,7 @@ from dexplan.cli.map_cmd import safe_name
 from dexplan.engine import backends
 from dexplan.errors import ConfigurationError, DexplanError
 from dexplan.maps import MapSet
-from dexplan.mechanics import SHEETS, Sheet
+from dexplan.mechanics import SHEETS, Sheet, as_friction
 from dexplan.model import Scene
 from dexplan.planning import (
     CONSTRAINTS,
@@ -729,6 +729,7 @@ def _intercell_into(args: argparse.Namespace, scene: Scene, folder: OutputFolder
 
     # the contacts first: a bad list is refused before the atlas is computed
     formation_from_contacts(scene, args.goal_contacts, "goal contacts")
+    as_friction(args.mu, scene.n_contacts)  # a bad --mu fails here, before the atlas
     if args.start_contacts is not None:
         formation_from_contacts(scene, args.start_contacts, "start contacts")
     cb, close = progress_callback(args, "plan cells")

@@ -62,7 +62,7 @@ from dexplan.mechanics.modes import (
 )
 from dexplan.mechanics.pose import sheet_geometry
 from dexplan.mechanics.sliding import motion_of, sliding_matrix, unit_joint_velocity
-from dexplan.mechanics.statics import ROLLING_TOL, dual_columns, external_wrench
+from dexplan.mechanics.statics import ROLLING_TOL, VALID, dual_columns, external_wrench
 from dexplan.model import Scene
 
 __all__ = [
@@ -177,6 +177,8 @@ class MuSpace:
     volume_fractions: tuple[ModeVolume, ...]
     volume_samples: int
     degenerate: bool
+    #: The configuration's label (docs/mechanics.md, labels); the bounds are 0 unless 4.
+    label: int = 4
 
     @property
     def theta_deg(self) -> tuple[float, ...]:
@@ -587,6 +589,13 @@ def mu_space(
         raise ConfigurationError(f"volume_grid must be >= 1, got {volume_grid!r}")
     pt = _Point(scene, theta, joint_velocity, sheet)
     corners = pt.ray_bounds(CORNERS)
+    from dexplan.mechanics.analysis import analyse
+
+    label = int(analyse(scene, pt.theta, sheet=pt.sheet).label)
+    if label != VALID:
+        # some frictionless normal force is negative (or the grasp is not admissible): the
+        # all-sliding region does not contain mu = 0, so no box [0, m]^3 lies inside it
+        corners = np.zeros_like(corners)
     cube = float(corners.min())
     vols, n_vol = _volume(pt, mm, int(volume_grid))
     jv = scene.window.nominal_joint_velocity if joint_velocity is None else joint_velocity
@@ -605,6 +614,7 @@ def mu_space(
         volume_fractions=vols,
         volume_samples=n_vol,
         degenerate=pt.degenerate,
+        label=label,
     )
 
 
