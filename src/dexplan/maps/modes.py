@@ -33,6 +33,7 @@ from dexplan.mechanics.modes import (
     AMBIGUOUS,
     JAM,
     NO_POSE,
+    ModeInputs,
     _modes_at,
     _values_of,
     mode_code,
@@ -171,10 +172,16 @@ def compute_mode_map(
             m, flag = engine.mode_masks(mi, w, mu_vec)
             m = np.array(m, dtype=np.uint64)
             if flag.any():
-                p = problem_of(mi, w)
-                for pos in zip(*np.nonzero(flag), strict=True):
-                    ix = tuple(int(x) for x in pos)
-                    m[ix] = np.uint64(sum(1 << mm.index for mm in _modes_at(p, ix, mu_vec)))
+                # the exact reference, on the flagged points only
+                sel = np.nonzero(flag)
+                sub = ModeInputs(
+                    mi.wn[sel], mi.wt[sel], mi.jn[sel], mi.jt[sel], mi.g, mi.solvable[sel],
+                    mi.length, mi.load,
+                )  # fmt: skip
+                p = problem_of(sub, w)
+                for k, pos in enumerate(zip(*sel, strict=True)):
+                    found = _modes_at(p, (k,), mu_vec)
+                    m[pos] = np.uint64(sum(1 << mm.index for mm in found))
                 n_ref[0] += int(flag.sum())
             mask[sheet.ordinal, a:b] = m
             mode[sheet.ordinal, a:b] = _values_of(m, mi.solvable)

@@ -60,7 +60,7 @@ from dexplan.errors import ConfigurationError
 from dexplan.mechanics.friction import Friction, as_friction
 from dexplan.mechanics.geometry import as_joint_angles, check_sheet
 from dexplan.mechanics.pose import SheetGeometry, sheet_geometry
-from dexplan.mechanics.sliding import unit_joint_velocity
+from dexplan.mechanics.sliding import hand_velocities, unit_joint_velocity
 from dexplan.mechanics.statics import DET_TOL, ROLLING_TOL, external_wrench
 from dexplan.model import Scene
 
@@ -188,16 +188,14 @@ class ModeProblem:
 
 def _hand_jacobians(scene: Scene, g: SheetGeometry) -> tuple[Array, Array]:
     """J_n and J_t (..., k, n_joints): the hand's normal and tangential velocity at each
-    contact point per unit joint rate (t = J n)."""
-    cx = g.x[..., None] + g.rx
-    cy = g.y[..., None] + g.ry
+    contact point per unit joint rate (t = J n), dense (0 for joints that do not move a
+    contact's link), from :func:`~dexplan.mechanics.sliding.hand_velocities`."""
     shape = (*g.det_wn.shape, scene.n_contacts, scene.n_joints)
     jn, jt = np.zeros(shape), np.zeros(shape)
-    for i, c in enumerate(scene.contacts):
-        nx, ny = g.nx[..., i], g.ny[..., i]
-        for j, vx, vy in scene.hand.point_jacobian(c.link, cx[..., i], cy[..., i]):
-            jn[..., i, j] = nx * vx + ny * vy
-            jt[..., i, j] = -ny * vx + nx * vy
+    for i, per_joint in enumerate(hand_velocities(scene, g)):
+        for j, jn_ij, jt_ij in per_joint:
+            jn[..., i, j] = jn_ij
+            jt[..., i, j] = jt_ij
     return jn, jt
 
 

@@ -27,6 +27,7 @@ from dexplan.mechanics.statics import Vec3, dot3, dual_columns, tangential_colum
 from dexplan.model import Scene
 
 __all__ = [
+    "hand_velocities",
     "motion_of",
     "sliding_matrix",
     "sliding_velocities",
@@ -67,6 +68,26 @@ def unit_joint_velocity(scene: Scene, joint_velocity: ArrayLike | None) -> Array
     return v / np.sqrt((v * v).sum(-1, keepdims=True))
 
 
+def hand_velocities(
+    scene: Scene, g: SheetGeometry
+) -> tuple[tuple[tuple[int, Array, Array], ...], ...]:
+    """Per contact, ``(j, J_n[i, j], J_t[i, j])`` for each joint j that moves its link: the
+    hand's normal and tangential velocity at the contact point per unit joint rate (t = J n;
+    other joints contribute nothing, the palm's contact no entry)."""
+    cx = g.x[..., None] + g.rx
+    cy = g.y[..., None] + g.ry
+    out = []
+    for i, c in enumerate(scene.contacts):
+        nx, ny = g.nx[..., i], g.ny[..., i]
+        out.append(
+            tuple(
+                (j, nx * vx + ny * vy, (-ny) * vx + nx * vy)
+                for j, vx, vy in scene.hand.point_jacobian(c.link, cx[..., i], cy[..., i])
+            )
+        )
+    return tuple(out)
+
+
 def sliding_matrix(scene: Scene, g: SheetGeometry, dual: Vec3) -> Array:
     """K (..., n_contacts, n_joints) with xi = K theta_dot.
 
@@ -76,15 +97,10 @@ def sliding_matrix(scene: Scene, g: SheetGeometry, dual: Vec3) -> Array:
     """
     wt = tangential_columns(g)
     det = g.det_wn[..., None]
-    cx = g.x[..., None] + g.rx
-    cy = g.y[..., None] + g.ry
     nc = scene.n_contacts
     k_mat = np.zeros((*g.det_wn.shape, nc, scene.n_joints))
-    for i, c in enumerate(scene.contacts):
-        nx, ny = g.nx[..., i], g.ny[..., i]
-        for j, vx, vy in scene.hand.point_jacobian(c.link, cx[..., i], cy[..., i]):
-            jn = nx * vx + ny * vy  # normal velocity of the hand's point per unit rate
-            jt = (-ny) * vx + nx * vy  # its tangential velocity, t = J n
+    for i, per_joint in enumerate(hand_velocities(scene, g)):
+        for j, jn, jt in per_joint:
             d_i = (dual[0][..., i : i + 1], dual[1][..., i : i + 1], dual[2][..., i : i + 1])
             gki = dot3(wt, d_i) / det  # (..., nc): Wt_k . D_i / det for all k
             k_mat[..., :, j] += gki * jn[..., None]
