@@ -223,7 +223,7 @@ def test_tie_length_shortens_the_margin_plan(scene: Scene, maps101: MapSet) -> N
     # on the 16-direction grid the margin optimum wanders (32 directions find a shorter one)
     kw = {
         "start_deg": (105, 75), "goal_deg": (130, 110), "objectives": ["margin"],
-        "connectivity": 16,
+        "connectivity": 16, "method": "grid",
     }  # fmt: skip
     untied = plan_bounded(scene, maps101, **kw).paths["margin"]  # type: ignore[arg-type]
     tied = plan_bounded(scene, maps101, tie="length", **kw).paths["margin"]  # type: ignore[arg-type]

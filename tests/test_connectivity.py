@@ -269,7 +269,8 @@ def test_more_directions_are_never_worse_on_the_grid_graph(
 ) -> None:
     graphs = {}
     for c in (16, 32, 48):
-        pl = Planner(scene, maps81, PlanRequest(start_deg=start, goal_deg=goal, connectivity=c))
+        req = PlanRequest(start_deg=start, goal_deg=goal, connectivity=c, method="grid")
+        pl = Planner(scene, maps81, req)
         graphs[c] = pl.graph
     g16 = graphs[16]
     for c in (32, 48):
@@ -305,6 +306,7 @@ def test_the_exact_grid_plan_with_32_directions(scene: Scene, maps81: MapSet) ->
             objective="mu",
             smooth=False,
             connectivity=c,
+            method="grid",
         )
         for c in (16, 32)
     )

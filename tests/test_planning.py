@@ -246,6 +246,7 @@ def test_plans_are_optimal_against_brute_force_on_a_small_grid(
         mu=mu,
         smooth=False,
         connectivity=connectivity,
+        method="grid",
     )
     length = v["length"]
     refs = {
@@ -288,6 +289,7 @@ def test_path_summary_is_the_extreme_of_its_waypoints(
         mu=0.1,
         smooth=smooth,
         connectivity=16,
+        method="grid",
     )
     for p in paths.values():
         assert p.smoothed == smooth
@@ -347,6 +349,7 @@ def test_nominal_mode_reproduces_the_papers_fixed_direction_maps(
         direction="nominal",
         smooth=False,
         connectivity=8,
+        method="grid",
     )
     sm = maps101.sheets["+"]
     np.testing.assert_allclose(p.mu_max, sm.mu_max[p.cells[:, 0], p.cells[:, 1]], rtol=1e-12)
@@ -360,6 +363,7 @@ def test_nominal_mode_reproduces_the_papers_fixed_direction_maps(
     q = plan_path(
         scene, maps101, start_deg=START, goal_deg=GOAL, objective="mu", smooth=False,
         connectivity=8,
+        method="grid",
     )  # fmt: skip
     assert q.min_mu_max >= honest.min_mu_max
     assert not np.array_equal(p.cells, q.cells)
@@ -497,14 +501,12 @@ def test_constraints_hold_everywhere_along_the_path(scene: Scene, maps101: MapSe
 def test_unsatisfiable_constraint_names_itself_and_the_best_value(
     scene: Scene, maps101: MapSet
 ) -> None:
-    best = plan_path(
-        scene, maps101, start_deg=START, goal_deg=GOAL, objective="mu", smooth=False
-    ).min_mu_max
+    best = plan_path(scene, maps101, start_deg=START, goal_deg=GOAL, objective="mu").min_mu_max
     with pytest.raises(PlanningError, match="min_mu") as exc:
         plan_path(scene, maps101, start_deg=START, goal_deg=GOAL, min_mu=best + 0.01)
     assert f"{best:.6g}" in str(exc.value)
     assert not isinstance(exc.value, NoPathError)
-    low = plan_path(scene, maps101, start_deg=START, goal_deg=GOAL, objective="force", smooth=False)
+    low = plan_path(scene, maps101, start_deg=START, goal_deg=GOAL, objective="force")
     with pytest.raises(PlanningError, match="max_force") as exc:
         plan_path(
             scene,
@@ -627,7 +629,9 @@ def test_cells_the_engine_rejects_are_removed(scene: Scene, small_maps: MapSet) 
     # The band bends between these two cells: the true shortest path is longer than the
     # straight diagonal, whose cells are not valid.
     start, goal = (100.0, 72.5), (112.5, 85.0)
-    kw: dict[str, Any] = {"start_deg": start, "goal_deg": goal, "smooth": False, "connectivity": 8}
+    kw: dict[str, Any] = {
+        "start_deg": start, "goal_deg": goal, "smooth": False, "connectivity": 8, "method": "grid"
+    }  # fmt: skip
     truth = plan_path(scene, small_maps, **kw)
     sm = small_maps.sheets["+"]
     diagonal = (np.arange(6), np.arange(6) + 1)  # cell indices from start to goal
@@ -650,6 +654,7 @@ def test_refinement_raises_the_bottleneck_off_the_grid(
     result is valid at a far denser sampling than the planner's and its reported value
     is that of an independent evaluation of its waypoints."""
     kw: dict[str, Any] = {"start_deg": START, "goal_deg": GOAL, "objective": objective}
+    kw["method"] = "grid"  # the grid's optimum, refined off the grid
     grid = plan_path(scene, maps101, smooth=False, **kw)
     refined = plan_path(scene, maps101, **kw)
     assert refined.objective_value > grid.objective_value * (1 + 1e-4)
@@ -667,6 +672,7 @@ def test_straightening_never_worsens_the_objective_or_a_constraint(
 ) -> None:
     kw: dict[str, Any] = {"start_deg": START, "goal_deg": GOAL, "objectives": OBJECTIVES}
     kw["connectivity"] = 16  # the grid's 16 directions: its length plan is not straight
+    kw["method"] = "grid"
     grid = plan_paths(scene, maps101, smooth=False, mu=0.1, **kw)
     smooth = plan_paths(scene, maps101, mu=0.1, **kw)
     for o in OBJECTIVES:
@@ -683,6 +689,7 @@ def test_straightening_never_worsens_the_objective_or_a_constraint(
     grid8 = plan_path(
         scene, maps101, start_deg=START, goal_deg=GOAL, objective="mu", smooth=False, mu=0.1,
         connectivity=8,
+        method="grid",
     )  # fmt: skip
     assert grid["mu"].min_mu_max > 2 * grid8.min_mu_max
     limited = plan_path(

@@ -91,6 +91,7 @@ from dexplan.planning.objectives import (
 )
 from dexplan.planning.planner import Planner, PlanRequest
 from dexplan.planning.result import Plan, json_float
+from dexplan.planning.sectors import sector_rays
 from dexplan.planning.smoothing import SHORTCUT_PASSES, shortcut
 
 __all__ = [
@@ -149,13 +150,7 @@ def sector_directions(k_mat: Array, *, edges: bool = True) -> Array:
         coincide), in increasing angle, then with ``edges`` the ``2 n_contacts`` edges.
         A point without a finite K gets arbitrary directions.
     """
-    k = np.asarray(k_mat, dtype=np.float64)
-    if k.ndim < 2 or k.shape[-1] != 2:
-        raise ConfigurationError(f"k_mat must be (..., n_contacts, 2), got {k.shape}")
-    with np.errstate(invalid="ignore"):
-        # the line K_i d = 0 has the direction (-K_i2, K_i1)
-        a = np.nan_to_num(np.arctan2(k[..., 0], -k[..., 1]), nan=0.0)
-    rays = np.sort(np.mod(np.concatenate([a, a + np.pi], axis=-1), 2 * np.pi), axis=-1)
+    rays = sector_rays(k_mat)
     gaps = np.diff(rays, axis=-1, append=rays[..., :1] + 2 * np.pi)
     ang = rays + 0.5 * gaps
     if edges:

@@ -736,6 +736,7 @@ class _SegmentPlanner:
             connectivity=o["connectivity"],
             backend=o["backend"],
             strict=o["strict"],
+            method="grid",  # each cell's segment: the grid graph (see the module docs)
         )
         self.planned += 1
         try:

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Final
 
 import numpy as np
@@ -33,18 +33,33 @@ from numpy.typing import ArrayLike, NDArray
 
 from dexplan._arrays import frozen_copy
 from dexplan.engine import Engine, make_engine
-from dexplan.errors import ConfigurationError, NoPathError, PlanningError, VerificationError
+from dexplan.errors import (
+    ConfigurationError,
+    DexplanError,
+    NoPathError,
+    PlanningError,
+    VerificationError,
+)
 from dexplan.maps import MapSet, compute_maps, fmt_deg
 from dexplan.mechanics import DEFAULT_TOLERANCES, Friction, Tolerances, as_friction
 from dexplan.model import Scene
+from dexplan.planning.anyangle import (
+    DEFAULT_REACH,
+    METHODS,
+    AnyAngleSearch,
+    moves_within,
+    route_points,
+    sector_tables,
+)
 from dexplan.planning.diagnosis import choose_sheet
 from dexplan.planning.graph import best_bottleneck, reachable, solve_route
 from dexplan.planning.grid_graph import DEFAULT_CONNECTIVITY, MOVES, GridGraph
 from dexplan.planning.measures import DirectionMode, PathMeasures, check_direction, measure_path
-from dexplan.planning.objectives import Kind, Objective, constraint, objective
+from dexplan.planning.objectives import OBJECTIVES, Kind, Objective, constraint, objective
 from dexplan.planning.result import Plan
 from dexplan.planning.smoothing import SHORTCUT_PASSES, refine, shortcut
 from dexplan.planning.verification import DEFAULT_SAMPLES_PER_STEP, PathChecker
+from dexplan.planning.zigzag import realise
 
 __all__ = [
     "JOIN_CANDIDATES",
@@ -106,6 +121,9 @@ class PlanRequest:
     workers: int | None = None
     backend: str = "auto"
     strict: bool = False
+    method: str = "any-angle"
+    reach: int = DEFAULT_REACH
+    zigzag: bool = True
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -123,6 +141,11 @@ class PlanRequest:
                 f"connectivity must be one of {', '.join(map(str, MOVES))}, "
                 f"got {self.connectivity!r}"
             )
+        if self.method not in METHODS:
+            raise ConfigurationError(
+                f"method must be one of {', '.join(METHODS)}, got {self.method!r}"
+            )
+        moves_within(self.reach)  # checks the reach
         limits: dict[str, float] = {}
         for name, value in self.constraints.items():
             constraint(name)
@@ -193,6 +216,7 @@ class Planner:
             constraints=request.limits,
         )
         self._graph: GridGraph | None = None
+        self._search: AnyAngleSearch | None = None
         self._allowed: NDArray[np.bool_] | None = None
         self._s_cell, self._g_cell = self._join_cells()
 
@@ -327,21 +351,42 @@ class Planner:
 
     # -- the graph ----------------------------------------------------------------
 
+    def _check_components(self) -> None:
+        """NoPathError when the start's and the goal's cells lie in different components."""
+        comp = self.region.component_of_cell
+        s, g = self._s_cell, self._g_cell
+        if comp[s] != comp[g]:
+            n1, n2 = self.grid.shape
+            raise NoPathError(
+                f"start {fmt_deg(self.start)} and goal {fmt_deg(self.goal)} lie in "
+                f"different connected components of the valid region on sheet "
+                f"'{self.sheet}' ({int((comp == comp[s]).sum())} and "
+                f"{int((comp == comp[g]).sum())} cells of {self.region.n_components} "
+                f"components on the {n1}x{n2} grid): no path"
+            )
+
+    @property
+    def search(self) -> AnyAngleSearch:
+        """The any-angle search of the sheet (its sector tables built on first use)."""
+        if self._search is None:
+            tables = sector_tables(
+                self.engine,
+                self.grid.points_deg(self.region.cells),
+                sheet=self.sheet,
+                direction=self.request.direction,
+                workers=self.request.workers,
+            )
+            self._search = AnyAngleSearch(
+                self.region, self.grid, tables, self.request.reach, zigzag=self.request.zigzag
+            )
+        return self._search
+
     @property
     def graph(self) -> GridGraph:
         """The grid graph of the start's component (built on first use)."""
         if self._graph is None:
-            comp = self.region.component_of_cell
+            self._check_components()
             s, g = self._s_cell, self._g_cell
-            if comp[s] != comp[g]:
-                n1, n2 = self.grid.shape
-                raise NoPathError(
-                    f"start {fmt_deg(self.start)} and goal {fmt_deg(self.goal)} lie in "
-                    f"different connected components of the valid region on sheet "
-                    f"'{self.sheet}' ({int((comp == comp[s]).sum())} and "
-                    f"{int((comp == comp[g]).sum())} cells of {self.region.n_components} "
-                    f"components on the {n1}x{n2} grid): no path"
-                )
             self._graph = GridGraph(
                 self.engine,
                 self.region,
@@ -447,6 +492,8 @@ class Planner:
         straight = self._straight(obj)
         if straight is not None:
             return straight
+        if self.request.method == "any-angle":
+            return self._solve_any_angle(obj)
         gg = self.graph
         s, g, cap = self._ends(obj)
         if not reachable(gg.adj, self.allowed, s, g):
@@ -499,6 +546,153 @@ class Planner:
             allowed &= ~self._rejected(route.nodes[bad_pt], route.edges[bad_seg])
             replans += 1
 
+    def _any_angle_ends(self, obj: Objective) -> tuple[int, int, float]:
+        """The cells (indices into ``region.cells``) the ends are joined to and the joins'
+        worst value, as :meth:`_ends` chooses them for the grid graph."""
+        self._check_components()
+        if obj.kind is not Kind.BOTTLENECK:
+            return self._s_cell, self._g_cell, math.inf
+        comp = self.region.component_of_cell
+        keep = comp == comp[self._s_cell]
+        s_c, g_c = self._s_ok[keep[self._s_ok]], self._g_ok[keep[self._g_ok]]
+        vs, vg = self._join_values(obj, s_c, g_c)
+        i, j = int(np.argmax(vs)), int(np.argmax(vg))  # the first: the nearest of ties
+        return int(s_c[i]), int(g_c[j]), float(min(vs[i], vg[j]))
+
+    def _any_angle_constraint_error(self, s: int, g: int) -> PlanningError:
+        """What :meth:`_constraint_error` says, for the any-angle search: each constraint
+        that alone makes the goal unreachable, with the best value a plan reaches (that
+        quantity's bottleneck plan, without constraints)."""
+        sa = self.search
+        limits = self.request.limits
+        shortest = objective("length")
+        parts = []
+        free: Planner | None = None
+        for name, limit in limits.items():
+            if sa.route(shortest, s, g, limits={name: limit}) is not None:
+                continue
+            c = constraint(name)
+            obj_c = next(
+                o
+                for o in OBJECTIVES.values()
+                if o.quantity is not None and o.quantity.name == c.quantity.name
+            )
+            if free is None:
+                free = Planner(self.scene, self.maps, replace(self.request, constraints={}))
+            try:
+                best = f"{free.solve(obj_c).objective_value:.6g}"
+            except DexplanError:
+                best = "not known (no plan without the constraints either)"
+            parts.append(
+                f"constraint {name} ({c.option}) {c.relation} {limit:g} makes the goal "
+                f"unreachable: the best achievable {c.what} on a path from start to goal is "
+                f"{best}"
+            )
+        if not parts:
+            names = ", ".join(f"{k}={v:g}" for k, v in limits.items())
+            parts.append(
+                f"the constraints {names} can each be met alone but not together on one path "
+                "from start to goal"
+            )
+        return PlanningError("; ".join(parts))
+
+    def _solve_any_angle(self, obj: Objective) -> Plan:
+        """:meth:`solve` with the any-angle search (:mod:`.anyangle`): search, check the
+        path densely, ban what the check rejects and search again, then straighten and
+        refine it as a grid path."""
+        sa = self.search
+        s, g, cap = self._any_angle_ends(obj)
+        limits = self.request.limits
+        banned_cells: list[int] = []
+        banned_edges: list[int] = []
+        replans = 0
+        n1, n2 = self.grid.shape
+        while True:
+            route = sa.route(
+                obj,
+                s,
+                g,
+                start_value=cap,
+                limits=limits,
+                banned_cells=banned_cells,
+                banned_edges=banned_edges,
+            )
+            if route is None and replans == 0 and (s, g) != (self._s_cell, self._g_cell):
+                s, g = self._s_cell, self._g_cell  # the nearest ends
+                if obj.kind is Kind.BOTTLENECK:
+                    pair = np.array([s]), np.array([g])
+                    cap = float(min(v[0] for v in self._join_values(obj, *pair)))
+                continue
+            if route is None:
+                if replans == 0:
+                    if limits:
+                        raise self._any_angle_constraint_error(s, g)
+                    raise PlanningError(
+                        f"objective {obj.name}: no path from start to goal on sheet "
+                        f"'{self.sheet}' (the goal's cell is not reachable with a value)"
+                    )
+                raise VerificationError(
+                    f"after removing the moves whose straight segments leave the valid region "
+                    f"({replans} replans) the goal is unreachable on the {n1}x{n2} grid; "
+                    "a finer grid may help"
+                )
+            corners = route_points(sa, route)
+            if route.zigzag:
+                assert obj.quantity is not None
+                th, at = realise(
+                    self.engine,
+                    self.sheet,
+                    obj.quantity,
+                    corners,
+                    min(route.value, cap),
+                    float(self.grid.step.min()),
+                )
+            else:
+                parts, piece_of = [corners[:1]], [-1]
+                for p in range(corners.shape[0] - 1):
+                    w = self.checker.piece(corners[p], corners[p + 1])[1:]
+                    parts.append(w)
+                    piece_of.extend([p] * (w.shape[0] - 1) + [-1])
+                th = np.concatenate(parts, axis=0)
+                at = np.asarray(piece_of, dtype=np.int64)  # -1 at corners, else the piece
+            seg_piece = np.concatenate([[0], np.cumsum(at[1:] == -1)])[
+                :-1
+            ]  # the piece of each segment of th
+            _, bad_pt, bad_seg = self.checker.verify(th)
+            if not bad_pt.any() and not bad_seg.any():
+                th = self._with_joins(th)  # the joins were checked when they were chosen
+                if self.request.smooth and th.shape[0] > 2:
+                    value = route.value
+                    if obj.kind is Kind.BOTTLENECK:
+                        # the path's own dense bottleneck (the tables judge a piece by
+                        # the cells it passes): straightening must not fall below it
+                        assert obj.quantity is not None
+                        dense, _ = self.checker.piece_values(obj, th[:-1], th[1:])
+                        value = obj.quantity.sign * max(min(value, cap), float(dense.min()))
+                    return self._smoothed(obj, th, value, replans)
+                return self._verified(obj, th, replans)
+            if replans >= self.request.max_replans or bad_pt[0] or bad_pt[-1]:
+                where = (
+                    th[int(np.flatnonzero(bad_pt)[0])]
+                    if bad_pt.any()
+                    else th[int(np.flatnonzero(bad_seg)[0])]
+                )
+                raise VerificationError(
+                    f"the planned path is not valid everywhere on sheet '{self.sheet}' (near "
+                    f"theta = {fmt_deg(where)} deg) and could not be repaired in {replans} "
+                    "replans; a finer grid may help"
+                )
+            corner_idx = np.flatnonzero(at == -1)  # the corners' positions in th
+            bad_corner = bad_pt[corner_idx]
+            banned_cells.extend(int(c) for c in route.cells[bad_corner])
+            bad_pieces = {int(p) for p in at[bad_pt & (at >= 0)]}
+            bad_pieces.update(int(p) for p in seg_piece[bad_seg])
+            for p in sorted(bad_pieces):  # each rejected piece, both ways
+                k = int(route.moves[p])
+                banned_edges.append(sa.edge_key(int(route.cells[p]), k))
+                banned_edges.append(sa.edge_key(int(route.cells[p + 1]), sa.reverse_move(k)))
+            replans += 1
+
     def _rejected(self, dead: IntArray, edges: IntArray) -> NDArray[np.bool_]:
         """Edges to remove after a failed dense check: every edge at a node the check
         rejected, and the rejected segments both ways (a segment is invalid both ways)."""
@@ -548,6 +742,7 @@ class Planner:
             replans=replans,
             smoothed=self.request.smooth and th_deg.shape[0] > 2,
             warnings=warnings,
+            method=self.request.method,
         )
 
     def _friction_warnings(self, m: PathMeasures) -> tuple[str, ...]:
@@ -586,6 +781,9 @@ def plan_paths(
     connectivity: int = DEFAULT_CONNECTIVITY,
     backend: str = "auto",
     strict: bool = False,
+    method: str = "any-angle",
+    reach: int = DEFAULT_REACH,
+    zigzag: bool = True,
     **constraints: float | None,
 ) -> dict[str, Plan]:
     """Plan with several objectives, sharing the graph and the direction-aware mechanics.
@@ -611,6 +809,9 @@ def plan_paths(
         connectivity=connectivity,
         backend=backend,
         strict=strict,
+        method=method,
+        reach=reach,
+        zigzag=zigzag,
     )
     planner = Planner(scene, maps, request)
     return {o: planner.solve(o) for o in objs}
@@ -634,6 +835,9 @@ def plan_path(
     connectivity: int = DEFAULT_CONNECTIVITY,
     backend: str = "auto",
     strict: bool = False,
+    method: str = "any-angle",
+    reach: int = DEFAULT_REACH,
+    zigzag: bool = True,
     **constraints: float | None,
 ) -> Plan:
     """An optimal joint trajectory from ``start_deg`` to ``goal_deg`` in one sheet's valid
@@ -674,12 +878,23 @@ def plan_path(
         constraint and does not worsen the objective, then for the bottleneck objectives
         move its corners off the grid where that raises the bottleneck
         (:mod:`~dexplan.planning.smoothing`); False returns the exact grid optimum.
+    method : {"any-angle", "grid"}
+        "any-angle" (default): moves to every cell within ``reach``, each judged for its
+        own direction from per-cell sector tables (:mod:`~dexplan.planning.anyangle`);
+        "grid": the exact optimum of the grid graph of ``connectivity``.
+    reach : int
+        The any-angle moves' largest length in grid steps (maximum norm; default 12: 368
+        directions).
+    zigzag : bool
+        Any-angle bottleneck plans of mu_max, forces and torques: a move between two good
+        sectors of directions is made as a fine zigzag between them
+        (:mod:`~dexplan.planning.zigzag`); False: every move by its own direction.
     connectivity : {8, 16, 32, 48, 80}
-        Directions of the moves of the grid graph (:data:`~dexplan.planning.MOVES`): the 8
-        neighbours, also the 8 knight moves (2, 1), ... (16), or every primitive move of at
-        most 3 (32, default), 4 (48) or 5 (80) cells; a move only where every cell its
-        segment passes through is valid. More directions come closer to the any-angle
-        optimum (``bench/directions.py``).
+        With ``method="grid"``: directions of the moves of the grid graph
+        (:data:`~dexplan.planning.MOVES`): the 8 neighbours, also the 8 knight moves
+        (2, 1), ... (16), or every primitive move of at most 3 (32, default), 4 (48) or
+        5 (80) cells; a move only where every cell its segment passes through is valid.
+        More directions come closer to the any-angle optimum (``bench/directions.py``).
     backend : str
         The engine (:data:`dexplan.engine.BACKENDS`) of the plan and of the maps it
         computes when ``maps`` is None, chosen as :func:`~dexplan.maps.compute_maps`
@@ -729,6 +944,9 @@ def plan_path(
         connectivity=connectivity,
         backend=backend,
         strict=strict,
+        method=method,
+        reach=reach,
+        zigzag=zigzag,
         **constraints,
     )
     return paths[objective]

@@ -108,6 +108,8 @@ class Plan:
         the gap): :meth:`~dexplan.planning.bounds.ObjectiveBound.to_dict`.
     tie : mapping, optional
         How a tie was broken (:func:`~dexplan.planning.bounds.tie_break`), if it was.
+    method : {"any-angle", "grid"}
+        The search that planned it (:data:`~dexplan.planning.anyangle.METHODS`).
     """
 
     scene_name: str
@@ -131,6 +133,7 @@ class Plan:
     objective_bound: float | None = None
     bounds: Mapping[str, Any] | None = None
     tie: Mapping[str, Any] | None = None
+    method: str = "grid"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "constraints", MappingProxyType(dict(self.constraints)))
@@ -232,6 +235,7 @@ class Plan:
             "mu": self.mu,
             "friction": list(self.friction),
             "direction_mode": self.direction_mode,
+            "method": self.method,
             "constraints": dict(self.constraints),
             "start_deg": self.start_deg.tolist(),
             "goal_deg": self.goal_deg.tolist(),
