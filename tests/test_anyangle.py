@@ -13,7 +13,7 @@ import pytest
 
 from dexplan.cli import main
 from dexplan.engine import NumpyEngine
-from dexplan.errors import ConfigurationError
+from dexplan.errors import ConfigurationError, PlanningError
 from dexplan.maps import Grid, MapSet, ValidRegion, compute_maps
 from dexplan.mechanics import DEFAULT_TOLERANCES, VALID, Sheet, as_friction, sliding_velocity_matrix
 from dexplan.model import Scene, default_scene
@@ -317,3 +317,27 @@ def test_cli_method_options(tmp_path: Path, capsys: pytest.CaptureFixture[str]) 
     assert "reach must be an integer in 1..40, got 0" in capsys.readouterr().err
     argv = [*BASE, "--objective", "mu", "--no-zigzag", "--reach", "4", "--out", str(tmp_path / "e")]
     assert main(argv) == 0
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_no_plan_beats_its_endpoint_bound_on_random_pairs(scene: Scene, seed: int) -> None:
+    from dexplan.planning import plan_bounded
+
+    maps = compute_maps(scene, grid=81, backend="numpy")
+    rng = np.random.default_rng(seed)
+    cells = maps.sheets["+"].region.cells
+    grid = maps.grid
+    objectives = ["mu", "margin", "force", "torque", "grip"]
+    for _ in range(2):
+        a, b = rng.choice(cells.shape[0], 2, replace=False)
+        start, goal = grid.points_deg(cells[a]), grid.points_deg(cells[b])
+        try:
+            out = plan_bounded(
+                scene, maps, start_deg=start, goal_deg=goal, objectives=objectives, mu=0.2
+            )
+        except PlanningError:
+            continue  # e.g. different components
+        for name, p in out.paths.items():
+            sign = objective(name).sign
+            bound = out.bounds[name].endpoint
+            assert sign * p.objective_value <= sign * bound + 1e-9 * max(1.0, abs(bound)), name

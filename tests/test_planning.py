@@ -327,8 +327,8 @@ def test_waypoint_mechanics_are_for_the_direction_of_motion(scene: Scene, maps10
         rs = [analyse(scene, np.radians(th[k]), sheet="+", mu=0.2, joint_velocity=d) for d in dirs]
         assert p.mu_max[k] == pytest.approx(min(float(r.mu_max) for r in rs), rel=1e-12)
         assert p.velocity_margin_deg[k] == pytest.approx(
-            min(float(r.velocity_margin_deg) for r in rs), rel=1e-12
-        )
+            min(float(r.velocity_margin_deg) for r in rs), rel=1e-9
+        )  # a zigzag's legs are short: their directions carry rounding
         worst = max(rs, key=lambda r: r.normal_forces.max())
         np.testing.assert_allclose(p.normal_forces[k], worst.normal_forces, rtol=1e-12)
         np.testing.assert_allclose(p.tangential_forces[k], worst.tangential_forces, rtol=1e-12)

@@ -215,6 +215,15 @@ def sector_tables(
     return SectorTables(rays, values, costs, nominal)
 
 
+def _walk(prev: IntArray, prev_k: IntArray, start: int, goal: int) -> tuple[IntArray, IntArray]:
+    """The cells and moves of a search tree's route from ``start`` to ``goal``."""
+    nodes, ks = [int(goal)], []
+    while nodes[-1] != start:  # a loop over the route, not the grid
+        ks.append(int(prev_k[nodes[-1]]))
+        nodes.append(int(prev[nodes[-1]]))
+    return np.asarray(nodes[::-1], dtype=np.int64), np.asarray(ks[::-1], dtype=np.int64)
+
+
 @functools.lru_cache(maxsize=8)
 def _move_arrays(reach: int) -> tuple[IntArray, IntArray, IntArray]:
     """The moves within ``reach`` (m, 2), the cells each passes (m, P, 2) and how many
@@ -249,12 +258,16 @@ class AnyAngleRoute:
     zigzag : bool
         The value counts zigzags (:meth:`AnyAngleSearch.relaxes`): pieces may need to be
         realised by :func:`~.zigzag.realise`.
+    alternative : AnyAngleRoute, optional
+        A bottleneck objective's widest-path tree route, of the same value on the tables
+        (the route itself is the shortest of those): judged densely, either may be better.
     """
 
     cells: IntArray
     moves: IntArray
     value: float
     zigzag: bool = False
+    alternative: AnyAngleRoute | None = None
 
 
 class AnyAngleSearch:
@@ -389,13 +402,14 @@ class AnyAngleSearch:
             return None
         bottleneck = obj.kind is Kind.BOTTLENECK
         if bottleneck:
-            best, _, _ = search(
+            best, prev1, prev_k1 = search(
                 *args, vals, margin, zig, costs, False, ok, min_margin, -math.inf, *tail,
                 int(start), float(start_value), int(goal), True,
             )  # fmt: skip
             level = float(best[goal])
             if level == -math.inf:
                 return None
+            widest = _walk(prev1, prev_k1, start, goal)
             # the shortest of the routes whose every sample reaches the level
             best, prev, prev_k = search(
                 *args, vals, margin, zig, costs, False, ok, min_margin, level, *tail,
@@ -408,18 +422,14 @@ class AnyAngleSearch:
                 *tail, int(start), 0.0, int(goal), False,
             )  # fmt: skip
             value = float(best[goal])
+            widest = None
         if not math.isfinite(float(best[goal])):
             return None
-        nodes, ks = [int(goal)], []
-        while nodes[-1] != start:  # a loop over the route, not the grid
-            ks.append(int(prev_k[nodes[-1]]))
-            nodes.append(int(prev[nodes[-1]]))
-        return AnyAngleRoute(
-            np.asarray(nodes[::-1], dtype=np.int64),
-            np.asarray(ks[::-1], dtype=np.int64),
-            value,
-            relax,
-        )
+        cells, moves = _walk(prev, prev_k, start, goal)
+        alternative = None
+        if widest is not None and not np.array_equal(widest[0], cells):
+            alternative = AnyAngleRoute(widest[0], widest[1], value, relax)
+        return AnyAngleRoute(cells, moves, value, relax, alternative)
 
     def edge_key(self, cell: int, move: int) -> int:
         """The key of an edge in ``banned_edges``."""

@@ -46,6 +46,7 @@ from dexplan.model import Scene
 from dexplan.planning.anyangle import (
     DEFAULT_REACH,
     METHODS,
+    AnyAngleRoute,
     AnyAngleSearch,
     moves_within,
     route_points,
@@ -87,6 +88,10 @@ JOIN_CANDIDATES: Final = 16
 #: moved onto the end rather than joined by a piece (a piece so short has no reliable
 #: direction of motion).
 JOIN_SNAP: Final = 1e-9
+
+#: The any-angle search's widest-path tree route replaces the shortest of the widest when
+#: it is better densely by more than this (relative; the tables judge both alike).
+ALTERNATIVE_GAIN: Final = 1e-4
 
 
 def _as_point(value: ArrayLike, name: str) -> Array:
@@ -459,9 +464,13 @@ class Planner:
             return None
         return self._make_plan(obj, th, samples, 0)
 
-    def _smoothed(self, obj: Objective, th: Array, value: float, replans: int) -> Plan:
-        """Straighten (and for a bottleneck objective refine) a verified grid path."""
-        for _ in range(SHORTCUT_PASSES):
+    def _smoothed(
+        self, obj: Objective, th: Array, value: float, replans: int, *, passes: int = -1
+    ) -> Plan:
+        """Straighten (``passes`` rounds, -1: :data:`SHORTCUT_PASSES`) and for a bottleneck
+        objective refine a verified grid path."""
+        passes = SHORTCUT_PASSES if passes < 0 else passes
+        for _ in range(passes):
             shorter = shortcut(self.checker, obj, th, value)
             if shorter.shape == th.shape and np.array_equal(shorter, th):
                 break
@@ -559,6 +568,34 @@ class Planner:
         i, j = int(np.argmax(vs)), int(np.argmax(vg))  # the first: the nearest of ties
         return int(s_c[i]), int(g_c[j]), float(min(vs[i], vg[j]))
 
+    def _route_waypoints(
+        self, obj: Objective, route: AnyAngleRoute, cap: float
+    ) -> tuple[Array, IntArray]:
+        """A route's waypoints (at most one grid step apart, zigzags realised where the
+        route counted them) and per waypoint -1 at a corner, else its piece."""
+        corners = route_points(self.search, route)
+        if route.zigzag:
+            assert obj.quantity is not None
+            return realise(
+                self.engine,
+                self.sheet,
+                obj.quantity,
+                corners,
+                min(route.value, cap),
+                float(self.grid.step.min()),
+            )
+        parts, piece_of = [corners[:1]], [-1]
+        for p in range(corners.shape[0] - 1):
+            w = self.checker.piece(corners[p], corners[p + 1])[1:]
+            parts.append(w)
+            piece_of.extend([p] * (w.shape[0] - 1) + [-1])
+        return np.concatenate(parts, axis=0), np.asarray(piece_of, dtype=np.int64)
+
+    def _dense_bottleneck(self, obj: Objective, th: Array) -> float:
+        """A bottleneck objective's value (maximised form) over a polyline's pieces."""
+        v, _ = self.checker.piece_values(obj, th[:-1], th[1:])
+        return float(v.min())
+
     def _any_angle_constraint_error(self, s: int, g: int) -> PlanningError:
         """What :meth:`_constraint_error` says, for the any-angle search: each constraint
         that alone makes the goal unreachable, with the best value a plan reaches (that
@@ -636,25 +673,18 @@ class Planner:
                     f"({replans} replans) the goal is unreachable on the {n1}x{n2} grid; "
                     "a finer grid may help"
                 )
-            corners = route_points(sa, route)
-            if route.zigzag:
-                assert obj.quantity is not None
-                th, at = realise(
-                    self.engine,
-                    self.sheet,
-                    obj.quantity,
-                    corners,
-                    min(route.value, cap),
-                    float(self.grid.step.min()),
-                )
-            else:
-                parts, piece_of = [corners[:1]], [-1]
-                for p in range(corners.shape[0] - 1):
-                    w = self.checker.piece(corners[p], corners[p + 1])[1:]
-                    parts.append(w)
-                    piece_of.extend([p] * (w.shape[0] - 1) + [-1])
-                th = np.concatenate(parts, axis=0)
-                at = np.asarray(piece_of, dtype=np.int64)  # -1 at corners, else the piece
+            th, at = self._route_waypoints(obj, route, cap)
+            alt = route.alternative
+            if alt is not None and obj.quantity is not None:
+                # the widest-path tree's route against the shortest of the widest: the
+                # better one densely (they tie on the tables), the shortest on a tie
+                th_alt, at_alt = self._route_waypoints(obj, alt, cap)
+                _, bad_a, bad_s = self.checker.verify(th_alt)
+                if not bad_a.any() and not bad_s.any():
+                    mine = self._dense_bottleneck(obj, th)
+                    other = self._dense_bottleneck(obj, th_alt)
+                    if other > mine + ALTERNATIVE_GAIN * max(abs(mine), 1e-300):
+                        route, th, at = alt, th_alt, at_alt
             seg_piece = np.concatenate([[0], np.cumsum(at[1:] == -1)])[
                 :-1
             ]  # the piece of each segment of th
@@ -669,6 +699,13 @@ class Planner:
                         assert obj.quantity is not None
                         dense, _ = self.checker.piece_values(obj, th[:-1], th[1:])
                         value = obj.quantity.sign * max(min(value, cap), float(dense.min()))
+                        a, b = self.start, self.goal
+                        if self.checker.pieces_ok(obj, a[None], b[None], value, np.zeros(1))[0]:
+                            th = self.checker.piece(a, b)  # as good, and the shortest
+                        # the route is already the shortest of the widest on the tables:
+                        # only the refinement (straightening would trade the bottleneck
+                        # down to the tables' level, and costs 2 s on a long margin path)
+                        return self._smoothed(obj, th, value, replans, passes=0)
                     return self._smoothed(obj, th, value, replans)
                 return self._verified(obj, th, replans)
             if replans >= self.request.max_replans or bad_pt[0] or bad_pt[-1]:
