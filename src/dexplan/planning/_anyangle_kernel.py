@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 TWO_PI = 2.0 * math.pi
 
@@ -125,6 +125,57 @@ def _reaches(
     return zig.size > 0 and rays.shape[1] > 1 and _zig_reaches(rays, vals, x, phi, level, zig)
 
 
+@njit(cache=True, nogil=True, parallel=True)
+def move_values(
+    rays: np.ndarray, vals: np.ndarray, margin: bool, zig: np.ndarray, angle: np.ndarray
+) -> np.ndarray:
+    """:func:`_value` of every (cell, move direction), (n, m): computed once, on every
+    core, so that the search looks each sample up instead of evaluating it again."""
+    n, m = rays.shape[0], angle.shape[0]
+    out = np.empty((n, m))
+    for x in prange(n):
+        for k in range(m):
+            out[x, k] = _value(rays, vals, margin, zig, x, angle[k], math.inf)
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _at(
+    table: np.ndarray,
+    rays: np.ndarray,
+    vals: np.ndarray,
+    margin: bool,
+    zig: np.ndarray,
+    x: int,
+    k: int,
+    phi: float,
+    cap: float,
+) -> float:
+    """``min(value, cap)`` of cell ``x`` and move ``k``: from ``table``
+    (:func:`move_values`) when it has rows, else evaluated."""
+    if table.shape[0]:
+        return min(table[x, k], cap)
+    return _value(rays, vals, margin, zig, x, phi, cap)
+
+
+@njit(cache=True, nogil=True)
+def _at_least(
+    table: np.ndarray,
+    rays: np.ndarray,
+    vals: np.ndarray,
+    margin: bool,
+    zig: np.ndarray,
+    x: int,
+    k: int,
+    phi: float,
+    level: float,
+) -> bool:
+    """Whether the value of cell ``x`` and move ``k`` reaches ``level``."""
+    if table.shape[0]:
+        return table[x, k] >= level
+    return _reaches(rays, vals, margin, zig, x, phi, level)
+
+
 @njit(cache=True, nogil=True)
 def _allowed(rays: np.ndarray, ok: np.ndarray, min_margin: float, x: int, phi: float) -> bool:
     """Whether cell ``x`` moving in direction ``phi`` meets every constraint."""
@@ -149,11 +200,13 @@ def search(
     vals: np.ndarray,
     margin: bool,
     zig: np.ndarray,
+    table: np.ndarray,
     costs: np.ndarray,
     use_costs: bool,
     ok: np.ndarray,
     min_margin: float,
     threshold: float,
+    check_ok: bool,
     moves: np.ndarray,
     passed: np.ndarray,
     n_passed: np.ndarray,
@@ -165,6 +218,7 @@ def search(
     start_value: float,
     goal: int,
     bottleneck: bool,
+    step: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Best-first search from ``start`` to ``goal`` over implicit any-angle edges.
 
@@ -174,7 +228,10 @@ def search(
     those cells and ``u`` (its *samples*) the direction ``angle[k]`` meets the
     constraints (``ok`` per sector, ``min_margin`` in degrees) and has a value
     (``vals`` per sector, or with ``margin`` the angle to the nearest ray) of at least
-    ``threshold``.
+    ``threshold``. ``check_ok`` False: no constraint to check (``ok`` all true, no
+    ``min_margin``).
+
+    ``table`` (n, len(moves)), or (0, 0): every (cell, move)'s value, :func:`move_values`.
 
     ``zig`` (pull, fraction, detour), or empty: a value is that of the best zigzag
     (:func:`_zig_reaches`); the constraints are then expected folded into ``vals``
@@ -183,6 +240,10 @@ def search(
     ``bottleneck``: maximise the smallest sample value (the widest path; ``start_value``
     caps the start), else minimise the sum of ``length[k]`` (times the mean of ``costs``
     over the samples with ``use_costs``).
+
+    A length search (not ``bottleneck``, no ``costs``) is A*: the straight distance to
+    the goal (``step``: the grid's step per axis, the units of ``length``) is a consistent
+    lower bound of what remains.
 
     Returns ``(best, previous cell, previous move)`` per cell: the best value (-inf /
     inf: not reached) and the search tree; the search stops once ``goal`` is settled.
@@ -200,6 +261,8 @@ def search(
     h_node = np.empty(cap, dtype=np.int64)
     size = 0
     best[start] = start_value if bottleneck else 0.0
+    astar = not bottleneck and not use_costs
+    gi, gj = cells[goal, 0], cells[goal, 1]
     h_key[0] = -sign * best[start]
     h_node[0] = start
     size = 1
@@ -236,31 +299,36 @@ def search(
             if w < 0 or done[w] or banned_cell[w]:
                 continue
             phi = angle[k]
-            if not _allowed(rays, ok, min_margin, u, phi):
+            if check_ok and not _allowed(rays, ok, min_margin, u, phi):
                 continue
-            if not _allowed(rays, ok, min_margin, w, phi):
+            if check_ok and not _allowed(rays, ok, min_margin, w, phi):
                 continue
             good = True
             if bottleneck:
                 # the edge's value, capped by the start's: each sample can only lower it
-                e = _value(rays, vals, margin, zig, w, phi, bu)
+                e = _at(table, rays, vals, margin, zig, w, k, phi, bu)
                 if e <= best[w]:
                     continue
-                e = _value(rays, vals, margin, zig, u, phi, e)
+                e = _at(table, rays, vals, margin, zig, u, k, phi, e)
                 if e <= best[w]:
                     continue
                 for p in range(n_passed[k]):
                     x = ids[ci + passed[k, p, 0], cj + passed[k, p, 1]]
-                    if x < 0 or banned_cell[x] or not _allowed(rays, ok, min_margin, x, phi):
+                    if x < 0 or banned_cell[x]:
                         good = False
                         break
-                    e = _value(rays, vals, margin, zig, x, phi, e)
+                    if check_ok and not _allowed(rays, ok, min_margin, x, phi):
+                        good = False
+                        break
+                    e = _at(table, rays, vals, margin, zig, x, k, phi, e)
                     if e <= best[w]:
                         good = False
                         break
             else:
-                reach_ok = _reaches(rays, vals, margin, zig, u, phi, threshold) and (
-                    _reaches(rays, vals, margin, zig, w, phi, threshold)
+                if not use_costs and not bu + length[k] < best[w]:
+                    continue  # no shorter: the samples need not be looked at
+                reach_ok = _at_least(table, rays, vals, margin, zig, u, k, phi, threshold) and (
+                    _at_least(table, rays, vals, margin, zig, w, k, phi, threshold)
                 )
                 if not reach_ok:
                     continue
@@ -269,10 +337,13 @@ def search(
                     cost_sum = costs[u, _sector(rays, u, phi)] + costs[w, _sector(rays, w, phi)]
                 for p in range(n_passed[k]):
                     x = ids[ci + passed[k, p, 0], cj + passed[k, p, 1]]
-                    if x < 0 or banned_cell[x] or not _allowed(rays, ok, min_margin, x, phi):
+                    if x < 0 or banned_cell[x]:
                         good = False
                         break
-                    if not _reaches(rays, vals, margin, zig, x, phi, threshold):
+                    if check_ok and not _allowed(rays, ok, min_margin, x, phi):
+                        good = False
+                        break
+                    if not _at_least(table, rays, vals, margin, zig, x, k, phi, threshold):
                         good = False
                         break
                     if use_costs:
@@ -300,6 +371,8 @@ def search(
                 h_key, h_node = nk, nn
             j = size
             h_key[j] = -sign * e
+            if astar:
+                h_key[j] += math.hypot((ti - gi) * step[0], (tj - gj) * step[1])
             h_node[j] = w
             size += 1
             while j > 0:  # sift up

@@ -69,6 +69,7 @@ __all__ = [
     "DEFAULT_REACH",
     "MAX_REACH",
     "METHODS",
+    "MOVE_TABLE_BYTES",
     "TABLE_CHUNK",
     "AnyAngleRoute",
     "AnyAngleSearch",
@@ -93,6 +94,11 @@ METHODS: Final = ("any-angle", "grid")
 DEFAULT_REACH: Final = 12
 #: Largest reach accepted (2,224 moves per cell at 30; more only costs time).
 MAX_REACH: Final = 40
+#: Largest table of every (cell, move)'s value that a bottleneck search builds first (8
+#: bytes each, on every core) instead of evaluating each sample whenever it is met: 32 MB
+#: on the default scene at grid 512 (11,000 valid cells, 368 moves), where it makes the
+#: search 4-8x faster; beyond it the samples are evaluated as met.
+MOVE_TABLE_BYTES: Final = 256 * 2**20
 #: Cells per engine batch of :func:`sector_tables` (each evaluated in 2 n_contacts
 #: directions).
 TABLE_CHUNK: Final = 8192
@@ -300,6 +306,7 @@ class AnyAngleSearch:
         self.moves = moves_within(reach)
         self._mv, self._passed, self._n_passed = _move_arrays(int(reach))
         step, mv = grid.step, self._mv
+        self._step = np.ascontiguousarray(step, dtype=np.float64)
         self.angle = np.mod(np.arctan2(mv[:, 1] * step[1], mv[:, 0] * step[0]), 2 * np.pi)
         self.length = np.hypot(mv[:, 0] * step[0], mv[:, 1] * step[1])
         cells = region.cells
@@ -386,12 +393,18 @@ class AnyAngleSearch:
         banned_edges : array_like of int
             Edges no route may use, as keys ``cell * len(moves) + move``.
         """
-        from dexplan.planning._anyangle_kernel import search
+        from dexplan.planning._anyangle_kernel import move_values, search
 
         lim = dict(limits or {})
         vals, margin, costs, use_costs, ok, min_margin = self._problem(obj, lim)
         zig = kernel_rule() if self.relaxes(obj, lim) else np.zeros(0)
         relax = bool(zig.size)
+        check = bool(min_margin > -math.inf or not ok.all())
+        n, m = self._cells.shape[0], len(self.moves)
+        table = np.zeros((0, 0))
+        if obj.kind is Kind.BOTTLENECK and n * m * 8 <= MOVE_TABLE_BYTES:
+            rays_t = np.asarray(self.tables.rays)
+            table = move_values(rays_t, vals, margin, zig, self.angle)
         banned = np.zeros(self._cells.shape[0], dtype=bool)
         banned[np.asarray(banned_cells, dtype=np.int64)] = True
         keys = np.unique(np.asarray(banned_edges, dtype=np.int64))
@@ -403,8 +416,8 @@ class AnyAngleSearch:
         bottleneck = obj.kind is Kind.BOTTLENECK
         if bottleneck:
             best, prev1, prev_k1 = search(
-                *args, vals, margin, zig, costs, False, ok, min_margin, -math.inf, *tail,
-                int(start), float(start_value), int(goal), True,
+                *args, vals, margin, zig, table, costs, False, ok, min_margin, -math.inf, check,
+                *tail, int(start), float(start_value), int(goal), True, self._step,
             )  # fmt: skip
             level = float(best[goal])
             if level == -math.inf:
@@ -412,14 +425,14 @@ class AnyAngleSearch:
             widest = _walk(prev1, prev_k1, start, goal)
             # the shortest of the routes whose every sample reaches the level
             best, prev, prev_k = search(
-                *args, vals, margin, zig, costs, False, ok, min_margin, level, *tail,
-                int(start), 0.0, int(goal), False,
+                *args, vals, margin, zig, table, costs, False, ok, min_margin, level, check, *tail,
+                int(start), 0.0, int(goal), False, self._step,
             )  # fmt: skip
             value = level
         else:
             best, prev, prev_k = search(
-                *args, vals, margin, np.zeros(0), costs, use_costs, ok, min_margin, -math.inf,
-                *tail, int(start), 0.0, int(goal), False,
+                *args, vals, margin, np.zeros(0), np.zeros((0, 0)), costs, use_costs, ok,
+                min_margin, -math.inf, check, *tail, int(start), 0.0, int(goal), False, self._step,
             )  # fmt: skip
             value = float(best[goal])
             widest = None
