@@ -103,6 +103,9 @@ PLAN_BASE_BYTES: Final = 32 * 2**20
 #: (32 moves each), their directional mechanics, the searches' arrays. The default scene's
 #: valid region is 4.3 % of the window, and the plans measured no more than the map set
 #: itself; a scene valid over most of its window needs more (about 1 kB per valid cell).
+#: The any-angle planner (the default since) needs less: its table of (cell, move) values
+#: is at most 256 MB (``dexplan.planning.anyangle.MOVE_TABLE_BYTES``), and a mu plan at
+#: grid 1024 peaked at 519 MB against the 574 MB measured below with the grid graph.
 PLAN_BYTES_PER_POINT: Final = 112
 
 #: The measurements above as (command, grid, options of estimate_peak_bytes, peak RSS in
