@@ -39,6 +39,7 @@ COMMANDS = {
     "modes": "dexplan.cli.modes_cmd",
     "map": "dexplan.cli.map_cmd",
     "cells": "dexplan.cli.cells_cmd",
+    "sweep": "dexplan.cli.sweep_cmd",
     "draw": "dexplan.cli.draw",
     "plan": "dexplan.cli.plan",
     "explore": "dexplan.cli.explore",

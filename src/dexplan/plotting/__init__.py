@@ -34,6 +34,7 @@ from dexplan.plotting.modes import plot_mode_map
 from dexplan.plotting.muspace import plot_equal_mu, plot_mu_slices
 from dexplan.plotting.pareto import plot_pareto
 from dexplan.plotting.profile import plot_path_profile
+from dexplan.plotting.sweep import plot_sweep_best, plot_sweep_measures
 
 __all__ = [
     "QUANTITIES",
@@ -47,6 +48,8 @@ __all__ = [
     "plot_pareto",
     "plot_path_profile",
     "plot_quantity",
+    "plot_sweep_best",
+    "plot_sweep_measures",
     "plot_valid_region",
     "save_figure",
 ]
