@@ -8,7 +8,6 @@ frames. The page's behaviour in a real browser is tested by tests/browser
 
 from __future__ import annotations
 
-import base64
 import json
 import re
 from dataclasses import replace
@@ -23,7 +22,7 @@ import dexplan.cli as cli
 from dexplan.errors import ConfigurationError
 from dexplan.maps import MapSet, compute_maps
 from dexplan.maps.modes import ModeMap, compute_mode_map, mode_label
-from dexplan.mechanics import SHEETS
+from dexplan.mechanics import SHEETS, analyse
 from dexplan.mechanics.modes import AMBIGUOUS, JAM, mode_code
 from dexplan.model import Scene, default_scene, scene_from_dict, scene_from_toml, scene_to_toml
 from dexplan.planning import Plan, plan_paths
@@ -52,15 +51,15 @@ def modes41(scene: Scene) -> ModeMap:
 
 def _floats(s: str | None, width: int) -> np.ndarray:
     assert s is not None
-    return np.frombuffer(base64.b64decode(s), dtype="<f4").reshape(-1, width)
+    return explorer.unpack(s, "<f4").reshape(-1, width)
 
 
 def _bytes(s: str) -> np.ndarray:
-    return np.frombuffer(base64.b64decode(s), dtype=np.uint8)
+    return explorer.unpack(s, "u1")
 
 
 def _modes(doc: dict[str, Any], sheet: str) -> np.ndarray:
-    return np.frombuffer(base64.b64decode(doc["mode_map"]["sheets"][sheet]["mode"]), dtype="i1")
+    return explorer.unpack(doc["mode_map"]["sheets"][sheet]["mode"], "i1")
 
 
 def _page_data(text: str) -> dict[str, Any]:
@@ -149,6 +148,169 @@ def test_page_grid_takes_every_kth_map_point(scene: Scene, maps41: MapSet) -> No
     for sheet in SHEETS:
         sub = maps41.sheets[sheet].label[::4, ::4]
         assert np.array_equal(_bytes(doc["sheets"][sheet]["label"]), sub.reshape(-1))
+
+
+def test_page_grid_is_the_maps_grid_by_default(scene: Scene, maps41: MapSet) -> None:
+    assert explorer.PAGE_GRID is None
+    doc = explorer.explorer_data(scene, maps41)
+    assert doc["grid"]["page"] == doc["grid"]["map"] == [41, 41]
+    assert doc["grid"]["capped"] is False and doc["grid"]["stride"] == [1, 1]
+    capped = explorer.explorer_data(scene, maps41, page_grid=21)
+    assert capped["grid"]["capped"] is True and capped["grid"]["cap"] == 21
+    # a cap above the maps' grid changes nothing
+    assert explorer.explorer_data(scene, maps41, page_grid=500)["grid"]["capped"] is False
+
+
+@pytest.mark.parametrize(
+    ("values", "dtype"),
+    [
+        (np.array([0.5, -1.25, np.inf, np.nan], dtype="<f4"), "<f4"),
+        (np.arange(1000, dtype="<u4") * 7, "<u4"),
+        (np.array([3, 0, 4, 1], dtype="u1"), "u1"),
+        (np.array([-3, 2, -1], dtype="<i1"), "<i1"),
+        (np.zeros(0, dtype="<u2"), "<u2"),
+    ],
+)
+def test_packed_arrays_round_trip(values: np.ndarray, dtype: str) -> None:
+    s = explorer.pack(values, dtype)
+    assert s.startswith(f"{explorer.PACKED_PREFIX}{np.dtype(dtype).itemsize}:")
+    json.dumps(s)  # plain text
+    np.testing.assert_array_equal(explorer.unpack(s, dtype), values)
+    with pytest.raises(ValueError, match="bytes"):
+        explorer.unpack(s, "<f8")
+
+
+def _page_values(doc: dict[str, Any], sheet: str, mu: float, w: Any) -> dict[str, np.ndarray]:
+    """What the page's script computes from the direction data (app.js dirValues), in
+    NumPy: xi = K w, the margin, mu_max from the sign pattern, the all-sliding forces by
+    solving (W_n - mu W_t Xi R) c_n = -g_ext, the torques from their linear form."""
+    d = doc["sheets"][sheet]["directional"]
+    c = doc["controls"]
+    n = d["n"]
+    k = explorer.unpack(d["k"], "<f4").reshape(n, 3, 2).astype(float)
+    w = np.asarray(w, dtype=float) / np.hypot(*w)
+    xi = k @ w
+    kn = np.linalg.norm(k, axis=-1)
+    margin = np.degrees(np.arcsin(np.clip(np.abs(xi) / kn, 0, 1))).min(-1)
+    pattern = ((xi > 0) * (1 << np.arange(3))).sum(-1)
+    table = explorer.unpack(d["mu_max"], "<f4").reshape(n, 8)
+    mu_max = table[np.arange(n), pattern]
+    wn = explorer.unpack(d["wn"], "<f4").reshape(n, 3, 3).astype(float)
+    wt = explorer.unpack(d["wt"], "<f4").reshape(n, 3, 3).astype(float)
+    f = mu * np.asarray(c["ratio"]) * np.sign(xi)
+    rhs = -np.broadcast_to(np.asarray(c["g_ext"], dtype=float), (n, 3))[..., None]
+    cn = np.linalg.solve(wn - wt * f[:, None, :], rhs)[..., 0]
+    ct = -f * cn
+    tau = explorer.unpack(d["tau0"], "<f4").reshape(n, 2)
+    tau = tau + np.einsum("njc,nc->nj", explorer.unpack(d["tau_n"], "<f4").reshape(n, 2, 3), cn)
+    tau = tau + np.einsum("njc,nc->nj", explorer.unpack(d["tau_t"], "<f4").reshape(n, 2, 3), ct)
+    cells = explorer.unpack(d["cells"], "<u4")
+    return {"cells": cells, "xi": xi, "margin": margin, "mu_max": mu_max, "cn": cn, "ct": ct,
+            "tau": tau}  # fmt: skip
+
+
+@pytest.mark.parametrize(("mu", "w"), [(0.0, (1.0, 1.0)), (0.3, (1.0, 1.0)), (0.2, (-1.0, 0.3))])
+def test_direction_data_give_the_mechanics_at_any_mu_and_direction(
+    scene: Scene, mu: float, w: tuple[float, float]
+) -> None:
+    """At the valid cells (and around them) the direction data reproduce
+    dexplan.mechanics.analyse at any friction and joint-velocity direction (float32 data)."""
+    maps = compute_maps(scene, grid=41, mu=0.3, workers=1)
+    doc = explorer.explorer_data(scene, maps)
+    assert doc["controls"]["available"] and doc["controls"]["mu"] == 0.3
+    assert doc["controls"]["ring"] == explorer.DIRECTION_RING
+    for sheet in SHEETS:
+        v = _page_values(doc, sheet, mu, w)
+        cells = v["cells"]
+        i, j = np.divmod(cells.astype(int), 41)
+        valid = maps.sheets[sheet].valid[i, j]
+        assert valid.sum() == maps.sheets[sheet].valid.sum() > 0  # every valid cell
+        assert np.all(np.isfinite(maps.sheets[sheet].pose[i, j, 0]))  # ring: with a pose
+        theta = np.radians(np.stack([maps.theta1_deg[i], maps.theta2_deg[j]], -1))
+        r = analyse(scene, theta, sheet=sheet, mu=mu, joint_velocity=w)
+        ok = valid & np.all(np.abs(r.xi) > 1e-4, axis=-1)  # signs of xi safely decided
+        np.testing.assert_allclose(v["xi"][ok], r.xi[ok], rtol=1e-4, atol=1e-5)
+        np.testing.assert_allclose(v["margin"][ok], r.velocity_margin_deg[ok], rtol=1e-3)
+        np.testing.assert_allclose(v["mu_max"][ok], r.mu_max[ok], rtol=1e-5)
+        for name, want in (("cn", r.normal_forces), ("ct", r.tangential_forces),
+                           ("tau", r.joint_torques)):  # fmt: skip
+            np.testing.assert_allclose(v[name][ok], want[ok], rtol=1e-3, atol=1e-4, err_msg=name)
+        if mu == 0.3 and w == (1.0, 1.0):  # the maps' own state: the maps' values
+            sm = maps.sheets[sheet]
+            np.testing.assert_allclose(v["mu_max"][ok], sm.mu_max[i, j][ok], rtol=1e-5)
+            np.testing.assert_allclose(v["cn"][ok], sm.normal_forces[i, j][ok], rtol=1e-3)
+
+
+def test_limit_curves_lie_on_their_limits(scene: Scene, maps41: MapSet) -> None:
+    from dexplan.mechanics import sheet_geometry
+
+    for sheet in SHEETS:
+        curves = explorer.limit_curves(scene, maps41, sheet)
+        kinds = [(c["kind"], c["contact"]) for c in curves]
+        assert len(set(kinds)) == len(kinds) and ("fold", None) in kinds
+        assert {k for k, _ in kinds} <= set(explorer.LIMIT_KINDS)
+        assert any(k == "stability" for k, _ in kinds)
+        assert any(k in ("flush_next", "flush_prev", "link_start", "link_end") for k, _ in kinds)
+        for c in curves:
+            xy = explorer.unpack(c["xy"], "<f4").reshape(-1, 2).astype(float)
+            pts = xy[np.all(np.isfinite(xy), axis=1)]
+            assert pts.shape[0] >= 2
+            assert np.all((pts[:, 0] >= 60 - 1e-3) & (pts[:, 0] <= 160 + 1e-3))
+            if c["kind"] in ("fold", "stability"):
+                continue
+            g = sheet_geometry(scene, np.radians(pts), sheet=sheet)
+            i = c["contact"]
+            fields = {
+                "flush_next": g.f_next[:, i],
+                "flush_prev": g.f_prev[:, i],
+                "link_start": g.extent[:, i],
+                "link_end": g.length[i] - g.extent[:, i],
+            }
+            f = fields[c["kind"]]
+            have = np.isfinite(f)
+            # linear interpolation between grid points: zero to within the grid's curvature
+            assert np.median(np.abs(f[have])) < 2e-3 * scene.length_scale, c
+
+
+def test_first_view_is_the_valid_region_with_a_margin(
+    scene: Scene, maps41: MapSet, paths41: list[Plan]
+) -> None:
+    doc = explorer.explorer_data(scene, maps41, paths41)
+    for sheet in SHEETS:
+        z = doc["sheets"][sheet]["zoom"]
+        v = maps41.sheets[sheet].valid
+        t1, t2 = maps41.theta1_deg[v.any(1)], maps41.theta2_deg[v.any(0)]
+        assert z["whole"] is False
+        assert 60 <= z["x"][0] <= t1.min() and t1.max() <= z["x"][1] <= 160
+        assert 40 <= z["y"][0] <= t2.min() and t2.max() <= z["y"][1] <= 140
+        # a margin on every side that is not the window's edge
+        assert z["x"][0] == 60 or z["x"][0] < t1.min() - 2
+        assert z["y"][1] == 140 or z["y"][1] > t2.max() + 2
+        if sheet == "+":
+            for p in paths41:
+                assert np.all((p.theta_deg[:, 0] > z["x"][0]) & (p.theta_deg[:, 0] < z["x"][1]))
+            # the box is smaller than the window: the valid region fills more of it
+            area = (z["x"][1] - z["x"][0]) * (z["y"][1] - z["y"][0])
+            assert area < 0.6 * 100 * 100
+
+
+def test_no_pose_and_infeasible_and_the_colour_bars_with_units(
+    scene: Scene, maps41: MapSet
+) -> None:
+    doc = explorer.explorer_data(scene, maps41)
+    scale = doc["label_colourscale"]
+    bands = [scale[2 * k][1] for k in range(5)]  # codes 0 (no pose), 1-4 (labels)
+    assert len(scale) == 10 and len(set(bands)) == 5
+    assert bands[0] == doc["no_pose_colour"] != bands[1]
+    assert doc["no_pose_colour"] != doc["not_valid_colour"] != doc["unbounded_colour"]
+    assert doc["unbounded_colour"] != doc["no_pose_colour"]
+    bars = {m["key"]: m.get("bar") for m in doc["maps"]}
+    assert bars["mu_max"] == "mu_max (dimensionless)"
+    assert bars["velocity_margin_deg"] == "velocity margin (deg)"
+    assert bars["normal_force_2"] == "c_n,2 (N)" and bars["joint_torque_1"] == "tau_1 (N m)"
+    deps = {m["key"]: m.get("depends") for m in doc["maps"]}
+    assert deps["label"] is None and deps["mu_max"] == "direction"
+    assert deps["normal_force_1"] == deps["joint_torque_2"] == "mu_direction"
 
 
 def test_paths_are_embedded_with_their_own_values(
@@ -252,8 +414,8 @@ def test_mode_layer_holds_the_mode_map_codes_and_counts(
     # the ambiguous cells name their consistent modes, from the masks
     for sheet in SHEETS:
         part = mm["sheets"][sheet]
-        cells = np.frombuffer(base64.b64decode(part["ambiguous_cells"]), dtype="<u4")
-        sets = np.frombuffer(base64.b64decode(part["ambiguous_set"]), dtype="<u2")
+        cells = explorer.unpack(part["ambiguous_cells"], "<u4")
+        sets = explorer.unpack(part["ambiguous_set"], "<u2")
         mode, mask = modes41.sheets[sheet].mode.reshape(-1), modes41.sheets[sheet].mask.ravel()
         np.testing.assert_array_equal(cells, np.flatnonzero(mode == AMBIGUOUS))
         assert cells.size == modes41.counts(sheet).get("ambiguous", 0)
@@ -356,7 +518,7 @@ def test_page_without_a_mode_map_has_no_mode_layer(scene: Scene, maps41: MapSet)
     assert "contact_mode" not in [m["key"] for m in doc["maps"]]
     with pytest.raises(ConfigurationError, match="map must be one of"):
         explorer.explorer_data(scene, maps41, map_key="contact_mode")
-    assert doc["version"] == explorer.DATA_VERSION == 3
+    assert doc["version"] == explorer.DATA_VERSION == 4
     assert doc["formations"] is None
 
 
@@ -412,8 +574,17 @@ def test_html_is_self_contained(
 def test_html_header_names_a_coarser_page_grid(scene: Scene, maps41: MapSet) -> None:
     pytest.importorskip("plotly")
     text = explorer.explorer_html(scene, maps41, page_grid=11, title="A <b> title")
-    assert "page grid 11 &times; 11 (every 4 points of the 41 &times; 41 map grid)" in text
+    assert "page grid 11 &times; 11</b> (every 4 points of the 41 &times; 41 map grid" in text
+    assert "capped at 11 points per axis" in text
     assert "<h1>A &lt;b&gt; title</h1>" in text
+    plain = explorer.explorer_html(scene, maps41)
+    assert "grid 41 &times; 41 (the maps' grid)" in plain and "capped" not in _header_of(plain)
+
+
+def _header_of(text: str) -> str:
+    head = re.search(r'<p id="info">(.*?)</p>', text, re.S)
+    assert head is not None
+    return head.group(1)
 
 
 def test_html_names_that_look_like_markers_stay_names(scene: Scene) -> None:
@@ -427,23 +598,34 @@ def test_html_names_that_look_like_markers_stay_names(scene: Scene) -> None:
     assert "<h1>@@PLOTLY@@</h1>" in text
 
 
-def test_html_size_at_the_default_page_grid(scene: Scene) -> None:
+def test_html_size_at_the_default_grid(scene: Scene) -> None:
+    """The page has the maps' grid (the default scene's 401 x 401) at about 12 MB: the
+    per-cell arrays are packed; --page-grid 201 makes it smaller and says so."""
     pytest.importorskip("plotly")
     from plotly.offline import get_plotlyjs
 
-    maps = compute_maps(scene, grid=201)
+    maps = compute_maps(scene)
+    assert maps.shape == (401, 401)
     text = explorer.explorer_html(scene, maps)
     data = _page_data(text)
-    assert data["grid"]["page"] == [explorer.PAGE_GRID] * 2
+    assert data["grid"]["page"] == data["grid"]["map"] == [401, 401]
+    assert data["grid"]["capped"] is False and data["grid"]["cap"] is None
     size = len(text.encode("utf-8"))
     extra = size - len(get_plotlyjs())
-    # both sheets of 201 x 201 cells: a few MB of data next to plotly.js's ~4.8 MB
-    assert 0.5e6 < extra < 4.5e6, extra
-    assert size < 10e6
-    # the mode layer: one byte per cell and sheet (base64), a few kB of categories
+    # both sheets of 401 x 401 cells, the direction data and the curves: ~8 MB next to
+    # plotly.js's ~4.8 MB (unpacked base64 it was 10 MB without the direction data)
+    assert 3e6 < extra < 9.5e6, extra
+    assert size < 14.5e6
+    capped = explorer.explorer_html(scene, maps, page_grid=201)
+    assert _page_data(capped)["grid"]["page"] == [201, 201]
+    assert len(capped.encode("utf-8")) < size - 3e6
+    assert "capped at 201 points per axis" in _header_of(capped)
+    # the mode layer: one byte per cell and sheet, packed: little, a few kB of categories
     modes = compute_mode_map(scene, grid=201, mu=0.5)
-    with_modes = len(explorer.explorer_html(scene, maps, mode_map=modes).encode("utf-8"))
-    assert 0 < with_modes - size < 0.2e6, with_modes - size
+    maps201 = compute_maps(scene, grid=201)
+    base = len(explorer.explorer_html(scene, maps201).encode("utf-8"))
+    with_modes = len(explorer.explorer_html(scene, maps201, mode_map=modes).encode("utf-8"))
+    assert 0 < with_modes - base < 0.1e6, with_modes - base
 
 
 def test_missing_plotly_is_a_one_line_error(
@@ -562,6 +744,15 @@ def test_cli_explore_writes_the_page(
     assert doc["initial_map"] == "mu_max" and doc["grid"]["map"] == [41, 41]
     assert "contact modes" in printed
     assert doc["mode_map"]["friction"] == [0.0, 0.0, 0.0]  # the command's (default) --mu
+    # the page has the maps' grid unless --page-grid caps it, and then says so
+    assert doc["grid"]["page"] == [41, 41] and "41 x 41 map grid on the page" in printed
+    capped = tmp_path / "c.html"
+    assert run_cli(["explore", "--grid", "41", "--page-grid", "21", "--out", str(capped)]) == 0
+    printed = capsys.readouterr().out
+    assert "shown on a 21 x 21 page grid (capped by --page-grid)" in printed
+    text = capped.read_text(encoding="utf-8")
+    assert _page_data(text)["grid"]["page"] == [21, 21]
+    assert "capped at 21 points per axis" in _header_of(text)
 
 
 def test_cli_explore_page_has_the_mode_map_of_mu_and_velocity(

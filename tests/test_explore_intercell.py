@@ -10,7 +10,6 @@ page and ``dexplan animate --goal-contacts`` a GIF of the object rolling over.
 
 from __future__ import annotations
 
-import base64
 import json
 import re
 import shutil
@@ -62,12 +61,12 @@ def doc(scene: Scene, maps81: MapSet, atlas: CellAtlas, plan: InterCellPlan) -> 
 def _bits(s: str | None, n: int) -> np.ndarray:
     if s is None:
         return np.zeros(n, dtype=bool)
-    raw = np.frombuffer(base64.b64decode(s), dtype=np.uint8)
+    raw = explorer.unpack(s, "u1")
     return np.unpackbits(raw, bitorder="little")[:n].astype(bool)
 
 
 def _u1(s: str) -> np.ndarray:
-    return np.frombuffer(base64.b64decode(s), dtype=np.uint8)
+    return explorer.unpack(s, "u1")
 
 
 def _page_data(text: str) -> dict[str, Any]:
@@ -85,7 +84,7 @@ def test_formations_layer_holds_the_atlas_valid_masks(
     doc: dict[str, Any], atlas: CellAtlas
 ) -> None:
     fd = doc["formations"]
-    assert doc["version"] == explorer.DATA_VERSION == 3
+    assert doc["version"] == explorer.DATA_VERSION == 4
     spec = next(m for m in doc["maps"] if m["key"] == explorer.FORMATIONS_KEY)
     assert spec["categorical"] is True
     live = [k for k, r in enumerate(atlas.regions) if r.any_valid]
@@ -280,19 +279,36 @@ const document = {
 };
 const ctx = { document: document, Plotly: Plotly, window: {}, console: console,
   atob: function (s) { return Buffer.from(s, "base64").toString("binary"); },
-  setInterval: setInterval, clearInterval: clearInterval };
+  setInterval: setInterval, clearInterval: clearInterval, setTimeout: setTimeout,
+  Blob: Blob, Response: Response, DecompressionStream: DecompressionStream };
 vm.createContext(ctx);
 vm.runInContext(app, ctx);
+ctx.window.dexplanReady.then(function () { run(); });
+function run() {
 const X = ctx.window.dexplanExplorer, steps = [];
 for (const step of script) {
+  if (step.state !== undefined) X.setState(step.state);
   if (step.map !== undefined) {
     const sel = get("map-select"); sel.value = step.map; sel.listeners.change();
   }
   if (step.path !== undefined) X.selectPath(step.path);
   if (step.waypoint !== undefined) X.setWaypoint(step.waypoint);
   const m = get("map"), h = get("hand");
+  let dir = null;
+  if (step.dir !== undefined) {
+    const R = X.dirValues(step.dir);
+    dir = {};
+    ["mu_max", "margin", "xi", "cn", "ct", "tau"].forEach(function (k) {
+      dir[k] = Array.from(R[k], function (v) { return Number.isFinite(v) ? v : null; });
+    });
+  }
   steps.push({
-    z: step.z ? m._traces[0].z : null,
+    dir: dir, map_data: m.dataset, map_title: m._layout.title.text,
+    colorbar: m._traces.filter(function (t) { return t.colorbar; }).map(function (t) {
+      return t.colorbar; }),
+    // the layer's own heatmap (under it: the cells without a pose, white)
+    z: step.z ? m._traces.find(function (t) { return t.type === "heatmap" && t.hovertemplate; }).z
+      : null,
     traces: m._traces.map(function (t) {
       return { name: t.name || null, colour: t.line ? t.line.color : null };
     }),
@@ -304,6 +320,7 @@ for (const step of script) {
   });
 }
 process.stdout.write(JSON.stringify({ ready: document.body.dataset.ready, steps: steps }));
+}
 """
 
 
@@ -376,6 +393,54 @@ def test_page_script_without_formations_runs(scene: Scene, maps81: MapSet, tmp_p
     (st,) = out["steps"]
     assert "contact formation" not in dict(st["readout"])
     assert st["contacts"] in ("", "1,5,3")
+
+
+def test_page_script_recomputes_at_another_mu_and_direction(scene: Scene, tmp_path: Path) -> None:
+    """The page's own arithmetic (app.js dirValues) at a friction and a joint velocity
+    other than the maps' is dexplan.mechanics.analyse's, cell by cell, and the quantity
+    maps, their colour bars and the notes follow."""
+    from dexplan.mechanics import analyse
+
+    maps = compute_maps(scene, grid=41, workers=1)
+    d = explorer.explorer_data(scene, maps)
+    mu, w = 0.25, (-1.0, 0.4)
+    out = _run_page(
+        tmp_path,
+        d,
+        [
+            {"map": "mu_max", "dir": "+"},
+            {"state": {"mu": mu, "w": list(w)}, "dir": "+"},
+            {"map": "normal_force_2"},
+            {"state": {"scale": "log"}, "map": "mu_max"},
+        ],
+    )
+    at_maps, moved, force, log = out["steps"]
+    part = d["sheets"]["+"]["directional"]
+    cells = explorer.unpack(part["cells"], "<u4").astype(int)
+    i, j = np.divmod(cells, 41)
+    theta = np.radians(np.stack([maps.theta1_deg[i], maps.theta2_deg[j]], -1))
+    valid = maps.sheets["+"].valid[i, j]
+    for step, m, ww in ((at_maps, 0.0, (1.0, 1.0)), (moved, mu, w)):
+        r = analyse(scene, theta, sheet="+", mu=m, joint_velocity=ww)
+        got = {k: np.array(v, dtype=float) for k, v in step["dir"].items()}
+        ok = valid & np.all(np.abs(r.xi) > 1e-4, axis=-1)
+        assert ok.sum() > 50
+        np.testing.assert_allclose(got["mu_max"][ok], r.mu_max[ok], rtol=1e-5)
+        np.testing.assert_allclose(got["margin"][ok], r.velocity_margin_deg[ok], rtol=1e-3)
+        np.testing.assert_allclose(got["xi"].reshape(-1, 3)[ok], r.xi[ok], rtol=1e-4, atol=1e-5)
+        for name, want in (("cn", r.normal_forces), ("ct", r.tangential_forces),
+                           ("tau", r.joint_torques)):  # fmt: skip
+            np.testing.assert_allclose(
+                got[name].reshape(len(cells), -1)[ok], want[ok], rtol=1e-3, atol=1e-4
+            )
+    # the titles say where the values come from; the colour bars carry the units
+    assert "the maps' values" in at_maps["map_title"]
+    assert "recomputed on the page" in moved["map_title"]
+    assert "mu = 0.25" in force["map_title"] and "(-0.928, 0.371)" in force["map_title"]
+    assert force["colorbar"][0]["title"]["text"] == "c_n,2 (N)"
+    assert log["map_data"]["scale"] == "log"
+    assert log["colorbar"][0]["title"]["text"] == "mu_max (dimensionless), log scale"
+    assert log["colorbar"][0]["ticktext"]
 
 
 # ----------------------------------------------------------------------------

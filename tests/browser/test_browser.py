@@ -1,7 +1,11 @@
 """The explorer page in headless Chromium: it loads offline without console errors, the
-maps render, a click on a valid cell redraws the hand there, hovering shows values, the
-path slider and the play button move the hand, the map selector and the sheet switch
-work. Screenshots go to build/screenshots (see conftest.py)."""
+maps render on the maps' own grid, a click on a valid cell redraws the hand there,
+hovering shows values, the path slider and the play button move the hand, the map
+selector and the sheet switch work; the colour scale switch changes the colour bar, the
+mu and direction controls recompute the values (as dexplan.mechanics does), the curve
+toggles show and hide the xi_i = 0 and limit curves, "no pose" and "infeasible" cells
+differ in colour, and the first view is the valid region. Screenshots go to
+build/screenshots (see conftest.py)."""
 
 from __future__ import annotations
 
@@ -87,6 +91,35 @@ def _pixel(b: Browser, theta: tuple[float, float]) -> tuple[float, float]:
         [theta[0], theta[1]],
     )
     return float(x), float(y)
+
+
+def _heatmap(b: Browser, what: str = "z") -> Any:
+    """A property of the map's own heatmap (not the white one of the cells without a pose
+    under it, nor the overlays)."""
+    return b.page.evaluate(
+        f"""() => document.getElementById('map').data.find(
+            t => t.type === 'heatmap' && t.hovertemplate).{what}"""
+    )
+
+
+def _trace_names(b: Browser) -> list[str]:
+    return list(b.page.evaluate("() => document.getElementById('map').data.map(t => t.name || '')"))
+
+
+def _select_map(b: Browser, key: str) -> None:
+    b.page.select_option("#map-select", key)
+    b.page.wait_for_function(f"() => document.getElementById('map').dataset.map === '{key}'")
+
+
+def _readout(b: Browser, column: int = 1) -> dict[str, str]:
+    rows = b.page.locator("#readout tbody tr")
+    return {
+        rows.nth(k).locator("td").nth(0).inner_text(): rows.nth(k)
+        .locator("td")
+        .nth(column)
+        .inner_text()
+        for k in range(rows.count())
+    }
 
 
 def _hand_title(b: Browser) -> str:
@@ -226,7 +259,7 @@ def test_every_map_and_both_sheets_render(browser: Browser, explorer_page: Page)
         page.wait_for_function(f"() => document.getElementById('map').dataset.map === '{key}'")
         title = page.locator("#map .gtitle").first.text_content()
         assert title.startswith("sheet +:")
-        z = page.evaluate("() => document.getElementById('map').data[0].z")
+        z = _heatmap(b)
         finite = [v for row in z for v in row if v is not None]
         assert finite, key
         seen.add((key, round(sum(finite), 6)))
@@ -238,8 +271,235 @@ def test_every_map_and_both_sheets_render(browser: Browser, explorer_page: Page)
     page.wait_for_function("() => document.getElementById('map').dataset.sheet === '-'")
     assert page.locator("#map .gtitle").first.text_content().startswith("sheet -:")
     assert page.get_attribute("button.sheet[data-sheet='-']", "aria-pressed") == "true"
-    # no path on sheet "-": only the heatmap
-    assert page.evaluate("() => document.getElementById('map').data.length") == 1
+    # no path on sheet "-": the heatmap and the limit curves only
+    metas = page.evaluate("() => document.getElementById('map').data.map(t => t.meta)")
+    assert all(m is None for m in metas)
+    assert _heatmap(b, "type") == "heatmap"
     b.shot("07-sheet-minus")
     page.click("button.sheet[data-sheet='+']")
     page.wait_for_function("() => document.getElementById('map').dataset.sheet === '+'")
+
+
+def test_the_page_grid_is_the_maps_grid(browser: Browser, explorer_page: Page) -> None:
+    b, page = browser, browser.page
+    grid = page.evaluate("() => dexplanExplorer.data.grid")
+    assert grid["page"] == grid["map"] == [GRID, GRID] and grid["capped"] is False
+    z = _heatmap(b)
+    assert len(z) == GRID and {len(row) for row in z} == {GRID}  # z[j][i]: theta2 rows
+    assert f"grid {GRID} × {GRID} (the maps' grid)" in page.inner_text("#info")
+    x = _heatmap(b, "x")
+    np.testing.assert_allclose(x, explorer_page.maps.theta1_deg)
+
+
+def test_first_view_is_the_valid_region_and_the_window_button(
+    browser: Browser, explorer_page: Page
+) -> None:
+    b, page = browser, browser.page
+    zoom = page.evaluate("() => dexplanExplorer.data.sheets['+'].zoom")
+    xr = page.evaluate("() => document.getElementById('map')._fullLayout.xaxis.range")
+    yr = page.evaluate("() => document.getElementById('map')._fullLayout.yaxis.range")
+    np.testing.assert_allclose(xr, zoom["x"])
+    np.testing.assert_allclose(yr, zoom["y"])
+    t1, t2 = explorer_page.maps.theta1_deg, explorer_page.maps.theta2_deg
+    assert (xr[1] - xr[0]) * (yr[1] - yr[0]) < 0.6 * np.ptp(t1) * np.ptp(t2)
+    assert page.get_attribute("button.zoom[data-zoom='valid']", "aria-pressed") == "true"
+    page.click("button.zoom[data-zoom='window']")
+    page.wait_for_function(
+        f"() => document.getElementById('map')._fullLayout.xaxis.range[0] === {t1[0]}"
+    )
+    yr = page.evaluate("() => document.getElementById('map')._fullLayout.yaxis.range")
+    np.testing.assert_allclose(yr, [t2[0], t2[-1]])
+    b.shot("08-whole-window")
+    page.click("button.zoom[data-zoom='valid']")
+    page.wait_for_function(
+        f"() => document.getElementById('map')._fullLayout.xaxis.range[0] === {zoom['x'][0]}"
+    )
+
+
+def test_scale_switch_changes_the_colour_bar(browser: Browser) -> None:
+    b, page = browser, browser.page
+    _select_map(b, "mu_max")
+    bar = _heatmap(b, "colorbar")
+    assert bar["title"]["text"] == "mu_max (dimensionless)" and "tickvals" not in bar
+    linear = _heatmap(b)
+    page.click("button.scale[data-scale='log']")
+    page.wait_for_function("() => document.getElementById('map').dataset.scale === 'log'")
+    assert page.get_attribute("button.scale[data-scale='log']", "aria-pressed") == "true"
+    bar = _heatmap(b, "colorbar")
+    assert bar["title"]["text"] == "mu_max (dimensionless), log scale"
+    assert bar["ticktext"] and len(bar["tickvals"]) == len(bar["ticktext"])
+    # each tick names the value at its place on the log scale
+    for v, t in zip(bar["tickvals"], bar["ticktext"], strict=True):
+        assert float(t) == pytest.approx(10**v, rel=1e-2)
+    zmin, zmax = _heatmap(b, "zmin"), _heatmap(b, "zmax")
+    assert zmin < np.log10(0.05) < zmax < 0.0  # mu_max from ~0.01 to ~0.5: decades
+    logz = _heatmap(b)
+    pairs = [
+        (a, c) for ra, rc in zip(linear, logz, strict=True) for a, c in zip(ra, rc, strict=True)
+    ]
+    pos = [(a, c) for a, c in pairs if a is not None and a > 0]
+    assert pos and all(c == pytest.approx(np.log10(a), abs=1e-6) for a, c in pos)
+    assert "log colour scale" in page.locator("#map .gtitle").first.text_content()
+    b.shot("09-mu-max-log")
+    # the same scale on another map; back to linear
+    _select_map(b, "normal_force_2")
+    assert "log scale" in _heatmap(b, "colorbar")["title"]["text"]
+    page.click("button.scale[data-scale='linear']")
+    page.wait_for_function("() => document.getElementById('map').dataset.scale === 'linear'")
+    assert _heatmap(b, "colorbar")["title"]["text"] == "c_n,2 (N)"
+
+
+def test_overlays_toggle(browser: Browser) -> None:
+    b, page = browser, browser.page
+    _select_map(b, "mu_max")
+    names = _trace_names(b)
+    rolling = [n for n in names if n.startswith("ξ")]
+    assert rolling and all("= 0 (rolls on" in n for n in rolling)
+    assert page.evaluate("() => document.getElementById('map').dataset.overlays") == "rolling"
+    assert page.is_enabled("#ov-rolling") and not page.is_enabled("#ov-limits")
+    b.shot("10-mu-max-rolling-curves")
+    page.uncheck("#ov-rolling")
+    page.wait_for_function("() => document.getElementById('map').dataset.overlays === ''")
+    assert not [n for n in _trace_names(b) if n.startswith("ξ")]
+    page.check("#ov-rolling")
+    page.wait_for_function("() => document.getElementById('map').dataset.overlays === 'rolling'")
+    # the margin map has them too; the label map the limits and the c_n = 0 curves
+    _select_map(b, "velocity_margin_deg")
+    assert [n for n in _trace_names(b) if n.startswith("ξ")] == rolling
+    _select_map(b, "label")
+    names = _trace_names(b)
+    assert "fold: det W_n = 0" in names
+    assert any(" flush on " in n for n in names) and any(n.startswith("c_n,") for n in names)
+    assert not page.is_enabled("#ov-rolling") and page.is_enabled("#ov-limits")
+    b.shot("11-label-limits")
+    page.uncheck("#ov-limits")
+    page.wait_for_function("() => document.getElementById('map').dataset.overlays === 'stability'")
+    names = _trace_names(b)
+    assert "fold: det W_n = 0" not in names and any(n.startswith("c_n,") for n in names)
+    page.uncheck("#ov-stability")
+    page.wait_for_function("() => document.getElementById('map').dataset.overlays === ''")
+    page.check("#ov-limits")
+    page.check("#ov-stability")
+
+
+def _cell_pixel_colour(b: Browser, theta: tuple[float, float]) -> tuple[int, int, int]:
+    from PIL import Image
+
+    x, y = _pixel(b, theta)
+    path = b.shot("tmp-pixel")
+    with Image.open(path) as im:
+        r, g, bb = im.convert("RGB").getpixel((round(x), round(y)))
+    return int(r), int(g), int(bb)
+
+
+def _far_cell(maps: MapSet, mask: np.ndarray, paths: list[Plan]) -> tuple[float, float]:
+    """The cell of ``mask`` farthest from the other cells and from the paths."""
+    t1, t2 = np.meshgrid(maps.theta1_deg, maps.theta2_deg, indexing="ij")
+    inside = np.argwhere(mask)
+    outside = np.argwhere(~mask)
+    pts = np.concatenate([p.theta_deg for p in paths])
+    th = np.stack([t1[tuple(inside.T)], t2[tuple(inside.T)]], -1)
+    other = np.stack([t1[tuple(outside.T)], t2[tuple(outside.T)]], -1)
+    d = np.min(np.hypot(*(th[:, None] - other[None]).transpose(2, 0, 1)), axis=1)
+    d = np.minimum(d, np.min(np.hypot(*(th[:, None] - pts[None]).transpose(2, 0, 1)), axis=1))
+    # and away from the window's edges (edge cells are half drawn)
+    lo = np.array([maps.theta1_deg[0], maps.theta2_deg[0]])
+    hi = np.array([maps.theta1_deg[-1], maps.theta2_deg[-1]])
+    d = np.minimum(d, np.minimum(th - lo, hi - th).min(axis=1))
+    k = int(np.argmax(d))
+    return float(th[k, 0]), float(th[k, 1])
+
+
+def test_no_pose_and_infeasible_have_different_colours(
+    browser: Browser, explorer_page: Page
+) -> None:
+    from dexplan.plotting.explorer import explorer_data
+
+    b, page = browser, browser.page
+    maps = explorer_page.maps
+    sm = maps.sheets["+"]
+    no_pose = ~np.isfinite(sm.pose[..., 0])
+    infeasible = (sm.label == 1) & ~no_pose
+    bar = _heatmap(b, "colorbar")
+    assert bar["ticktext"][:2] == ["no pose", "1 infeasible"]
+    page.uncheck("#ov-limits")  # nothing drawn over the cells
+    page.uncheck("#ov-stability")
+    page.click("button.zoom[data-zoom='window']")
+    page.wait_for_function("() => document.getElementById('map').dataset.overlays === ''")
+    page.wait_for_timeout(300)
+    doc = explorer_data(explorer_page.scene, maps)
+    colours = {}
+    for name, mask in (("no pose", no_pose), ("infeasible", infeasible)):
+        theta = _far_cell(maps, mask, explorer_page.paths)
+        colours[name] = _cell_pixel_colour(b, theta)
+    assert colours["no pose"] != colours["infeasible"]
+    assert colours["no pose"] == (255, 255, 255)
+    want = doc["label_colours"]["1"].lstrip("#")
+    assert colours["infeasible"] == tuple(int(want[k : k + 2], 16) for k in (0, 2, 4))
+    b.shot("12-no-pose-and-infeasible")
+    # on a quantity map: no pose white, a pose but not valid grey, each in the legend
+    _select_map(b, "mu_max")
+    page.wait_for_timeout(300)
+    names = _trace_names(b)
+    assert "no pose" in names and "pose, not valid" in names
+    theta = _far_cell(maps, no_pose, explorer_page.paths)
+    assert _cell_pixel_colour(b, theta) == (255, 255, 255)
+    theta = _far_cell(maps, infeasible, explorer_page.paths)
+    grey = doc["not_valid_colour"].lstrip("#")
+    assert _cell_pixel_colour(b, theta) == tuple(int(grey[k : k + 2], 16) for k in (0, 2, 4))
+
+
+def test_mu_and_direction_controls_recompute_the_values(
+    browser: Browser, explorer_page: Page
+) -> None:
+    b, page = browser, browser.page
+    i, j = explorer_page.cell
+    maps, scene = explorer_page.maps, explorer_page.scene
+    theta = (float(maps.theta1_deg[i]), float(maps.theta2_deg[j]))
+    x, y = _pixel(b, theta)
+    page.mouse.click(x, y)
+    want = f"{theta[0]:.3f},{theta[1]:.3f}"
+    page.wait_for_function(f"() => document.getElementById('hand').dataset.theta === '{want}'")
+    assert "the maps'" in page.inner_text("#state-note")
+    rows = _readout(b)
+    assert float(rows["mu_max"]) == pytest.approx(float(maps.sheets["+"].mu_max[i, j]), rel=1e-3)
+    _select_map(b, "normal_force_2")
+    # mu = 0.3: the forces of the all-sliding mode of the maps' direction
+    page.fill("#mu-input", "0.3")
+    page.press("#mu-input", "Enter")
+    page.wait_for_function("() => dexplanExplorer.state().mu === 0.3")
+    page.wait_for_function(
+        "() => document.getElementById('state-note').textContent.includes('Recomputed')"
+    )
+    r = analyse(scene, np.radians(theta), sheet="+", mu=0.3)
+    rows = _readout(b)
+    for k in range(3):
+        key = next(n for n in rows if n.startswith(f"c_n,{k + 1} "))
+        assert float(rows[key]) == pytest.approx(float(r.normal_forces[k]), rel=2e-3)
+    assert "forces at mu = 0.3" in _hand_title(b)
+    assert "recomputed on the page: mu = 0.3" in page.locator("#map .gtitle").first.text_content()
+    assert "Not on the page" in page.inner_text("#state-note")
+    b.shot("13-mu-0.3-force")
+    # the direction: -135 deg is (-1, -1): mu_max and the margin of the reversed motion
+    page.fill("#dir-input", "-135")
+    page.press("#dir-input", "Enter")
+    page.wait_for_function("() => dexplanExplorer.state().w[0] < 0")
+    w = (np.cos(np.radians(-135.0)), np.sin(np.radians(-135.0)))
+    r2 = analyse(scene, np.radians(theta), sheet="+", mu=0.3, joint_velocity=w)
+    rows = _readout(b)
+    assert float(rows["mu_max"]) == pytest.approx(float(r2.mu_max), rel=1e-3)
+    assert float(rows["velocity margin (°)"]) == pytest.approx(
+        float(r2.velocity_margin_deg), rel=1e-3
+    )
+    xi = [float(v) for v in rows["ξ, unit joint velocity"].split(", ")]
+    np.testing.assert_allclose(xi, r2.xi, rtol=2e-3, atol=1e-4)
+    assert float(r2.mu_max) != pytest.approx(float(r.mu_max), rel=1e-2)
+    assert "w = (-0.707, -0.707)" in page.inner_text("#dir-text")
+    _select_map(b, "mu_max")
+    b.shot("14-direction-minus-135")
+    # the maps' state again: the maps' values
+    page.click("#reset-state")
+    page.wait_for_function("() => dexplanExplorer.state().mu === 0")
+    rows = _readout(b)
+    assert float(rows["mu_max"]) == pytest.approx(float(maps.sheets["+"].mu_max[i, j]), rel=1e-3)
+    assert "the maps'" in page.inner_text("#dir-text")

@@ -40,10 +40,10 @@ __all__ = [
 #: Objectives planned for each ``--plan`` when ``--objective`` is not given (the paper's two).
 DEFAULT_EXPLORE_OBJECTIVES = ("length", "mu")
 
-#: The defaults of dexplan.plotting.explorer.PAGE_GRID and of dexplan.plotting.animate
-#: (MAX_FRAMES, DEFAULT_FPS, DEFAULT_DPI), repeated here so that building the parser does
-#: not import matplotlib (a test checks that they agree).
-PAGE_GRID = 201
+#: The defaults of dexplan.plotting.explorer.PAGE_GRID (None: the page has the maps' grid)
+#: and of dexplan.plotting.animate (MAX_FRAMES, DEFAULT_FPS, DEFAULT_DPI), repeated here so
+#: that building the parser does not import matplotlib (a test checks that they agree).
+PAGE_GRID: int | None = None
 ANIMATE_DEFAULTS = {"frames": 120, "fps": 12, "dpi": 100.0}
 
 
@@ -101,7 +101,8 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
         type=int,
         default=PAGE_GRID,
         metavar="M",
-        help=f"at most M points per axis on the page (default {PAGE_GRID}; every k-th map point)",
+        help="cap the page at M points per axis (every k-th map point; the page says so). "
+        "Default: the maps' grid (the default scene's 401 x 401 page is about 12 MB)",
     )
     add_velocity_mu_arguments(e)
     e.add_argument(
@@ -287,7 +288,7 @@ def run_explore(args: argparse.Namespace) -> int:
         raise ConfigurationError("--objective needs --plan START1 START2 GOAL1 GOAL2")
     if args.goal_contacts is not None and not args.plan:
         raise ConfigurationError("--goal-contacts needs --plan START1 START2 GOAL1 GOAL2")
-    if args.page_grid < 2:
+    if args.page_grid is not None and args.page_grid < 2:
         raise ConfigurationError(f"--page-grid must be at least 2, got {args.page_grid}")
     scene = scene_from_args(args)
     with_atlas = bool(args.formations) or args.goal_contacts is not None
@@ -345,12 +346,17 @@ def run_explore(args: argparse.Namespace) -> int:
         intercell=intercell,
     )
     n1, n2 = maps.shape
-    m1 = min(n1, args.page_grid)
-    m2 = min(n2, args.page_grid)
+    m1 = n1 if args.page_grid is None else min(n1, args.page_grid)
+    m2 = n2 if args.page_grid is None else min(n2, args.page_grid)
+    shown = (
+        "on the page"
+        if (m1, m2) == (n1, n2)
+        else f"shown on a {m1} x {m2} page grid (capped by --page-grid)"
+    )
     info(
         args,
-        f"explorer of scene {scene.name!r}: {n1} x {n2} map grid shown on a {m1} x {m2} page "
-        f"grid, mu = {fmt_mu(maps.friction)}, {len(paths) + len(intercell)} path(s)"
+        f"explorer of scene {scene.name!r}: {n1} x {n2} map grid {shown}, "
+        f"mu = {fmt_mu(maps.friction)}, {len(paths) + len(intercell)} path(s)"
         + (", contact modes" if mode_map is not None else "")
         + (
             f", {sum(r.any_valid for r in atlas.regions)} formations with valid cells, "

@@ -19,10 +19,21 @@ The page shows
   coloured by formation; along such a plan the hand drawing puts the contacts at each
   waypoint's formation, and at a transition both vertices of the flush edge touch.
 
-Hovering a map cell shows its values; clicking a cell draws the hand there. The maps
-are shown on a page grid of at most :data:`PAGE_GRID` points per axis (every k-th
-point of the map set's grid, so every value on the page is an exact map value),
-which keeps the file at a few MB; the page's header names the scene, both grids and mu.
+Hovering a map cell shows its values; clicking a cell draws the hand there. The page's
+grid is the maps' own grid unless ``page_grid`` caps it (every k-th point of the map
+set's grid, so every value on the page is a map value; the page then says so); the
+per-cell arrays are packed (:func:`~dexplan.plotting.explorer.data.pack`), which keeps
+the default scene's 401 x 401 page at about 11 MB, plotly.js's 4.8 MB included. The
+page's header names the scene, both grids and mu.
+
+The page's controls recompute, without a new page, what the data allow: the colour
+scale (linear or log), the friction scale mu and the direction of joint motion (mu_max,
+the margin, the forces and the torques on the valid cells and just around them, from
+:func:`~dexplan.plotting.explorer.data.directional_part`), and toggles for the xi_i = 0
+(rolling) curves on the mu_max and margin maps and the limit curves
+(:func:`~dexplan.plotting.explorer.data.limit_curves`) on the label map. What they cannot
+change (the contact-mode layer, the values of the cells away from the valid region, the
+planned paths) the page says.
 
 The page is three files of this package, read with :mod:`importlib.resources`:
 ``page.html`` (the markup, with ``@@NAME@@`` slots), ``style.css`` and ``app.js`` (plain
@@ -36,8 +47,8 @@ Examples
 >>> from dexplan.maps import compute_maps
 >>> scene = default_scene()
 >>> doc = explorer_data(scene, compute_maps(scene, grid=21))
->>> doc["grid"]["page"], sorted(doc["sheets"])
-([21, 21], ['+', '-'])
+>>> doc["grid"]["page"], doc["grid"]["capped"], sorted(doc["sheets"])
+([21, 21], False, ['+', '-'])
 >>> "@@APP@@" in page_template()
 True
 """
@@ -65,27 +76,37 @@ from dexplan.plotting.explorer.data import (
     ARROW_VIEW_PERCENTILE,
     BOUNDED_TOP_PERCENTILE,
     DATA_VERSION,
+    DIRECTION_RING,
     FORCE_ARROW_FRACTION,
     FORCE_PERCENTILE,
     FORMATIONS_KEY,
     HAND_COLOURS,
+    LIMIT_KINDS,
     MODE_LETTER_MEANINGS,
     MODE_MAP_KEY,
     NO_FORMATION,
+    NOT_POSITIVE_COLOUR,
     OTHER_MODES_COLOUR,
+    PACKED_PREFIX,
     PAGE_GRID,
     PATH_COLOURS,
     PATH_STROKES,
     ROBUST_PERCENTILES,
     TRANSITION_COLOUR,
+    UNBOUNDED_COLOUR,
     VIEW_PAD,
+    ZOOM_PAD,
+    directional_part,
     explorer_data,
     formation_colour_map,
     formations_part,
     intercell_entry,
+    limit_curves,
     mode_map_part,
+    pack,
     page_indices,
     path_entry,
+    unpack,
 )
 
 __all__ = [
@@ -93,29 +114,39 @@ __all__ = [
     "ARROW_VIEW_PERCENTILE",
     "BOUNDED_TOP_PERCENTILE",
     "DATA_VERSION",
+    "DIRECTION_RING",
     "FORCE_ARROW_FRACTION",
     "FORCE_PERCENTILE",
     "FORMATIONS_KEY",
     "HAND_COLOURS",
+    "LIMIT_KINDS",
     "MODE_LETTER_MEANINGS",
     "MODE_MAP_KEY",
+    "NOT_POSITIVE_COLOUR",
     "NO_FORMATION",
     "OTHER_MODES_COLOUR",
+    "PACKED_PREFIX",
     "PAGE_GRID",
     "PATH_COLOURS",
     "PATH_STROKES",
     "ROBUST_PERCENTILES",
     "TRANSITION_COLOUR",
+    "UNBOUNDED_COLOUR",
     "VIEW_PAD",
+    "ZOOM_PAD",
+    "directional_part",
     "explorer_data",
     "explorer_html",
     "formation_colour_map",
     "formations_part",
     "intercell_entry",
+    "limit_curves",
     "mode_map_part",
+    "pack",
     "page_indices",
     "page_template",
     "path_entry",
+    "unpack",
     "write_explorer",
 ]
 
@@ -157,12 +188,13 @@ def _header(doc: dict[str, Any]) -> str:
     p1, p2 = g["page"]
     t1, t2 = g["theta1_deg"], g["theta2_deg"]
     if (p1, p2) == (n1, n2):
-        grid = f"grid {n1} &times; {n2}"
+        grid = f"grid {n1} &times; {n2} (the maps' grid)"
     else:
         grid = (
-            f"page grid {p1} &times; {p2} (every {g['stride'][0]}"
+            f"<b>page grid {p1} &times; {p2}</b> (every {g['stride'][0]}"
             f"{'' if g['stride'][0] == g['stride'][1] else ' / ' + str(g['stride'][1])}"
-            f" points of the {n1} &times; {n2} map grid)"
+            f" points of the {n1} &times; {n2} map grid: capped at {g['cap']} points per "
+            f"axis by page_grid / --page-grid)"
         )
     w = doc["joint_velocity"]
     npaths = len(doc["paths"])
@@ -170,7 +202,7 @@ def _header(doc: dict[str, Any]) -> str:
     return (
         f"scene <b>{html.escape(repr(doc['scene']))}</b> &middot; {grid} &middot; "
         f"&theta;1 {t1[0]:g}&ndash;{t1[-1]:g}&deg;, &theta;2 {t2[0]:g}&ndash;{t2[-1]:g}&deg; "
-        f"&middot; <b>mu = {doc['mu']:g}</b> (forces and torques) &middot; joint velocity "
+        f"&middot; maps at <b>mu = {doc['mu']:g}</b> (forces and torques), joint velocity "
         f"({w[0]:.3g}, {w[1]:.3g}) &middot; valid cells on the page: {valid}"
         + (f" &middot; {npaths} planned path{'s' if npaths != 1 else ''}" if npaths else "")
         + _mode_header(doc.get("mode_map"))
@@ -209,7 +241,7 @@ def explorer_html(
     maps: MapSet,
     paths: Sequence[Plan] = (),
     *,
-    page_grid: int = PAGE_GRID,
+    page_grid: int | None = PAGE_GRID,
     sheet: str | None = None,
     map_key: str = "label",
     title: str | None = None,
@@ -266,7 +298,7 @@ def write_explorer(
     maps: MapSet,
     paths: Sequence[Plan] = (),
     *,
-    page_grid: int = PAGE_GRID,
+    page_grid: int | None = PAGE_GRID,
     sheet: str | None = None,
     map_key: str = "label",
     title: str | None = None,

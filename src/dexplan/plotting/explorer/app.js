@@ -1,6 +1,7 @@
-(function () {
+// The page: dexplanStart(D) builds everything from the data document D, once the
+// loader below has inflated its packed arrays.
+function dexplanStart(D) {
   "use strict";
-  const D = JSON.parse(document.getElementById("dexplan-data").textContent);
   const T1 = D.grid.theta1_deg, T2 = D.grid.theta2_deg;
   const N1 = T1.length, N2 = T2.length;
   const G = D.geometry, NC = G.contacts.length, NJ = G.fingers.length;
@@ -10,7 +11,8 @@
   const DEG = Math.PI / 180;
 
   // ---- data -------------------------------------------------------------------------
-  function bytes(s) {
+  function bytes(s) {  // an inflated array (Uint8Array, see the loader), or plain base64
+    if (s instanceof Uint8Array) return s;
     const bin = atob(s), out = new Uint8Array(bin.length);
     for (let k = 0; k < bin.length; k++) out[k] = bin.charCodeAt(k);
     return out;
@@ -19,6 +21,11 @@
     const b = bytes(s);
     return new Float32Array(b.buffer, b.byteOffset, b.byteLength / 4);
   }
+  function uint32s(s) {
+    const b = bytes(s);
+    return new Uint32Array(b.buffer, b.byteOffset, b.byteLength / 4);
+  }
+  const CTRL = D.controls;
   const SHEETS = {};
   for (const name of Object.keys(D.sheets)) {
     const src = D.sheets[name];
@@ -30,10 +37,103 @@
     for (const key of Object.keys(src.values)) {
       v[key] = src.values[key] === null ? null : floats(src.values[key]);
     }
-    SHEETS[name] = { label: label, slot: slot, v: v, ranges: src.ranges, z: {}, text: {} };
+    // the direction- and mu-dependent data of the valid cells and their neighbours
+    let dir = null;
+    const X = src.directional;
+    if (X && CTRL.available) {
+      const cells = uint32s(X.cells), dslot = new Int32Array(label.length).fill(-1);
+      for (let k = 0; k < cells.length; k++) dslot[cells[k]] = k;
+      dir = { n: X.n, cells: cells, slot: dslot, k: floats(X.k), mm: floats(X.mu_max),
+        wn: floats(X.wn), wt: floats(X.wt), tau0: floats(X.tau0), tauN: floats(X.tau_n),
+        tauT: floats(X.tau_t), cache: null };
+    }
+    const curves = (src.curves || []).map(function (cv) {
+      return { kind: cv.kind, contact: cv.contact, xy: floats(cv.xy) };
+    });
+    SHEETS[name] = { label: label, hasPose: hasPose, slot: slot, v: v, ranges: src.ranges,
+      zoom: src.zoom, dir: dir, curves: curves, z: {}, text: {} };
   }
   const MAPS = {};
   for (const m of D.maps) MAPS[m.key] = m;
+
+  // ---- the mu and direction controls' state, and the values they give --------------------
+  const MAPS_W = CTRL.joint_velocity.slice();
+  const state = { mu: CTRL.mu, w: MAPS_W.slice(), scale: "linear", zoom: "valid",
+    rolling: true, limits: true, stability: true };
+  function atMaps() {  // the maps' own mu and direction: the maps' values are shown
+    return state.mu === CTRL.mu && state.w[0] === MAPS_W[0] && state.w[1] === MAPS_W[1];
+  }
+  function stateKey() { return state.mu + "|" + state.w[0] + "|" + state.w[1]; }
+  function det3(a, b, c) {  // columns a, b, c
+    return a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] - b[2] * c[0]) +
+      a[2] * (b[0] * c[1] - b[1] * c[0]);
+  }
+  // mu_max, the margin, xi, c_n, c_t and tau of every direction cell of a sheet at the
+  // state's mu and direction (docs/mechanics.md sections 7-10): xi = K w; the sign
+  // pattern of xi picks mu_max from the table; the all-sliding forces solve
+  // (W_n - mu W_t Xi R) c_n = -g_ext by Cramer's rule, c_t = -mu r_i sign(xi_i) c_n,i;
+  // tau = tau0 + tau_n c_n + tau_t c_t
+  function dirValues(sheet) {
+    const X = SHEETS[sheet].dir;
+    if (X === null) return null;
+    const key = stateKey();
+    if (X.cache !== null && X.cache.key === key) return X.cache;
+    const n = X.n, w = state.w, mu = state.mu, r = CTRL.ratio, tol = CTRL.rolling_tol;
+    const mg = CTRL.g_ext.map(function (x) { return -x; }), NP = 1 << NC;
+    const out = { key: key, mu_max: new Float64Array(n), margin: new Float64Array(n),
+      xi: new Float64Array(n * NC), cn: new Float64Array(n * NC),
+      ct: new Float64Array(n * NC), tau: new Float64Array(n * NJ) };
+    const sgn = new Array(NC), cols = new Array(NC);
+    for (let c = 0; c < n; c++) {
+      let pattern = 0, rolls = false, margin = Infinity;
+      for (let i = 0; i < NC; i++) {
+        let xi = 0, kk = 0;
+        for (let j = 0; j < NJ; j++) {
+          const v = X.k[(c * NC + i) * NJ + j];
+          xi += v * w[j];
+          kk += v * v;
+        }
+        kk = Math.sqrt(kk);
+        out.xi[c * NC + i] = xi;
+        if (Math.abs(xi) <= tol * kk) {
+          rolls = true;
+          sgn[i] = 0;
+        } else {
+          sgn[i] = xi > 0 ? 1 : -1;
+          if (xi > 0) pattern |= 1 << i;
+        }
+        margin = Math.min(margin, Math.asin(Math.min(1, kk > 0 ? Math.abs(xi) / kk : 0)) / DEG);
+      }
+      out.mu_max[c] = rolls ? 0 : X.mm[c * NP + pattern];
+      out.margin[c] = rolls ? 0 : margin;
+      for (let i = 0; i < NC; i++) {
+        const f = mu * r[i] * sgn[i], col = new Array(3);
+        for (let row = 0; row < 3; row++) {
+          const e = (c * 3 + row) * NC + i;
+          col[row] = X.wn[e] - f * X.wt[e];
+        }
+        cols[i] = col;
+      }
+      const beta = det3(cols[0], cols[1], cols[2]);
+      for (let i = 0; i < NC; i++) {
+        const m = cols.slice();
+        m[i] = mg;
+        const cn = det3(m[0], m[1], m[2]) / beta;
+        out.cn[c * NC + i] = cn;
+        out.ct[c * NC + i] = mu === 0 ? 0 : -mu * r[i] * sgn[i] * cn;
+      }
+      for (let j = 0; j < NJ; j++) {
+        let t = X.tau0[c * NJ + j];
+        for (let i = 0; i < NC; i++) {
+          const e = (c * NJ + j) * NC + i;
+          t += X.tauN[e] * out.cn[c * NC + i] + X.tauT[e] * out.ct[c * NC + i];
+        }
+        out.tau[c * NJ + j] = t;
+      }
+    }
+    X.cache = out;
+    return out;
+  }
 
   // the contact-mode layer (optional): per sheet the mode-map value of each cell, its
   // category (colour, legend entry) and the consistent modes of the ambiguous cells
@@ -148,6 +248,24 @@
     for (let k = 0; k < NJ; k++) st.tau.push(v.joint_torques[NJ * p + k]);
     st.mu_max = v.mu_max[p];
     st.margin = v.velocity_margin_deg[p];
+    st.xi = null;
+    st.mu = CTRL.mu;
+    const q = S.dir === null ? -1 : S.dir.slot[c];
+    if (q >= 0) {  // a direction cell: xi always, the rest when not at the maps' state
+      const R = dirValues(sheet);
+      st.xi = Array.from(R.xi.subarray(NC * q, NC * q + NC));
+      if (!atMaps()) {
+        st.computed = true;
+        st.mu = state.mu;
+        st.mu_max = R.mu_max[q];
+        st.margin = R.margin[q];
+        st.cn = Array.from(R.cn.subarray(NC * q, NC * q + NC));
+        st.ct = Array.from(R.ct.subarray(NC * q, NC * q + NC));
+        st.tau = Array.from(R.tau.subarray(NJ * q, NJ * q + NJ));
+      }
+    } else if (!atMaps()) {
+      st.outside = true;  // the page has only the maps' values here
+    }
     return st;
   }
   function nullInf(x) { return x === null ? Infinity : x; }
@@ -171,14 +289,68 @@
     }
     return st;
   }
-  function cellValue(sheet, key, c) {
+  // a quantity map's value at a cell: the maps' (at their mu and direction), or the
+  // state's recomputed one (R: dirValues of the sheet, or null at the maps' state)
+  function cellValue(sheet, key, c, R) {
     const S = SHEETS[sheet], m = MAPS[key];
     if (key === "label") return S.label[c];
     const p = S.slot[c];
     if (p < 0) return NaN;
+    const q = R && m.depends ? S.dir.slot[c] : -1;
+    if (q >= 0) {
+      if (m.field === "mu_max") return R.mu_max[q];
+      if (m.field === "velocity_margin_deg") return R.margin[q];
+      if (m.field === "normal_forces") return R.cn[NC * q + m.index];
+      if (m.field === "joint_torques") return R.tau[NJ * q + m.index];
+    }
     const arr = S.v[m.field];
     const width = m.index === null ? 1 : (m.field === "joint_torques" ? NJ : NC);
     return arr[width * p + (m.index === null ? 0 : m.index)];
+  }
+  // colour ranges as data.py's _colour_range (numpy's linear percentiles), over the
+  // values shown; on a log scale over the positive ones, as log10
+  function percentile(a, p) {  // a sorted
+    const pos = p / 100 * (a.length - 1), lo = Math.floor(pos), hi = Math.ceil(pos);
+    return a[lo] + (a[hi] - a[lo]) * (pos - lo);
+  }
+  function colourRange(vals, m, scale) {
+    const a = Float64Array.from(vals).sort(), P = CTRL.percentiles;
+    if (scale === "log") {
+      const pos = a.filter(function (v) { return v > 0; });
+      if (!pos.length) return null;
+      let lo = Math.log10(percentile(pos, m.zero_floor ? P.log_floor : P.robust[0]));
+      let hi = Math.log10(percentile(pos, m.zero_floor ? P.top : P.robust[1]));
+      if (!(hi > lo)) { lo -= 0.5; hi += 0.5; }
+      return { zmin: lo, zmax: hi, colourscale: "sequential", log: true };
+    }
+    let lo, hi;
+    if (!a.length) {
+      lo = 0; hi = 1;
+    } else if (m.zero_floor) {
+      lo = 0; hi = percentile(a, P.top);
+    } else {
+      lo = percentile(a, P.robust[0]); hi = percentile(a, P.robust[1]);
+    }
+    const diverging = m.signed && lo < 0 && 0 < hi;
+    if (diverging) { const x = Math.max(-lo, hi); lo = -x; hi = x; }
+    if (!(hi > lo)) { const pad = Math.abs(hi) * 0.05 || 1; lo -= pad; hi += pad; }
+    return { zmin: lo, zmax: hi, colourscale: diverging ? "diverging" : "sequential" };
+  }
+  // colour bar ticks of a log scale: 1, 2, 5 times the powers of ten in the range
+  function logTicks(lo, hi) {
+    function ticks(mult) {
+      const out = [];
+      for (let e = Math.floor(lo) - 1; e <= Math.ceil(hi); e++) {
+        mult.forEach(function (k) {
+          const v = k * Math.pow(10, e), l = Math.log10(v);
+          if (l >= lo - 1e-9 && l <= hi + 1e-9) out.push(v);
+        });
+      }
+      return out;
+    }
+    let vals = ticks([1, 2, 5]);
+    if (vals.length < 3) vals = ticks([1, 2, 3, 4, 5, 6, 7, 8, 9]);
+    return { tickvals: vals.map(Math.log10), ticktext: vals.map(function (v) { return fmt(v, 3); }) };
   }
 
   // ---- geometry (drawing only: the mechanics come precomputed) ------------------------
@@ -273,7 +445,7 @@
   }
   // forces and torques are those of the 3S mode at mu: not physical where mu > mu_max
   function frictionWarning(st) {
-    const mu = st.source === "path" ? D.paths[st.path].mu : D.mu;
+    const mu = st.source === "path" ? D.paths[st.path].mu : (st.mu !== undefined ? st.mu : D.mu);
     if (!(mu > 0 && st.pose !== null && st.mu_max < mu)) return "";
     return "<br><span style='font-size:12px;color:#b00000'>mu = " + fmt(mu) + " > mu_max = " +
       fmt(st.mu_max, 3) + " here: forces beyond the friction bound</span>";
@@ -374,6 +546,10 @@
       title: { text: stateTitle(st) + "<br><span style='font-size:12px'>arrows: 1 length unit = " +
         fmt(D.force_scale.force_per_unit) + " N" +
         (st.source === "path" ? ", forces of the path (direction of motion)" : "") +
+        (st.computed ? ", forces at mu = " + fmt(st.mu) + ", joint velocity (" +
+          fmt(state.w[0], 3) + ", " + fmt(state.w[1], 3) + ")" : "") +
+        (st.outside ? ",<br>forces at the maps' mu and direction (others: near the valid " +
+          "region only)" : "") +
         "</span>" + frictionWarning(st), font: { size: 14 } },
       margin: { l: 50, r: 20, t: st.rolling ? 100 : 80, b: 45 },
       xaxis: { range: D.view.x, constrain: "domain", zeroline: false, title: { text: "x" } },
@@ -397,7 +573,7 @@
   // ---- readout ------------------------------------------------------------------------
   const ROWS = [["source", ""], ["\u03b8 (deg)", ""], ["sheet", ""], ["label", ""],
     ["object x", ""], ["object y", ""], ["object \u03c6 (\u00b0)", ""], ["mu_max", ""],
-    ["velocity margin (\u00b0)", ""]];
+    ["velocity margin (\u00b0)", ""], ["\u03be, unit joint velocity", ""]];
   if (MM !== null) ROWS.push(["contact mode (mu = " + MM.friction_text + ")", ""]);
   if (FD !== null || INTERCELL) ROWS.push(["contact formation", ""]);
   // with other formations the contact on a link changes vertex: name the link only
@@ -419,11 +595,14 @@
   function readout(st, column) {
     const vals = [
       st.source === "path" ? D.paths[st.path].objective + " path, waypoint " + (st.waypoint + 1) :
-        "cell (" + (st.i + 1) + ", " + (st.j + 1) + ")",
+        "cell (" + (st.i + 1) + ", " + (st.j + 1) + ")" + (st.computed ? ", mu = " +
+          fmt(st.mu) + ", w = (" + fmt(state.w[0], 3) + ", " + fmt(state.w[1], 3) + ")" :
+          (st.outside ? ": the maps' mu and direction" : "")),
       st.theta[0].toFixed(2) + ", " + st.theta[1].toFixed(2), st.sheet, labelName(st.label),
       st.pose === null ? "no pose" : fmt(st.pose[0]), st.pose === null ? "\u2013" : fmt(st.pose[1]),
       st.pose === null ? "\u2013" : fmt(st.pose[2]),
-      fmt(st.mu_max), fmt(st.margin)];
+      fmt(st.mu_max), fmt(st.margin),
+      st.xi ? st.xi.map(function (x) { return fmt(x, 3); }).join(", ") : "\u2013"];
     if (MM !== null) vals.push(st.source === "cell" ? st.mode : "\u2013");
     if (FD !== null || INTERCELL) {
       vals.push(st.formation !== undefined ? st.formation.replace("|", " | ") :
@@ -441,19 +620,27 @@
   let currentSheet = D.initial_sheet, currentMap = D.initial_map, drawn = null;
   let currentPath = 0, playing = null;
 
+  // a map's heatmap arrays (z[j][i] at (T1[i], T2[j])), hover texts and, for the quantity
+  // maps, the colour range and the cells drawn over it (unbounded, <= 0 on a log scale);
+  // one cached version per map: that of the current state and scale
   function zFor(sheet, key) {
-    const S = SHEETS[sheet];
-    if (S.z[key]) return S.z[key];
-    const z = [], text = [], inf = [];
-    const m = MAPS[key];
-    let anyInf = false;
+    const S = SHEETS[sheet], m = MAPS[key];
+    const R = m.depends && !atMaps() && S.dir !== null ? dirValues(sheet) : null;
+    const tag = (m.depends ? stateKey() : "") + "|" + (m.field ? state.scale : "");
+    if (S.z[key] && S.z[key].tag === tag) return S.z[key];
+    const z = [], text = [], inf = [], npos = [], shownVals = [];
+    let anyInf = false, anyNonPos = false;
+    const log = m.field !== undefined && state.scale === "log";
+    const names = {};  // one string per label (most cells share it)
     for (let j = 0; j < N2; j++) {
       const row = new Array(N1), trow = new Array(N1), irow = new Array(N1);
+      const nrow = log ? new Array(N1).fill(null) : null;
       for (let i = 0; i < N1; i++) {
-        const c = i * N2 + j, lab = S.label[c];
-        let t = "label " + labelName(lab);
+        const c = i * N2 + j, lab = S.label[c], pose = S.hasPose[c] === 1;
+        const nk = lab * 2 + (pose ? 1 : 0);
+        let t = names[nk] || (names[nk] = "label " + labelName(lab) + (pose ? "" : " (no pose)"));
         if (key === "label") {
-          row[i] = lab;
+          row[i] = pose ? lab : 0;
         } else if (key === MODE_KEY) {
           row[i] = MODE_CAT[S.mode[c]];
           t += "<br>" + modeText(sheet, c);
@@ -461,18 +648,47 @@
           row[i] = S.ftop[c] === FD.no_formation ? null : S.ftop[c];
           t += "<br>" + formationsText(sheet, c);
         } else {
-          const v = cellValue(sheet, key, c);
+          const v = cellValue(sheet, key, c, R);
           const shown = lab === 4 && Number.isFinite(v);
           row[i] = shown ? v : null;
+          if (shown) shownVals.push(v);
           irow[i] = lab === 4 && v === Infinity ? 1 : null;
           if (irow[i] !== null) anyInf = true;
-          t += "<br>" + m.short + " = " + fmt(v) + (m.unit ? " " + m.unit : "");
+          if (pose) {
+            const outside = R !== null && S.dir.slot[c] < 0;
+            t += "<br>" + m.short + " = " + fmt(v) + (m.unit ? " " + m.unit : "") +
+              (outside ? " (the maps' mu and direction)" : "");
+          }
+          if (log && shown && !(v > 0)) { nrow[i] = 1; row[i] = null; anyNonPos = true; }
         }
         trow[i] = t;
       }
       z.push(row); text.push(trow); inf.push(irow);
+      if (log) npos.push(nrow);
     }
-    S.z[key] = { z: z, text: text, inf: anyInf ? inf : null };
+    let range = null, logOk = false;
+    if (m.field !== undefined) {
+      if (log) {
+        range = colourRange(shownVals, m, "log");
+        logOk = range !== null;
+        if (logOk) {
+          z.forEach(function (row) {
+            for (let i = 0; i < N1; i++) if (row[i] !== null) row[i] = Math.log10(row[i]);
+          });
+        }
+      }
+      if (!logOk) {
+        if (log) {  // nothing positive: linear after all, the cells <= 0 drawn as values
+          z.forEach(function (row, j) {
+            for (let i = 0; i < N1; i++) if (npos[j][i] === 1) row[i] = cellValue(sheet, key, i * N2 + j, R);
+          });
+          anyNonPos = false;
+        }
+        range = R === null ? S.ranges[key] : colourRange(shownVals, m, "linear");
+      }
+    }
+    S.z[key] = { tag: tag, z: z, text: text, inf: anyInf ? inf : null,
+      npos: anyNonPos ? npos : null, range: range, log: logOk, n: shownVals.length };
     return S.z[key];
   }
   // the mode layer of a sheet: the heatmap's colours and legend (each category a flat
@@ -690,22 +906,181 @@
       Object.assign({}, base, ring, { line: { color: "black", width: 2.5 } })];
   }
   const HOVER = "\u03b8 = (%{x:.2f}, %{y:.2f})\u00b0<br>%{text}<extra></extra>";
+  // ---- overlays: the xi_i = 0 curves, the limit curves, the cells without a value ------
+  function legendSquare(name, colour) {
+    return { type: "scatter", x: [null], y: [null], mode: "markers", name: name,
+      marker: { symbol: "square", size: 13, color: colour, line: { color: "#777", width: 1 } },
+      hoverinfo: "skip", showlegend: true, legendgroup: "cells" };
+  }
+  function noPoseTrace(sheet) {  // the cells without a pose, in white (under the map)
+    const S = SHEETS[sheet];
+    if (!S.noPoseZ) {
+      S.noPoseZ = [];
+      for (let j = 0; j < N2; j++) {
+        const row = new Array(N1);
+        for (let i = 0; i < N1; i++) row[i] = S.hasPose[i * N2 + j] ? null : 1;
+        S.noPoseZ.push(row);
+      }
+    }
+    return { type: "heatmap", x: T1, y: T2, z: S.noPoseZ, zmin: 0, zmax: 1,
+      colorscale: [[0, D.no_pose_colour], [1, D.no_pose_colour]], showscale: false,
+      hoverinfo: "skip", name: "no pose" };
+  }
+  // marching squares on the direction cells: the segments where xi_k changes sign (each
+  // crossing linear between two neighbouring cells), as x, y arrays with null breaks
+  function zeroSegments(sheet, values, k) {
+    const X = SHEETS[sheet].dir, xs = [], ys = [];
+    const val = function (c) {
+      const q = X.slot[c];
+      return q < 0 ? NaN : values[NC * q + k];
+    };
+    let i0 = N1, i1 = -1, j0 = N2, j1 = -1;
+    for (let n = 0; n < X.n; n++) {
+      const c = X.cells[n], i = Math.floor(c / N2), j = c - i * N2;
+      if (i < i0) i0 = i;
+      if (i > i1) i1 = i;
+      if (j < j0) j0 = j;
+      if (j > j1) j1 = j;
+    }
+    function cross(va, vb, xa, ya, xb, yb) {
+      const t = va / (va - vb);
+      return [xa + t * (xb - xa), ya + t * (yb - ya)];
+    }
+    for (let i = i0; i < i1; i++) {
+      for (let j = j0; j < j1; j++) {
+        const a = val(i * N2 + j), b = val((i + 1) * N2 + j);
+        const cc = val((i + 1) * N2 + j + 1), d = val(i * N2 + j + 1);
+        if (!(Number.isFinite(a) && Number.isFinite(b) && Number.isFinite(cc) &&
+          Number.isFinite(d))) continue;
+        const sa = a > 0, sb = b > 0, sc = cc > 0, sd = d > 0;
+        const x0 = T1[i], x1 = T1[i + 1], y0 = T2[j], y1 = T2[j + 1];
+        const pts = [];  // bottom, right, top, left
+        pts.push(sa !== sb ? cross(a, b, x0, y0, x1, y0) : null);
+        pts.push(sb !== sc ? cross(b, cc, x1, y0, x1, y1) : null);
+        pts.push(sd !== sc ? cross(d, cc, x0, y1, x1, y1) : null);
+        pts.push(sa !== sd ? cross(a, d, x0, y0, x0, y1) : null);
+        const on = pts.filter(function (p) { return p !== null; });
+        let pairs = [];
+        if (on.length === 2) {
+          pairs = [[on[0], on[1]]];
+        } else if (on.length === 4) {  // a saddle: the centre's sign decides
+          const centre = (a + b + cc + d) / 4 > 0;
+          pairs = centre === sa ? [[pts[0], pts[1]], [pts[2], pts[3]]] :
+            [[pts[3], pts[0]], [pts[1], pts[2]]];
+        }
+        pairs.forEach(function (pq) {
+          xs.push(pq[0][0], pq[1][0], null);
+          ys.push(pq[0][1], pq[1][1], null);
+        });
+      }
+    }
+    return [xs, ys];
+  }
+  // a curve over a white halo (readable on any colour): the two traces, one legend entry
+  // (its own group, so that a click on it hides this curve and its halo only)
+  function withHalo(trace, group) {
+    trace.legendgroup = group;
+    const halo = { type: "scatter", x: trace.x, y: trace.y, mode: "lines", connectgaps: false,
+      line: { color: "rgba(255,255,255,0.85)", width: trace.line.width + 2.5 },
+      hoverinfo: "skip", showlegend: false, legendgroup: group, name: "" };
+    return [halo, trace];
+  }
+  function contactName(k) { return "contact " + (k + 1) + " (" + G.contacts[k].link + ")"; }
+  function rollingTraces(sheet) {
+    const S = SHEETS[sheet];
+    if (S.dir === null || !S.dir.n) return [];
+    const key = stateKey();
+    if (S.rolling && S.rolling.key === key) return S.rolling.traces;
+    const R = dirValues(sheet), out = [];
+    for (let k = 0; k < NC; k++) {
+      const xy = zeroSegments(sheet, R.xi, k);
+      if (!xy[0].length) continue;
+      withHalo({ type: "scatter", x: xy[0], y: xy[1], mode: "lines", connectgaps: false,
+        line: { color: D.curve_colours[k % D.curve_colours.length], width: 2.4, dash: "dash" },
+        name: "\u03be" + (k + 1) + " = 0 (rolls on " + G.contacts[k].link + ")",
+        hovertemplate: "\u03be" + (k + 1) + " = 0: " + contactName(k) + " rolls (mu_max = 0)" +
+          "<br>\u03b8 = (%{x:.2f}, %{y:.2f})\u00b0<extra></extra>" }, "rolling-" + k)
+        .forEach(function (t) { out.push(t); });
+    }
+    S.rolling = { key: key, traces: out };
+    return out;
+  }
+  const CURVE_STYLE = { fold: { width: 2.6, dash: "solid" }, flush_next: { width: 2.2, dash: "solid" },
+    flush_prev: { width: 2.2, dash: "solid" }, link_start: { width: 2.2, dash: "dashdot" },
+    link_end: { width: 2.2, dash: "dashdot" }, stability: { width: 2.6, dash: "dot" } };
+  // a limit curve's legend name (short) and hover text (what it means)
+  function curveName(cv) {
+    if (cv.kind === "fold") return ["fold: det W_n = 0", "the fold: det W_n = 0, no pose beyond"];
+    const k = cv.contact, ct = G.contacts[k], nv = G.object_offsets.length;
+    const a = ct.vertex, finger = ct.finger >= 0;
+    if (cv.kind === "flush_next" || cv.kind === "flush_prev") {
+      const b = cv.kind === "flush_next" ? (a + 1) % nv : (a - 1 + nv) % nv;
+      const name = "edge " + (a + 1) + "-" + (b + 1) + " flush on " + ct.link;
+      return [name, name + ": vertex " + (b + 1) + " reaches the link (" +
+        (cv.kind === "flush_next" ? "F_B2" : "F_B3") + " = 0, contact " + (k + 1) + ")"];
+    }
+    if (cv.kind === "link_start" || cv.kind === "link_end") {
+      const end = cv.kind === "link_start" ? (finger ? "joint" : "start") : (finger ? "tip" : "end");
+      const name = "vertex " + (a + 1) + " at " + ct.link + "'s " + end;
+      return [name, name + " (contact " + (k + 1) + " at an end of its link)"];
+    }
+    return ["c_n," + (k + 1) + " = 0 (" + ct.link + ")", "c_n," + (k + 1) + " = 0: " + ct.link +
+      "'s normal force is zero (frictionless): the edge of the unstable cells"];
+  }
+  function limitTraces(sheet, kinds) {
+    const out = [];
+    SHEETS[sheet].curves.forEach(function (cv) {
+      if (kinds.indexOf(cv.kind) < 0) return;
+      const xs = new Array(cv.xy.length / 2), ys = new Array(cv.xy.length / 2);
+      for (let n = 0; n < xs.length; n++) {
+        const x = cv.xy[2 * n], y = cv.xy[2 * n + 1];
+        xs[n] = Number.isNaN(x) ? null : x;
+        ys[n] = Number.isNaN(y) ? null : y;
+      }
+      const style = CURVE_STYLE[cv.kind], names = curveName(cv), name = names[0];
+      const colour = cv.kind === "fold" ? "#000000" :
+        D.curve_colours[cv.contact % D.curve_colours.length];
+      withHalo({ type: "scatter", x: xs, y: ys, mode: "lines", connectgaps: false,
+        line: { color: colour, width: style.width, dash: style.dash }, name: name,
+        hovertemplate: names[1] + "<br>\u03b8 = (%{x:.2f}, %{y:.2f})\u00b0<extra></extra>" },
+      cv.kind + "-" + cv.contact).forEach(function (t) { out.push(t); });
+    });
+    return out;
+  }
+  // which overlays a map can show
+  function overlaysOf(key) {
+    const m = MAPS[key];
+    return { rolling: m.field === "mu_max" || m.field === "velocity_margin_deg",
+      limits: key === "label", stability: key === "label" };
+  }
+
+  let zoomRev = 0;
   function renderMap() {
     const S = SHEETS[currentSheet], m = MAPS[currentMap], zz = zFor(currentSheet, currentMap);
     const hm = { type: "heatmap", x: T1, y: T2, z: zz.z, text: zz.text, name: m.short,
       hovertemplate: HOVER, hoverongaps: true };
     let title = "sheet " + currentSheet + ": " + m.title, top = 50;
-    const traces = [hm];
+    const traces = [];
+    const quantity = m.field !== undefined;
+    if (currentMap !== "label" && currentMap !== MODE_KEY) traces.push(noPoseTrace(currentSheet));
+    traces.push(hm);
+    const legend = [];
     if (currentMap === "label") {
-      Object.assign(hm, { zmin: 0.5, zmax: 4.5, colorscale: D.label_colourscale,
-        colorbar: { tickvals: [1, 2, 3, 4], ticktext: [1, 2, 3, 4].map(labelName),
-          title: { text: "label" } } });
+      Object.assign(hm, { zmin: -0.5, zmax: 4.5, colorscale: D.label_colourscale,
+        colorbar: { tickvals: [0, 1, 2, 3, 4],
+          ticktext: ["no pose", "1 infeasible"].concat([2, 3, 4].map(labelName)),
+          title: { text: "label" }, outlinewidth: 1, outlinecolor: "#888" } });
     } else if (currentMap === MODE_KEY) {
       const mode = modeLayer(currentSheet);
       Object.assign(hm, mode.heatmap);
       traces.push(mode.outline);
       title = mode.title;
       top = 110;
+      if (!atMaps()) {
+        title += "<br><span style='font-size:12px;color:#b00000'>not changed by the mu and " +
+          "direction controls (the mode map is of mu = " + MM.friction_text + " only)</span>";
+        top = 130;
+      }
     } else if (currentMap === FORM_KEY) {
       const layer = formationLayer(currentSheet);
       Object.assign(hm, layer.heatmap);
@@ -713,33 +1088,71 @@
       title = layer.title;
       top = 95;
     } else {
-      const r = S.ranges[currentMap];
+      const r = zz.range;
+      const bar = { title: { text: m.bar + (zz.log ? ", log scale" : "") } };
+      if (zz.log) Object.assign(bar, logTicks(r.zmin, r.zmax));
       Object.assign(hm, { zmin: r.zmin, zmax: r.zmax, colorscale: D.colourscales[r.colourscale],
-        colorbar: { title: { text: m.short + (m.unit ? " (" + m.unit + ")" : "") } } });
+        colorbar: bar });
+      if (m.depends) {
+        const w = state.w;
+        title += "<br><span style='font-size:12px'>" + (atMaps() ? "the maps' values: " :
+          "recomputed on the page: ") + (m.depends === "mu_direction" ? "mu = " + fmt(state.mu) +
+          ", " : "") + "joint velocity (" + fmt(w[0], 3) + ", " + fmt(w[1], 3) + ")" +
+          (zz.log ? ", log colour scale" : "") + "</span>";
+        top = 70;
+      }
     }
     if (zz.inf !== null) {
-      traces.push({ type: "heatmap", x: T1, y: T2, z: zz.inf, text: zz.text, zmin: 0, zmax: 1,
-        colorscale: [[0, "white"], [1, "white"]], showscale: false, name: "unbounded",
-        hovertemplate: HOVER });
+      traces.push({ type: "heatmap", x: T1, y: T2, z: zz.inf, zmin: 0, zmax: 1,
+        colorscale: [[0, D.unbounded_colour], [1, D.unbounded_colour]], showscale: false,
+        name: "unbounded", hoverinfo: "skip" });
+      legend.push(legendSquare("mu_max unbounded", D.unbounded_colour));
     }
+    if (zz.npos !== null) {
+      traces.push({ type: "heatmap", x: T1, y: T2, z: zz.npos, zmin: 0, zmax: 1,
+        colorscale: [[0, D.not_positive_colour], [1, D.not_positive_colour]], showscale: false,
+        name: "<= 0", hoverinfo: "skip" });
+      legend.push(legendSquare("\u2264 0 (no log)", D.not_positive_colour));
+    }
+    if (quantity || currentMap === FORM_KEY) {
+      legend.push(legendSquare("no pose", D.no_pose_colour));
+      legend.push(legendSquare("pose, not valid", D.not_valid_colour));
+    }
+    const ov = overlaysOf(currentMap), overlay = [], shownKinds = [];
+    function addOverlay(kind, traces) {
+      if (traces.length) shownKinds.push(kind);
+      traces.forEach(function (t) { overlay.push(t); });
+    }
+    if (ov.rolling && state.rolling) addOverlay("rolling", rollingTraces(currentSheet));
+    if (ov.limits && state.limits) {
+      addOverlay("limits", limitTraces(currentSheet,
+        ["fold", "flush_next", "flush_prev", "link_start", "link_end"]));
+    }
+    if (ov.stability && state.stability) {
+      addOverlay("stability", limitTraces(currentSheet, ["stability"]));
+    }
+    const whole = state.zoom === "window" || S.zoom.whole;
     const layout = {
       title: { text: title, font: { size: 15 } },
       margin: { l: 60, r: 20, t: top, b: 55 },
       xaxis: { title: { text: "\u03b8\u2081 = " + G.fingers[0].name + " angle (deg)" },
-        range: [T1[0], T1[N1 - 1]] },
+        range: whole ? [T1[0], T1[N1 - 1]] : S.zoom.x.slice() },
       yaxis: { title: { text: "\u03b8\u2082 = " + G.fingers[1].name + " angle (deg)" },
-        range: [T2[0], T2[N2 - 1]] },
+        range: whole ? [T2[0], T2[N2 - 1]] : S.zoom.y.slice() },
       plot_bgcolor: D.not_valid_colour, shapes: markerShapes(), hovermode: "closest",
-      legend: { orientation: "h", x: 0, y: -0.13, font: { size: 12 },
+      legend: { orientation: "h", x: 0, y: -0.12, font: { size: 11 },
         bgcolor: "rgba(225,225,225,0.9)" },
-      uirevision: "map"
+      uirevision: "map:" + currentSheet + ":" + state.zoom + ":" + zoomRev
     };
-    Plotly.react(mapDiv, traces.concat(pathTraces()), layout, CONFIG);
+    Plotly.react(mapDiv, traces.concat(overlay, pathTraces(), legend), layout, CONFIG);
     mapDiv.dataset.sheet = currentSheet;
     mapDiv.dataset.map = currentMap;
+    mapDiv.dataset.scale = zz.log ? "log" : "linear";
+    mapDiv.dataset.overlays = shownKinds.join(",");
     document.querySelectorAll("button.sheet").forEach(function (b) {
       b.setAttribute("aria-pressed", b.dataset.sheet === currentSheet ? "true" : "false");
     });
+    syncControls();
   }
   function show(st) {
     drawn = st;
@@ -822,6 +1235,143 @@
       }
     });
   });
+  // the colour scale, mu, the direction of joint motion, the overlays and the zoom
+  const muSlider = document.getElementById("mu-slider"), muInput = document.getElementById("mu-input");
+  const dirSlider = document.getElementById("dir-slider"), dirInput = document.getElementById("dir-input");
+  const dirText = document.getElementById("dir-text"), note = document.getElementById("state-note");
+  const OVERLAYS = { rolling: "ov-rolling", limits: "ov-limits", stability: "ov-stability" };
+  const MAPS_ANGLE = Math.atan2(MAPS_W[1], MAPS_W[0]) / DEG;
+  function angleOf(w) { return Math.atan2(w[1], w[0]) / DEG; }
+  muSlider.max = String(CTRL.mu_slider_max);
+  function syncControls() {
+    document.querySelectorAll("button.scale").forEach(function (b) {
+      b.setAttribute("aria-pressed", b.dataset.scale === state.scale ? "true" : "false");
+    });
+    document.querySelectorAll("button.zoom").forEach(function (b) {
+      b.setAttribute("aria-pressed", b.dataset.zoom === state.zoom ? "true" : "false");
+    });
+    const ov = overlaysOf(currentMap);
+    Object.keys(OVERLAYS).forEach(function (k) {
+      const box = document.getElementById(OVERLAYS[k]);
+      box.checked = state[k];
+      box.disabled = !ov[k];
+      if (box.parentElement) box.parentElement.classList.toggle("off", !ov[k]);
+    });
+    muSlider.value = String(state.mu);
+    if (document.activeElement !== muInput) muInput.value = String(state.mu);
+    const a = angleOf(state.w);
+    dirSlider.value = String(a);
+    if (document.activeElement !== dirInput) dirInput.value = String(Math.round(a * 100) / 100);
+    dirText.textContent = "w = (" + fmt(state.w[0], 3) + ", " + fmt(state.w[1], 3) + ")" +
+      (state.w[0] === MAPS_W[0] && state.w[1] === MAPS_W[1] ? ", the maps'" : "");
+    [muSlider, muInput, dirSlider, dirInput].forEach(function (e) { e.disabled = !CTRL.available; });
+    note.innerHTML = stateNote();
+  }
+  // what the controls show, and what the page cannot show
+  function stateNote() {
+    const w = state.w, S = SHEETS[currentSheet], m = MAPS[currentMap];
+    const mapsText = "mu = " + fmt(CTRL.mu) + ", joint velocity (" + fmt(MAPS_W[0], 3) + ", " +
+      fmt(MAPS_W[1], 3) + ")";
+    if (!CTRL.available) {
+      return "The mu and direction controls need a scene with 3 contacts: every value is the " +
+        "maps' (" + mapsText + ").";
+    }
+    let text;
+    if (atMaps()) {
+      text = "mu_max, the margin, the forces and the torques are the maps' (" + mapsText +
+        "). Move mu or the direction to recompute them on the valid cells and " + CTRL.ring +
+        " cells around them.";
+    } else {
+      text = "<b>Recomputed on the page</b> for the valid cells (and " + CTRL.ring +
+        " cells around them): mu_max and the margin for joint velocity (" + fmt(w[0], 3) + ", " +
+        fmt(w[1], 3) + "), the forces and torques of its all-sliding mode at mu = " +
+        fmt(state.mu) + (CTRL.equal_friction ? "" : " (the maps' friction ratio " +
+        CTRL.ratio.map(function (r) { return fmt(r, 3); }).join(" : ") + ")") +
+        ". <b>Not on the page:</b> these values elsewhere (there hover and readout give the " +
+        "maps', " + mapsText + ")" + (MM !== null ? "; the contact-mode layer (mu = " +
+        MM.friction_text + " only: write a new page with --mu and --velocity)" : "") +
+        (D.paths.length ? "; the paths (planned at the maps' mu, their own directions)" : "") + ".";
+    }
+    if (state.scale === "log" && m.field !== undefined) {
+      const zz = S.z[currentMap];
+      text += zz && !zz.log ? " Log scale: no positive values here, shown linear." :
+        " Log colour scale: cells \u2264 0 in dark grey.";
+    }
+    return text;
+  }
+  function refreshState() {
+    renderMap();
+    if (drawn !== null && drawn.source === "cell") show(cellState(currentSheet, drawn.i, drawn.j));
+  }
+  let pending = null;
+  function later() {  // one redraw per frame while a slider moves
+    if (pending !== null) return;
+    const go = function () { pending = null; refreshState(); };
+    pending = typeof requestAnimationFrame === "function" ? requestAnimationFrame(go) :
+      setTimeout(go, 0);
+  }
+  function setMu(mu, now) {
+    if (!(mu >= 0) || !Number.isFinite(mu)) return;
+    state.mu = Math.abs(mu - CTRL.mu) < 1e-12 ? CTRL.mu : mu;
+    if (now) refreshState(); else later();
+  }
+  function setAngle(a, now) {
+    if (!Number.isFinite(a)) return;
+    state.w = Math.abs(a - MAPS_ANGLE) < 1e-9 ? MAPS_W.slice() :
+      [Math.cos(a * DEG), Math.sin(a * DEG)];
+    if (now) refreshState(); else later();
+  }
+  // for tests and the console: set any of mu, w (a joint velocity), angle (degrees),
+  // scale, zoom and the overlays at once, then redraw
+  function setState(upd) {
+    if (upd.mu !== undefined) state.mu = upd.mu;
+    if (upd.w !== undefined) {
+      const n = Math.hypot(upd.w[0], upd.w[1]);
+      state.w = [upd.w[0] / n, upd.w[1] / n];
+    }
+    if (upd.angle !== undefined) setAngle(upd.angle, false);
+    if (upd.maps) { state.mu = CTRL.mu; state.w = MAPS_W.slice(); }
+    ["scale", "zoom", "rolling", "limits", "stability"].forEach(function (k) {
+      if (upd[k] !== undefined) state[k] = upd[k];
+    });
+    if (upd.zoom !== undefined) zoomRev++;
+    refreshState();
+  }
+  muSlider.addEventListener("input", function () { setMu(Number(muSlider.value), false); });
+  muInput.addEventListener("change", function () { setMu(Number(muInput.value), true); });
+  dirSlider.addEventListener("input", function () { setAngle(Number(dirSlider.value), false); });
+  dirInput.addEventListener("change", function () { setAngle(Number(dirInput.value), true); });
+  document.getElementById("reset-state").addEventListener("click", function () {
+    setState({ maps: true });
+  });
+  document.querySelectorAll("button.scale").forEach(function (b) {
+    b.addEventListener("click", function () { setState({ scale: b.dataset.scale }); });
+  });
+  document.querySelectorAll("button.zoom").forEach(function (b) {
+    b.addEventListener("click", function () { setState({ zoom: b.dataset.zoom }); });
+  });
+  Object.keys(OVERLAYS).forEach(function (k) {
+    const box = document.getElementById(OVERLAYS[k]);
+    box.addEventListener("change", function () {
+      const upd = {};
+      upd[k] = box.checked;
+      setState(upd);
+    });
+  });
+
+  // the cell under the cursor: a heatmap point's own cell, else (a curve's or a path's
+  // point, which may lie a few pixels away) the cell at the mouse position
+  function cursorCell(ev, pt) {
+    const xa = mapDiv._fullLayout ? mapDiv._fullLayout.xaxis : null;
+    const ya = mapDiv._fullLayout ? mapDiv._fullLayout.yaxis : null;
+    if (!(pt.data && pt.data.type === "heatmap") && ev.event && xa && xa.p2l &&
+      mapDiv.getBoundingClientRect) {
+      const r = mapDiv.getBoundingClientRect();
+      return [nearest(T1, xa.p2l(ev.event.clientX - r.left - xa._offset)),
+        nearest(T2, ya.p2l(ev.event.clientY - r.top - ya._offset))];
+    }
+    return [nearest(T1, pt.x), nearest(T2, pt.y)];
+  }
   function nearest(axis, x) {
     let best = 0;
     for (let k = 1; k < axis.length; k++) {
@@ -841,12 +1391,13 @@
       return;
     }
     stop();
-    show(cellState(currentSheet, nearest(T1, pt.x), nearest(T2, pt.y)));
+    const ij = cursorCell(ev, pt);
+    show(cellState(currentSheet, ij[0], ij[1]));
   });
   mapDiv.on("plotly_hover", function (ev) {
     if (!ev || !ev.points || !ev.points.length) return;
-    const pt = ev.points[0];
-    readout(cellState(currentSheet, nearest(T1, pt.x), nearest(T2, pt.y)), 2);
+    const ij = cursorCell(ev, ev.points[0]);
+    readout(cellState(currentSheet, ij[0], ij[1]), 2);
   });
 
   if (D.paths.length) {  // the slider belongs to the first path until another is chosen
@@ -860,9 +1411,78 @@
   }
   window.dexplanExplorer = {
     data: D, cellState: cellState, pathState: pathState, geometry: geometry,
+    setState: setState, state: function () { return JSON.parse(JSON.stringify(state)); },
+    dirValues: dirValues, zFor: zFor, colourRange: colourRange,
     formationsAt: FD !== null ? formationsAt : null,
     show: show, setWaypoint: setWaypoint, selectPath: selectPath,
     drawn: function () { return drawn; }
   };
   document.body.dataset.ready = "1";
+}
+
+(function () {
+  "use strict";
+  // The data's per-cell arrays are packed (zlib, bytes shuffled, base64: data.py's
+  // pack()): they are inflated with the browser's DecompressionStream first, then the page
+  // is built. window.dexplanReady resolves when it is drawn.
+  const PACKED = "z64:";
+  function b64bytes(s) {
+    const bin = atob(s), out = new Uint8Array(bin.length);
+    for (let k = 0; k < bin.length; k++) out[k] = bin.charCodeAt(k);
+    return out;
+  }
+  async function inflate(s) {
+    const colon = s.indexOf(":", PACKED.length);
+    const size = Number(s.slice(PACKED.length, colon));
+    const packed = b64bytes(s.slice(colon + 1));
+    const stream = new Blob([packed]).stream().pipeThrough(new DecompressionStream("deflate"));
+    const raw = new Uint8Array(await new Response(stream).arrayBuffer());
+    if (size === 1) return raw;
+    const n = raw.length / size, out = new Uint8Array(raw.length);
+    for (let b = 0; b < size; b++) {
+      const off = b * n;
+      for (let k = 0; k < n; k++) out[k * size + b] = raw[off + k];
+    }
+    return out;
+  }
+  // every packed string under the per-sheet parts is replaced by its bytes (Uint8Array)
+  function inflateAll(doc) {
+    const jobs = [];
+    function walk(node) {
+      if (node === null || typeof node !== "object") return;
+      for (const key of Object.keys(node)) {
+        const v = node[key];
+        if (typeof v === "string" && v.startsWith(PACKED)) {
+          jobs.push(inflate(v).then(function (b) { node[key] = b; }));
+        } else if (v !== null && typeof v === "object") {
+          walk(v);
+        }
+      }
+    }
+    walk(doc.sheets);
+    if (doc.mode_map) walk(doc.mode_map.sheets);
+    if (doc.formations) walk(doc.formations.sheets);
+    return Promise.all(jobs);
+  }
+  function failed(err) {
+    const info = document.getElementById("info");
+    if (info) {
+      info.textContent = "This browser could not read the page's data (" + err + "): the " +
+        "page needs DecompressionStream (Chrome 80, Firefox 113, Safari 16.4 or newer).";
+    }
+    document.body.dataset.ready = "error";
+    throw err;
+  }
+  // performance marks (dexplan-parsed, -inflated, -ready): how long the page takes
+  function mark(name) {
+    if (typeof performance !== "undefined" && performance.mark) performance.mark(name);
+  }
+  const RAW = JSON.parse(document.getElementById("dexplan-data").textContent);
+  mark("dexplan-parsed");
+  window.dexplanReady = inflateAll(RAW).then(function () {
+    mark("dexplan-inflated");
+    dexplanStart(RAW);
+    mark("dexplan-ready");
+  }).catch(failed);
+
 })();

@@ -4,10 +4,22 @@ the scene and the plans (the page itself is :mod:`dexplan.plotting.explorer`).
 Data format
 -----------
 The document is embedded in a ``<script type="application/json" id="dexplan-data">``
-element. Per-cell arrays are base64-encoded little-endian binary (``uint8`` labels,
+element. Per-cell arrays are packed little-endian binary (:func:`pack`: ``uint8`` labels,
 ``float32`` values, in row-major ``[i, j]`` order: element ``i * n2 + j`` is at
 ``(theta1_deg[i], theta2_deg[j])``); the float arrays hold only the cells that have a
-pose (``has_pose``), in that order. Paths are a list of ``{"objective", "label", "sheet",
+pose (``has_pose``), in that order. The page's grid (``"grid"``) is the maps' own unless
+``page_grid`` caps it (``"capped"``, ``"cap"``, ``"stride"``).
+
+Per sheet, besides the labels and values: ``"zoom"``, the map's first view (the valid
+region's bounding box with a margin, :data:`ZOOM_PAD`); ``"directional"``, what the
+page's mu and direction controls recompute from (:func:`directional_part`; None for a
+scene without 3 contacts); ``"curves"``, the limit curves of the label map
+(:func:`limit_curves`). ``"controls"`` holds the maps' friction and direction the
+controls start from, g_ext and the colour-range percentiles the page uses (the same as
+``"ranges"``'s, which are the maps' own). Each entry of ``"maps"`` names its colour
+bar's title with its unit (``"bar"``) and what it depends on (``"depends"``).
+
+Paths are a list of ``{"objective", "label", "sheet",
 "theta_deg", "pose", "normal_forces", "tangential_forces", "mu_max",
 "velocity_margin_deg", "joint_torques", ...}`` with one row per waypoint (``null`` for an
 unbounded mu_max); anything that produces these fields can be drawn.
@@ -63,6 +75,7 @@ from __future__ import annotations
 
 import base64
 import math
+import zlib
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Final
@@ -75,12 +88,28 @@ from dexplan.errors import ConfigurationError
 from dexplan.formations import CellAtlas, formation_of
 from dexplan.maps import MapSet, SheetMaps
 from dexplan.maps.modes import ModeMap, mode_label
-from dexplan.mechanics import LABEL_NAMES, SHEETS, VALID, Sheet, check_sheet
+from dexplan.mechanics import (
+    GEOMETRY_TOL,
+    INFEASIBLE,
+    LABEL_NAMES,
+    ROLLING_TOL,
+    SHEETS,
+    VALID,
+    Sheet,
+    as_friction,
+    check_sheet,
+    external_wrench,
+    sheet_geometry,
+)
+from dexplan.mechanics.friction import friction_polynomials, mu_max_of
 from dexplan.mechanics.modes import AMBIGUOUS, JAM, LETTERS, NO_POSE, mode_code
+from dexplan.mechanics.sliding import sliding_matrix
+from dexplan.mechanics.statics import dual_columns, joint_torques_of
 from dexplan.model import PALM, Scene
 from dexplan.planning import InterCellPlan, Plan
 from dexplan.plotting._common import LABEL_COLOURS, NO_POSE_COLOUR, NOT_VALID_COLOUR, nice_step
 from dexplan.plotting.cells import FORMATION_COLOURS, formation_colours
+from dexplan.plotting.maps import fold_field
 from dexplan.plotting.modes import AMBIGUOUS_COLOUR, JAM_COLOUR, MAX_MODE_COLOURS, MODE_COLOURS
 from dexplan.plotting.objectives import path_label
 from dexplan.plotting.scene_artist import (
@@ -95,47 +124,71 @@ __all__ = [
     "ARROW_CAP_FRACTION",
     "ARROW_VIEW_PERCENTILE",
     "BOUNDED_TOP_PERCENTILE",
+    "CURVE_COLOURS",
     "DATA_VERSION",
+    "DIRECTION_RING",
     "FORCE_ARROW_FRACTION",
     "FORCE_PERCENTILE",
     "FORMATIONS_KEY",
     "HAND_COLOURS",
+    "LIMIT_KINDS",
     "MODE_LETTER_MEANINGS",
     "MODE_MAP_KEY",
+    "NOT_POSITIVE_COLOUR",
     "NO_FORMATION",
     "OTHER_MODES_COLOUR",
+    "PACKED_PREFIX",
     "PAGE_GRID",
     "PATH_COLOURS",
     "PATH_STROKES",
     "ROBUST_PERCENTILES",
     "TRANSITION_COLOUR",
+    "UNBOUNDED_COLOUR",
     "VIEW_PAD",
+    "ZOOM_PAD",
+    "directional_part",
     "explorer_data",
     "formation_colour_map",
     "formations_part",
     "intercell_entry",
+    "limit_curves",
     "mode_map_part",
+    "pack",
     "page_indices",
     "path_entry",
+    "unpack",
 ]
 
 Array = NDArray[np.float64]
 
 #: Version of the page's data document (bump when its layout changes). 2: the optional
 #: contact-mode layer (``"mode_map"``, a categorical entry of ``"maps"``). 3: the optional
-#: formations layer (``"formations"``) and inter-cell plans among the paths.
-DATA_VERSION: Final = 3
+#: formations layer (``"formations"``) and inter-cell plans among the paths. 4: packed
+#: arrays (:func:`pack`), the direction- and mu-dependent data (``"directional"``), the
+#: limit curves (``"curves"``) and the first view (``"zoom"``) per sheet, ``"controls"``.
+DATA_VERSION: Final = 4
 
-#: Default page resolution (points per axis). 201 x 201 cells on both sheets keep the
-#: embedded data at about 3 MB next to plotly.js's 4.8 MB, and are every second point
-#: of the default 401-point map grid.
-PAGE_GRID: Final = 201
+#: Default page resolution: None, the maps' own grid (every map point is a page cell).
+#: A number caps the page at that many points per axis (every k-th map point), and the
+#: page then says so. At the default scene's 401 x 401 grid the page is about 11 MB, of
+#: which plotly.js is 4.8 MB: the per-cell arrays are packed (:func:`pack`).
+PAGE_GRID: Final[int | None] = None
+
+#: A packed array in the document: this prefix, the element size in bytes and ":", then
+#: the base64 text of the zlib stream of the array's bytes, byte-shuffled (the first byte
+#: of every element, then the second, ...: float fields that vary smoothly then compress
+#: to about 60 %, labels and masks to almost nothing). The page inflates them with the
+#: browser's DecompressionStream before it draws anything.
+PACKED_PREFIX: Final = "z64:"
 
 #: Colour range of the quantity maps over the valid region, as in the PNG figures:
 #: the 2nd to 98th percentile (forces and torques blow up like 1/det W_n next to the
 #: fold), 0 to the 99th for mu_max and the margin, which are bounded below by 0.
 ROBUST_PERCENTILES: Final = (2.0, 98.0)
 BOUNDED_TOP_PERCENTILE: Final = 99.0
+#: On the page's log colour scale, mu_max and the margin start at this percentile of
+#: their positive values (they come down to 0 at the xi_i = 0 curves).
+LOG_FLOOR_PERCENTILE: Final = 1.0
 
 #: The page's force scale: this percentile over the valid cells of the largest contact
 #: force (or the weight, if larger) is drawn FORCE_ARROW_FRACTION of the drawing's size.
@@ -149,6 +202,24 @@ ARROW_CAP_FRACTION: Final = 0.5
 ARROW_VIEW_PERCENTILE: Final = 98.0
 #: Room around the hand drawing (fraction of its size).
 VIEW_PAD: Final = 0.08
+#: The map's first view: the bounding box of the shown sheet's valid cells (and of its
+#: paths) with this fraction of its larger side around it (at least two grid steps),
+#: inside the window.
+ZOOM_PAD: Final = 0.12
+#: The direction- and mu-dependent data (the page's mu and direction controls, the
+#: xi_i = 0 curves) are on the valid cells and on the cells with a pose within this many
+#: cells of them.
+DIRECTION_RING: Final = 3
+#: Colours of the page's map cells that show no value: without a pose (white, as in the
+#: figures), with a pose but not valid (grey), mu_max unbounded (pale pink: not white,
+#: which is "no pose"), and, on a log colour scale, values <= 0 (dark grey).
+UNBOUNDED_COLOUR: Final = "#f7b6d2"
+NOT_POSITIVE_COLOUR: Final = "#525252"
+#: The colour of each contact's curves on the page (its xi_i = 0, limit and c_n,i = 0
+#: curves), as the contact colours of the figures.
+CURVE_COLOURS: Final = ("#0072b2", "#6a3d9a", "#00734d", "#8c510a", "#404040")
+#: The limit curves of the label layer (:func:`limit_curves`): their kinds.
+LIMIT_KINDS: Final = ("fold", "flush_next", "flush_prev", "link_start", "link_end", "stability")
 
 #: Colours of the hand drawing (the scene artist's, as in every figure).
 HAND_COLOURS: Final = COLOURS
@@ -176,16 +247,19 @@ MODE_LETTER_MEANINGS: Final = dict(
 )
 
 
-def page_indices(n: int, m: int) -> NDArray[np.int64]:
-    """Indices of at most ``m`` points of an ``n``-point axis, evenly spread, both ends kept.
+def page_indices(n: int, m: int | None) -> NDArray[np.int64]:
+    """Indices of at most ``m`` points of an ``n``-point axis, evenly spread, both ends kept
+    (``m`` None: every point).
 
     Examples
     --------
     >>> page_indices(401, 201)[:3].tolist(), int(page_indices(401, 201)[-1])
     ([0, 2, 4], 400)
-    >>> page_indices(11, 201).size
-    11
+    >>> page_indices(11, 201).size, page_indices(401, None).size
+    (11, 401)
     """
+    if m is None:
+        return np.arange(n, dtype=np.int64)
     if m < 2:
         raise ConfigurationError(f"page grid must be at least 2 points per axis, got {m!r}")
     if n <= m:
@@ -193,8 +267,35 @@ def page_indices(n: int, m: int) -> NDArray[np.int64]:
     return np.unique(np.round(np.linspace(0.0, n - 1.0, m)).astype(np.int64))
 
 
-def _b64(a: NDArray[Any], dtype: str) -> str:
-    return base64.b64encode(np.ascontiguousarray(a, dtype=dtype).tobytes()).decode("ascii")
+def pack(a: NDArray[Any] | Sequence[Any], dtype: str) -> str:
+    """``a`` as ``dtype`` (little-endian), flattened and packed for the document
+    (:data:`PACKED_PREFIX`).
+
+    Examples
+    --------
+    >>> s = pack(np.arange(5.0), "<f4")
+    >>> s.startswith("z64:4:"), unpack(s, "<f4").tolist()
+    (True, [0.0, 1.0, 2.0, 3.0, 4.0])
+    """
+    arr = np.ascontiguousarray(np.asarray(a, dtype=dtype).reshape(-1))
+    size = arr.dtype.itemsize
+    raw = arr.view(np.uint8).reshape(-1, size).T.tobytes()
+    text = base64.b64encode(zlib.compress(raw, 6)).decode("ascii")
+    return f"{PACKED_PREFIX}{size}:{text}"
+
+
+def unpack(s: str, dtype: str) -> NDArray[Any]:
+    """The flat array of a packed string (:func:`pack`), as ``dtype``."""
+    if not s.startswith(PACKED_PREFIX):
+        raise ValueError("not a packed array")
+    size_text, text = s[len(PACKED_PREFIX) :].split(":", 1)
+    size = int(size_text)
+    raw = np.frombuffer(zlib.decompress(base64.b64decode(text)), dtype=np.uint8)
+    want = np.dtype(dtype).itemsize
+    if want != size:
+        raise ValueError(f"packed elements are {size} bytes, {dtype} has {want}")
+    out = np.ascontiguousarray(raw.reshape(size, -1).T)
+    return out.view(dtype).reshape(-1)
 
 
 def _num(x: Any) -> float | None:
@@ -219,17 +320,22 @@ def _colourscale(name: str) -> list[list[Any]]:
 
 
 def _label_colourscale() -> list[list[Any]]:
-    """A stepped scale for z = label in [0.5, 4.5]: one flat band per label."""
+    """A stepped scale for z in [-0.5, 4.5]: one flat band per code, 0 a cell without a
+    pose (label 1, drawn as in the figures), 1-4 the labels (1: a pose, but the geometry
+    is not admissible)."""
+    colours = [NO_POSE_COLOUR, *(LABEL_COLOURS[code] for code in range(1, 5))]
     out: list[list[Any]] = []
-    for code in range(1, 5):
-        c = LABEL_COLOURS[code]
-        out.append([(code - 1) / 4.0, c])
-        out.append([code / 4.0, c])
+    for code, c in enumerate(colours):
+        out.append([code / 5.0, c])
+        out.append([(code + 1) / 5.0, c])
     return out
 
 
 def _map_specs(maps: MapSet) -> list[dict[str, Any]]:
-    """The page's map selector: key, title, the field and column it reads, unit."""
+    """The page's map selector: key, title, the field and column it reads, unit, the
+    colour bar's title (with the unit) and what the values depend on (``"depends"``:
+    ``"direction"`` for mu_max and the margin, ``"mu_direction"`` for forces and torques;
+    the labels depend on neither)."""
     specs: list[dict[str, Any]] = [
         {"key": "label", "title": "labels (paper fig. 2)", "short": "label", "unit": ""},
         {
@@ -239,6 +345,8 @@ def _map_specs(maps: MapSet) -> list[dict[str, Any]]:
             "field": "mu_max",
             "index": None,
             "unit": "",
+            "bar": "mu_max (dimensionless)",
+            "depends": "direction",
             "zero_floor": True,
             "signed": False,
         },
@@ -249,6 +357,8 @@ def _map_specs(maps: MapSet) -> list[dict[str, Any]]:
             "field": "velocity_margin_deg",
             "index": None,
             "unit": "deg",
+            "bar": "velocity margin (deg)",
+            "depends": "direction",
             "zero_floor": True,
             "signed": False,
         },
@@ -262,6 +372,8 @@ def _map_specs(maps: MapSet) -> list[dict[str, Any]]:
                 "field": "normal_forces",
                 "index": i,
                 "unit": "N",
+                "bar": f"c_n,{i + 1} (N)",
+                "depends": "mu_direction",
                 "zero_floor": False,
                 "signed": True,
             }
@@ -275,6 +387,8 @@ def _map_specs(maps: MapSet) -> list[dict[str, Any]]:
                 "field": "joint_torques",
                 "index": j,
                 "unit": "N m",
+                "bar": f"tau_{j + 1} (N m)",
+                "depends": "mu_direction",
                 "zero_floor": False,
                 "signed": True,
             }
@@ -477,6 +591,200 @@ def _view(
     return xr, yr, size, force_per_unit
 
 
+def _dilate(mask: NDArray[np.bool_], r: int) -> NDArray[np.bool_]:
+    """``mask`` grown by ``r`` cells in every direction (a square neighbourhood)."""
+    n1, n2 = mask.shape
+    padded = np.pad(mask, r)
+    out = np.zeros_like(mask)
+    for di in range(2 * r + 1):
+        for dj in range(2 * r + 1):
+            out |= padded[di : di + n1, dj : dj + n2]
+    return out
+
+
+def directional_part(
+    scene: Scene,
+    maps: MapSet,
+    sheet: Sheet,
+    ii: NDArray[np.int64],
+    jj: NDArray[np.int64],
+) -> dict[str, Any] | None:
+    """What the page needs to show mu_max, the margin, xi and the forces and torques at
+    any friction scale and joint-velocity direction, on the valid page cells and the cells
+    with a pose within :data:`DIRECTION_RING` cells of them (``"cells"``, ``uint32`` page
+    cell indices, increasing). Per such cell, all ``float32``:
+
+    - ``"k"``: K (n_contacts x n_joints), so that xi = K w (section 7 of
+      docs/mechanics.md) and the margin is min_i asin(|K_i . w| / |K_i|) (section 9);
+    - ``"mu_max"``: mu_max along the maps' friction ratio for each of the 2^n_contacts
+      sign patterns of xi (bit i of the pattern's index set: xi_i > 0): the page picks
+      the pattern of K w (0 where a contact rolls);
+    - ``"wn"``, ``"wt"``: W_n and W_t (3 x n_contacts): the all-sliding forces at scale s
+      solve (W_n - s W_t Xi R) c_n = -g_ext (section 8), c_t = -s r_i sign(xi_i) c_n,i;
+    - ``"tau0"``, ``"tau_n"``, ``"tau_t"``: tau = tau0 + tau_n c_n + tau_t c_t (n_joints,
+      n_joints x n_contacts twice): the joint torques are linear in the forces (section 10).
+
+    Everything is computed here with :mod:`dexplan.mechanics` at the page cells' joint
+    angles. None for a scene without 3 contacts (the page solves 3 x 3 systems).
+    """
+    nc, nj = scene.n_contacts, scene.n_joints
+    if nc != 3:
+        return None
+    sm = maps.sheets[sheet]
+    sel = np.ix_(ii, jj)
+    valid = sm.label[sel] == VALID
+    has_pose = np.all(np.isfinite(sm.pose[sel]), axis=-1)
+    near = _dilate(valid, DIRECTION_RING) & has_pose
+    cells = np.flatnonzero(near.reshape(-1))
+    n = int(cells.size)
+    i_, j_ = np.divmod(cells, jj.size)
+    theta = np.radians(
+        np.stack([maps.theta1_deg[ii][i_], maps.theta2_deg[jj][j_]], axis=-1).reshape(n, 2)
+    )
+    g = sheet_geometry(scene, theta, sheet=sheet)
+    gext = external_wrench(scene)
+    ratio = as_friction(maps.friction, nc).ratio
+    with np.errstate(invalid="ignore", divide="ignore"):
+        k_mat = sliding_matrix(scene, g, dual_columns(g))
+    table = np.empty((n, 2**nc))
+    none_roll = np.zeros(n, dtype=bool)
+    for p in range(2**nc):
+        sign = np.array([1.0 if (p >> i) & 1 else -1.0 for i in range(nc)])
+        poly = friction_polynomials(g, np.broadcast_to(sign, (n, nc)), gext, ratio)
+        table[:, p] = mu_max_of(poly, none_roll)
+    zero = np.zeros((n, nc))
+    tau0 = joint_torques_of(scene, g, zero, zero)
+    tau_n = np.empty((n, nj, nc))
+    tau_t = np.empty((n, nj, nc))
+    for i in range(nc):
+        unit = zero.copy()
+        unit[:, i] = 1.0
+        tau_n[:, :, i] = joint_torques_of(scene, g, unit, zero) - tau0
+        tau_t[:, :, i] = joint_torques_of(scene, g, zero, unit) - tau0
+    return {
+        "n": n,
+        "cells": pack(cells, "<u4"),
+        "k": pack(k_mat, "<f4"),
+        "mu_max": pack(table, "<f4"),
+        "wn": pack(g.normal_wrench_matrix, "<f4"),
+        "wt": pack(g.tangential_wrench_matrix, "<f4"),
+        "tau0": pack(tau0, "<f4"),
+        "tau_n": pack(tau_n, "<f4"),
+        "tau_t": pack(tau_t, "<f4"),
+    }
+
+
+def _zero_lines(t1: Array, t2: Array, z: Array) -> Array:
+    """The curves z = 0 of a field on the grid (z[i, j] at (t1[i], t2[j]), NaN: not
+    there), as (m, 2) points in degrees with a NaN row between two curves."""
+    from contourpy import LineType, contour_generator
+
+    finite = np.isfinite(z)
+    if not (np.any(finite & (z > 0)) and np.any(finite & (z < 0))):
+        return np.zeros((0, 2))
+    gen = contour_generator(
+        t1, t2, np.ma.masked_invalid(z.T), line_type=LineType.Separate, corner_mask=True
+    )
+    lines = [np.asarray(line, dtype=np.float64) for line in gen.lines(0.0)]
+    lines = [line for line in lines if line.shape[0] >= 2]
+    if not lines:
+        return np.zeros((0, 2))
+    gap = np.full((1, 2), np.nan)
+    return np.concatenate([part for line in lines for part in (line, gap)][:-1])
+
+
+def limit_curves(scene: Scene, maps: MapSet, sheet: Sheet) -> list[dict[str, Any]]:
+    """The curves that bound the labels of one sheet, on the maps' grid: ``{"kind",
+    "contact", "xy"}`` (``xy`` packed ``float32`` (m, 2) points in degrees, a NaN row
+    between pieces) for each kind of :data:`LIMIT_KINDS` that has one:
+
+    - ``"fold"``: det W_n = 0, the edge of the cells with a pose (as in labels.png);
+    - the geometric limits of contact i, each drawn where the other geometric conditions
+      hold (where it is the condition that ends the admissible set): ``"flush_next"``
+      (F_B2 = 0: the next vertex reaches the link, the edge lies flush),
+      ``"flush_prev"`` (F_B3 = 0: the previous vertex), ``"link_start"``,
+      ``"link_end"`` (the contact at an end of its link: extent 0 or L);
+    - ``"stability"``: the frictionless c_n,i = 0 where the configuration is
+      geometrically admissible (the edge of the unstable cells).
+    """
+    sm = maps.sheets[sheet]
+    t1 = np.asarray(maps.theta1_deg, dtype=np.float64)
+    t2 = np.asarray(maps.theta2_deg, dtype=np.float64)
+    nc = scene.n_contacts
+    n1, n2 = t1.size, t2.size
+    geo = {k: np.full((n1, n2, nc), np.nan) for k in ("flush_next", "flush_prev", "extent")}
+    length = np.zeros(nc)
+    rows = max(1, 65536 // max(n2, 1))
+    for a in range(0, n1, rows):  # in blocks of rows: a large grid stays small in memory
+        b = min(n1, a + rows)
+        th = np.stack(np.meshgrid(t1[a:b], t2, indexing="ij"), axis=-1)
+        g = sheet_geometry(scene, np.radians(th), sheet=sheet)
+        geo["flush_next"][a:b] = g.f_next
+        geo["flush_prev"][a:b] = g.f_prev
+        geo["extent"][a:b] = g.extent
+        length = np.asarray(g.length, dtype=np.float64)
+    slack = GEOMETRY_TOL * scene.length_scale
+    fields: dict[tuple[str, int], Array] = {}
+    for i in range(nc):
+        fields["flush_next", i] = geo["flush_next"][..., i]
+        fields["flush_prev", i] = geo["flush_prev"][..., i]
+        fields["link_start", i] = geo["extent"][..., i]
+        fields["link_end", i] = length[i] - geo["extent"][..., i]
+    with np.errstate(invalid="ignore"):
+        holds = {key: f >= -slack for key, f in fields.items()}
+    out: list[dict[str, Any]] = []
+
+    def add(kind: str, contact: int | None, z: Array) -> None:
+        xy = _zero_lines(t1, t2, z)
+        if xy.shape[0]:
+            out.append({"kind": kind, "contact": contact, "xy": pack(xy, "<f4")})
+
+    add("fold", None, fold_field(np.asarray(sm.det_wn, dtype=np.float64)))
+    for kind in LIMIT_KINDS[1:-1]:
+        for i in range(nc):
+            others = np.ones((n1, n2), dtype=bool)
+            for key, h in holds.items():
+                if key != (kind, i):
+                    others &= h
+            f = fields[kind, i]
+            add(kind, i, np.where(others & np.isfinite(f), f, np.nan))
+    admissible = (sm.label != INFEASIBLE) & np.isfinite(sm.det_wn)
+    with np.errstate(invalid="ignore"):
+        scaled = sm.frictionless_normal_forces * np.abs(sm.det_wn)[..., None]
+    for i in range(nc):
+        add("stability", i, np.where(admissible, scaled[..., i], np.nan))
+    return out
+
+
+def _zoom(
+    maps: MapSet,
+    ii: NDArray[np.int64],
+    jj: NDArray[np.int64],
+    valid: NDArray[np.bool_],
+    points: Array,
+) -> dict[str, Any]:
+    """The first view of a sheet's map: the bounding box of its valid page cells and of
+    ``points`` (its paths' waypoints, degrees), :data:`ZOOM_PAD` around it, inside the
+    window (the whole window where there is nothing to show)."""
+    t1, t2 = maps.theta1_deg[ii], maps.theta2_deg[jj]
+    window = ([float(t1[0]), float(t1[-1])], [float(t2[0]), float(t2[-1])])
+    vi, vj = np.nonzero(valid)
+    xs = np.concatenate([t1[vi], points[:, 0]]) if points.size else t1[vi]
+    ys = np.concatenate([t2[vj], points[:, 1]]) if points.size else t2[vj]
+    if xs.size == 0:
+        return {"x": window[0], "y": window[1], "whole": True}
+    step = max(float(np.max(np.diff(t1), initial=0.0)), float(np.max(np.diff(t2), initial=0.0)))
+    lo = np.array([xs.min(), ys.min()])
+    hi = np.array([xs.max(), ys.max()])
+    pad = max(ZOOM_PAD * float((hi - lo).max()), 2.0 * step)
+    box = []
+    for k, (w0, w1) in enumerate(window):
+        a, b = max(w0, float(lo[k] - pad)), min(w1, float(hi[k] + pad))
+        box.append([a, b] if b > a else [w0, w1])
+    whole = box[0] == window[0] and box[1] == window[1]
+    return {"x": box[0], "y": box[1], "whole": whole}
+
+
 _FIELDS: Final = (
     "pose",
     "mu_max",
@@ -497,14 +805,19 @@ class _SheetPart:
 
 
 def _sheet_part(
+    scene: Scene,
     maps: MapSet,
     sheet: Sheet,
     ii: NDArray[np.int64],
     jj: NDArray[np.int64],
     specs: list[dict[str, Any]],
+    points: Array,
 ) -> _SheetPart:
     """The page-grid cells of one sheet: labels, the values of the cells with a pose, the
-    colour ranges over the valid cells, and (theta, pose, c_n, c_t) of the shown cells."""
+    colour ranges over the valid cells, the direction-dependent data
+    (:func:`directional_part`), the limit curves (:func:`limit_curves`), the first view
+    (``points``: the sheet's path waypoints, degrees) and (theta, pose, c_n, c_t) of the
+    shown cells."""
     sub = _sub(maps.sheets[sheet], ii, jj)
     label = sub["label"].reshape(-1)
     has_pose = np.all(np.isfinite(sub["pose"]), axis=-1).reshape(-1)
@@ -517,7 +830,7 @@ def _sheet_part(
         if name == "tangential_forces" and maps.mu == 0.0:
             values[name] = None  # identically zero without friction
         else:
-            values[name] = _b64(arr[has_pose], "<f4")
+            values[name] = pack(arr[has_pose], "<f4")
     ranges: dict[str, Any] = {}
     for s in specs:
         if "field" not in s:  # the categorical maps: labels, contact modes
@@ -530,12 +843,15 @@ def _sheet_part(
     shown = valid if valid.any() else has_pose
     n_valid = int(valid.sum())
     doc = {
-        "label": _b64(label, "u1"),
-        "has_pose": _b64(has_pose, "u1"),
+        "label": pack(label, "u1"),
+        "has_pose": pack(has_pose, "u1"),
         "n_pose": int(has_pose.sum()),
         "n_valid": n_valid,
         "values": values,
         "ranges": ranges,
+        "zoom": _zoom(maps, ii, jj, valid.reshape(ii.size, jj.size), points),
+        "directional": directional_part(scene, maps, sheet, ii, jj),
+        "curves": limit_curves(scene, maps, sheet),
     }
     cells = (
         theta_grid[shown],
@@ -570,11 +886,52 @@ def _initial(
     return {"sheet": str(sheet), "i": ci, "j": cj}
 
 
-def _grid(maps: MapSet, ii: NDArray[np.int64], jj: NDArray[np.int64]) -> dict[str, Any]:
+def _path_points(entries: list[dict[str, Any]], sheet: str) -> Array:
+    """The waypoints (degrees) of the paths' parts on ``sheet``."""
+    pts: list[Any] = []
+    for e in entries:
+        if e.get("kind") == "intercell":
+            for seg in e["segments"]:
+                if seg["sheet"] == sheet:
+                    pts.extend(e["theta_deg"][seg["start"] : seg["end"] + 1])
+        elif e["sheet"] == sheet:
+            pts.extend(e["theta_deg"])
+    return np.asarray(pts, dtype=np.float64).reshape(-1, 2)
+
+
+def _controls(scene: Scene, maps: MapSet) -> dict[str, Any]:
+    """What the page's mu and direction controls start from and need: the maps' friction
+    (scale ``mu``, per contact, the ratio the page keeps), the external wrench, the rolling
+    tolerance, the slider's top, and whether the page can recompute at all."""
+    friction = as_friction(maps.friction, scene.n_contacts)
+    return {
+        "available": scene.n_contacts == 3,
+        "mu": float(maps.mu),
+        "friction": _nums(maps.friction),
+        "ratio": _nums(friction.ratio),
+        "equal_friction": friction.equal,
+        "joint_velocity": _nums(maps.joint_velocity),
+        "g_ext": _nums(external_wrench(scene)),
+        "rolling_tol": ROLLING_TOL,
+        "mu_slider_max": float(max(1.0, 2.0 * maps.mu)),
+        "percentiles": {
+            "robust": list(ROBUST_PERCENTILES),
+            "top": BOUNDED_TOP_PERCENTILE,
+            "log_floor": LOG_FLOOR_PERCENTILE,
+        },
+        "ring": DIRECTION_RING,
+    }
+
+
+def _grid(
+    maps: MapSet, ii: NDArray[np.int64], jj: NDArray[np.int64], cap: int | None
+) -> dict[str, Any]:
     n1, n2 = maps.shape
     return {
         "map": [int(n1), int(n2)],
         "page": [int(ii.size), int(jj.size)],
+        "cap": None if cap is None else int(cap),
+        "capped": bool(ii.size < n1 or jj.size < n2),
         "stride": [
             int(np.max(np.diff(ii))) if ii.size > 1 else 1,
             int(np.max(np.diff(jj))) if jj.size > 1 else 1,
@@ -735,9 +1092,9 @@ def mode_map_part(
         flat_masks = masks[sh].reshape(-1)[cells]
         idx = [sets.setdefault(int(b), len(sets)) for b in flat_masks.tolist()]
         sheets[sh] = {
-            "mode": _b64(m.reshape(-1), "<i1"),
-            "ambiguous_cells": _b64(cells, "<u4"),
-            "ambiguous_set": _b64(np.asarray(idx, dtype=np.int64), "<u2"),
+            "mode": pack(m.reshape(-1), "<i1"),
+            "ambiguous_cells": pack(cells, "<u4"),
+            "ambiguous_set": pack(np.asarray(idx, dtype=np.int64), "<u2"),
         }
     ambiguous_sets = [[mode_code(b, nc) for b in range(4**nc) if (mask >> b) & 1] for mask in sets]
     valid_mu = {
@@ -889,9 +1246,9 @@ def formations_part(
             top[ms[n]] = n
         tops[sh] = top
         sheets[sh] = {
-            "top": _b64(top, "u1"),
+            "top": pack(top, "u1"),
             "valid": [
-                _b64(np.packbits(m, bitorder="little"), "u1") if m.any() else None for m in ms
+                pack(np.packbits(m, bitorder="little"), "u1") if m.any() else None for m in ms
             ],
             "n_any": int((top != NO_FORMATION).sum()),
         }
@@ -1033,7 +1390,7 @@ def explorer_data(
     maps: MapSet,
     paths: Sequence[Plan] = (),
     *,
-    page_grid: int = PAGE_GRID,
+    page_grid: int | None = PAGE_GRID,
     sheet: str | None = None,
     map_key: str = "label",
     mode_map: ModeMap | None = None,
@@ -1050,8 +1407,9 @@ def explorer_data(
         Maps of every quantity on both sheets.
     paths : sequence of Plan
         Planned paths to draw (any sheets).
-    page_grid : int
-        Page resolution: at most this many points per axis (every k-th map point).
+    page_grid : int, optional
+        Page resolution: at most this many points per axis (every k-th map point);
+        None (the default): the maps' own grid.
     sheet : {"+", "-"}, optional
         Sheet shown first (default: the first path's, else the one with more valid cells).
     map_key : str
@@ -1080,7 +1438,8 @@ def explorer_data(
     """
     _check_consistent(scene, maps)
     n1, n2 = maps.shape
-    ii, jj = page_indices(n1, int(page_grid)), page_indices(n2, int(page_grid))
+    cap = None if page_grid is None else int(page_grid)
+    ii, jj = page_indices(n1, cap), page_indices(n2, cap)
     specs = _map_specs(maps)
     modes_doc: dict[str, Any] | None = None
     if mode_map is not None:
@@ -1095,8 +1454,9 @@ def explorer_data(
         raise ConfigurationError(
             f"map must be one of {', '.join(s['key'] for s in specs)}, got {map_key!r}"
         )
-    parts = {sh: _sheet_part(maps, sh, ii, jj, specs) for sh in SHEETS}
     entries = [path_entry(p) for p in paths] + [intercell_entry(p, colours) for p in intercell]
+    points = {sh: _path_points(entries, str(sh)) for sh in SHEETS}
+    parts = {sh: _sheet_part(scene, maps, sh, ii, jj, specs, points[sh]) for sh in SHEETS}
     first_sheet = entries[0]["sheet"] if entries else None
     if sheet is None:
         sheet = first_sheet if entries else max(SHEETS, key=lambda s: parts[s].n_valid)
@@ -1108,7 +1468,7 @@ def explorer_data(
         "scene": scene.name,
         "mu": float(maps.mu),
         "joint_velocity": _nums(maps.joint_velocity),
-        "grid": _grid(maps, ii, jj),
+        "grid": _grid(maps, ii, jj, cap),
         "label_names": {str(k): v for k, v in LABEL_NAMES.items()},
         "label_colours": {str(k): v for k, v in LABEL_COLOURS.items()},
         "label_colourscale": _label_colourscale(),
@@ -1117,7 +1477,12 @@ def explorer_data(
             "diverging": _colourscale("RdBu_r"),
         },
         "not_valid_colour": NOT_VALID_COLOUR,
-        "maps": [{k: v for k, v in s.items() if k not in ("zero_floor", "signed")} for s in specs],
+        "no_pose_colour": NO_POSE_COLOUR,
+        "unbounded_colour": UNBOUNDED_COLOUR,
+        "not_positive_colour": NOT_POSITIVE_COLOUR,
+        "curve_colours": list(CURVE_COLOURS),
+        "controls": _controls(scene, maps),
+        "maps": specs,
         "initial_map": map_key,
         "initial_sheet": str(sh0),
         "initial": _initial(maps, sh0, first_sheet, ii, jj),
