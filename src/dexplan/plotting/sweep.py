@@ -6,7 +6,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import Any, Final
 
 import numpy as np
 from matplotlib.figure import Figure
@@ -34,6 +34,10 @@ def _axis(values: Sequence[Any]) -> tuple[list[Any], np.ndarray, bool]:
         distinct.sort(key=lambda k: float(json.loads(k)))
     pos = np.array([distinct.index(k) for k in keys])
     return [json.loads(k) for k in distinct], pos, numeric
+
+
+#: Units of the measures whose name does not say it (others: counts and fractions).
+MEASURE_UNITS: Final = {"best_mu": "mu_max", "seconds": "s"}
 
 
 def plot_sweep_measures(
@@ -95,7 +99,20 @@ def plot_sweep_measures(
             ax.grid(alpha=0.3)
         ax.set_xlabel(keys[0], fontsize=8)
         more = " (best over the other keys)" if len(keys) > (2 if heat else 1) else ""
-        ax.set_title(m + more, fontsize=9)
+        unit = MEASURE_UNITS.get(m, "")
+        ax.set_title(m + (f" ({unit})" if unit else "") + more, fontsize=9)
+        if heat and np.isnan(grid).any():
+            ax.set_facecolor("#dddddd")
+    if heat:
+        fig.text(  # below the axes (figures are saved with a tight bounding box)
+            0.5,
+            -0.02,
+            "grey: no value (the design failed, or no plan: start or goal not valid, or not "
+            "connected; see the error and plan_error columns)",
+            ha="center",
+            va="top",
+            fontsize=8,
+        )
     return fig
 
 
