@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 from matplotlib.axes import Axes
 from matplotlib.collections import LineCollection
+from matplotlib.colors import LogNorm, TwoSlopeNorm
 from matplotlib.contour import ContourSet
 from matplotlib.figure import Figure
 from matplotlib.patches import Polygon
@@ -30,7 +31,7 @@ from dexplan.plotting import (
     plot_valid_region,
     save_figure,
 )
-from dexplan.plotting._common import cell_outline
+from dexplan.plotting._common import caption_text, cell_outline
 from dexplan.plotting.animate import animation_frame
 from dexplan.plotting.maps import fold_field
 from dexplan.plotting.objectives import path_label, path_styles, quantity_heading, table_rows
@@ -136,7 +137,7 @@ def test_plotting_does_not_import_pyplot() -> None:
 
 
 def test_plot_labels_panels_images_and_legend(maps: MapSet) -> None:
-    fig = _drawn(plot_labels(maps))
+    fig = _drawn(plot_labels(maps, zoom=False))
     assert len(fig.axes) == 2
     assert "paper-figure-1" in fig.get_suptitle() and "21 x 21" in fig.get_suptitle()
     for ax, sheet in zip(fig.axes, "+-", strict=True):
@@ -156,22 +157,24 @@ def test_plot_labels_panels_images_and_legend(maps: MapSet) -> None:
     # (105, 75) is valid on "+": grid index i = 9 (theta1), j = 7 (theta2)
     assert np.asarray(fig.axes[0].images[0].get_array())[7, 9] == 4
     texts = _legend_texts(fig)
-    assert texts[:5] == [
-        "1 infeasible",
-        "1 infeasible: no pose",
-        "2 singular",
-        "3 unstable",
-        "4 valid",
-    ]
-    assert texts[5].startswith("2 singular: fold")
+    # only the labels present, each once: no cell is singular, so label 2 is the fold alone;
+    # infeasible cells with a pose are named by the limit they break
+    assert texts[:3] == ["4 valid", "3 unstable: some c_n < 0", "1 infeasible: no pose"]
+    assert not any(t.startswith("2 singular") for t in texts)
+    assert sum(t.startswith("fold: det W_n = 0, label 2") for t in texts) == 1
+    assert any(t.startswith("1 infeasible: vertex 2 cuts into finger1") for t in texts)
     # gravity is parallel to the palm normal: c_n,1 = 0 exactly where c_n,3 = 0, one curve
-    assert texts[6].startswith("c_n,1 = c_n,3 = 0: vertex 1 on finger1 and vertex 3 on finger2")
-    assert texts[7].startswith("c_n,2 = 0: vertex 5 on palm")
-    assert len(texts) == 8
+    assert any(t.startswith("c_n,1 = c_n,3 = 0: vertex 1 on finger1 and vertex 3") for t in texts)
+    # c_n,2 < 0 only in a strip along the fold narrower than a cell of this grid: no sign
+    # change among the cells, no curve drawn, no entry
+    assert not any(t.startswith("c_n,2") for t in texts)
+    assert len(texts) == len(set(texts))
 
 
 def test_plot_labels_contours(maps: MapSet) -> None:
-    fig = _drawn(plot_labels(maps))
+    fig = _drawn(plot_labels(maps, zoom=False))
+    st = maps.structure
+    assert st is not None
     for ax, sheet in zip(fig.axes, "+-", strict=True):
         sm = maps.sheets[sheet]
         ok = np.isfinite(sm.det_wn)
@@ -179,15 +182,20 @@ def test_plot_labels_contours(maps: MapSet) -> None:
         for i in (0, 1):  # contact 2 (index 2) is drawn with contact 0
             c = sm.frictionless_normal_forces[..., i][ok]
             expected += int((c < 0).any() and (c > 0).any())
+        # and each distinct geometric limit that changes sign on the sheet
+        ss = st.sheets[sheet]
+        for k in range(len(ss.limits)):
+            m = ss.margins[..., k][np.isfinite(ss.margins[..., k])]
+            expected += int(ss.same_curve[k] == k and (m < 0).any() and (m > 0).any())
         assert len(_contours(ax)) == expected
 
 
 def test_plot_labels_example_scene_keeps_curves_apart() -> None:
     ms = compute_maps(load_scene(SCENES / "example1.toml"), grid=GRID)
-    texts = _legend_texts(_drawn(plot_labels(ms)))
+    texts = _legend_texts(_drawn(plot_labels(ms, zoom=False)))
     curves = [t for t in texts if t.startswith("c_n,")]
     assert [t.split(" = 0")[0] for t in curves] == ["c_n,1", "c_n,2", "c_n,3"]
-    assert "left_finger" in texts[6]
+    assert "left_finger" in curves[0]
 
 
 def test_plot_labels_sheet_without_valid_cells(maps: MapSet) -> None:
@@ -209,7 +217,8 @@ def test_plot_labels_without_any_pose(maps: MapSet) -> None:
     }
     fig = _drawn(plot_labels(dataclasses.replace(maps, sheets=sheets)))
     assert all(_contours(ax) == [] for ax in fig.axes)
-    assert "(none in window)" in _legend_texts(fig)[5]
+    # nothing but cells without a pose: no fold, no curve, one legend entry
+    assert _legend_texts(fig) == ["1 infeasible: no pose"]
 
 
 def test_cell_outline_follows_cell_edges(maps: MapSet) -> None:
@@ -253,16 +262,23 @@ def test_plot_valid_region(maps: MapSet) -> None:
     summary = region_summary(maps)["sheets"]["+"]
     n = summary["n_components"]
     title = ax.get_title()
-    assert "fig. 3" in title and "sheet +" in title
-    assert f"{n} connected component" in title and f"{summary['n_holes']} hole" in title
-    assert f"{int(maps.sheets['+'].valid.sum())} valid cells" in title
-    assert len(_contours(ax)) == 1  # the fold
+    assert "fig. 3" in title and "sheet +" in title and "\n" not in title
+    caption = caption_text(ax)
+    assert f"{n} connected component" in caption and f"{summary['n_holes']} hole" in caption
+    assert f"{int(maps.sheets['+'].valid.sum())} valid cells" in caption
+    labels = [t for t in _legend_texts(fig) if t.startswith("fold")]
+    assert len(labels) == 1  # the fold, drawn with the c_n = 0 curves and the limits
     (outline,) = _outlines(ax)
     # one cell edge per valid/non-valid neighbour pair (the window border counts as non-valid)
     v = np.pad(maps.sheets["+"].valid, 1)
     edges = int((v[1:, :] != v[:-1, :]).sum() + (v[:, 1:] != v[:, :-1]).sum())
     assert len(outline.get_segments()) == edges
-    assert len(_legend_texts(fig)) == 5
+    assert _legend_texts(fig)[:4] == [
+        "4 valid",
+        "pose exists, not valid (1-3)",
+        "no pose on sheet +",
+        "outline of the valid region",
+    ]
     arr = np.asarray(ax.images[0].get_array())
     np.testing.assert_array_equal(arr == 2, maps.sheets["+"].valid.T)
 
@@ -271,8 +287,8 @@ def test_plot_valid_region_empty_sheet_and_bad_sheet(maps: MapSet) -> None:
     fig = _drawn(plot_valid_region(_without_valid(maps, "-"), sheet="-"))
     ax = fig.axes[0]
     assert any("no valid configurations on sheet -" in t.get_text() for t in ax.texts)
-    assert "no valid cells" in ax.get_title()
-    assert len(_contours(ax)) == 1  # the fold
+    assert "no valid cells" in caption_text(ax)
+    assert "outline of the valid region" not in _legend_texts(fig)
     assert _outlines(ax) == []
     with pytest.raises(ConfigurationError, match="sheet"):
         plot_valid_region(maps, sheet="0")
@@ -298,7 +314,8 @@ def test_plot_quantity(maps: MapSet, quantity: str, fig_no: str, unit: str) -> N
     assert len(fig.axes) == 2  # map and colour bar
     ax, cax = fig.axes
     title = ax.get_title()
-    assert fig_no in title and "paper-figure-1" in title and "sheet +" in title
+    assert fig_no in title and "sheet +" in title and "\n" not in title
+    assert "paper-figure-1" in caption_text(ax)
     assert unit in cax.get_ylabel()
     valid = maps.sheets["+"].valid
     arr = np.ma.asarray(ax.images[0].get_array())
@@ -310,22 +327,24 @@ def test_plot_quantity(maps: MapSet, quantity: str, fig_no: str, unit: str) -> N
 def test_plot_quantity_titles_defaults_and_colours(maps: MapSet) -> None:
     f7 = _drawn(plot_quantity(maps, "normal_force"))
     assert f7.axes[0].get_title().startswith("Normal force at vertex 5 on palm (fig. 7)")
-    assert "mu = 0 (frictionless)" in f7.axes[0].get_title()
+    assert "mu = 0 (frictionless" in caption_text(f7.axes[0])
+    assert isinstance(f7.axes[0].images[0].norm, LogNorm)
     f7b = _drawn(plot_quantity(maps, "normal_force", index=0))
     assert f7b.axes[0].get_title().startswith("Normal force at vertex 1 on finger1 (fig. 7)")
     f8 = _drawn(plot_quantity(maps, "joint_torque"))
     assert f8.axes[0].get_title().startswith("Joint torque, finger2 (fig. 8)")
-    # tau_2 changes sign over the valid region: a symmetric diverging map and a zero curve
+    # tau_2 changes sign over the valid region: a two-slope diverging map and a zero curve
     tau = maps.sheets["+"].joint_torques[..., 1][maps.sheets["+"].valid]
     assert tau.min() < 0 < tau.max()
     norm = f8.axes[0].images[0].norm
-    assert norm.vmin == pytest.approx(-norm.vmax)
+    assert isinstance(norm, TwoSlopeNorm) and norm.vcenter == 0.0
+    assert norm.vmin < 0.0 < norm.vmax
     assert f8.axes[0].images[0].get_cmap().name.startswith("RdBu")
-    assert "zero" in _legend_texts(f8)
+    assert "zero torque" in _legend_texts(f8)
     f4 = _drawn(plot_quantity(maps, "mu_max"))
     assert f4.axes[0].images[0].norm.vmin == 0.0
     assert f4.axes[0].images[0].get_cmap().name.startswith("viridis")
-    assert "joint velocity direction (0.707, 0.707)" in f4.axes[0].get_title()
+    assert "joint velocity direction (0.707, 0.707)" in caption_text(f4.axes[0])
 
 
 def test_plot_quantity_unbounded_mu_max(maps: MapSet) -> None:
@@ -340,14 +359,14 @@ def test_plot_quantity_unbounded_mu_max(maps: MapSet) -> None:
     overlay = np.ma.asarray(ax.images[1].get_array())
     assert int((~np.ma.getmaskarray(overlay)).sum()) == 5
     assert np.all(np.isfinite(np.ma.compressed(np.ma.asarray(ax.images[0].get_array()))))
-    assert "(finite cells)" in ax.get_title()
+    assert "(finite cells)" in caption_text(ax)
 
 
 def test_plot_quantity_with_friction_marks_unphysical_cells(maps31: MapSet) -> None:
     fig = _drawn(plot_quantity(maps31, "normal_force", index=0))
-    title = fig.axes[0].get_title()
-    assert "mu = 0.3" in title and "3S" in title
-    assert any(t.startswith("mu_max < mu = 0.3") for t in _legend_texts(fig))
+    caption = caption_text(fig.axes[0])
+    assert "mu = 0.3" in caption and "3S" in caption
+    assert "masked: mu = 0.3 > mu_max" in _legend_texts(fig)
 
 
 def test_plot_quantity_empty_sheet(maps: MapSet) -> None:

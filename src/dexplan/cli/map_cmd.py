@@ -181,6 +181,8 @@ def write_map_outputs(
         from dexplan import plotting
 
         fig_sheet = _pick_sheet(maps, sheet)
+        # the geometric limits the label and region figures draw: computed once, here
+        _ = maps.structure
         figs: list[tuple[str, Any]] = [
             ("labels.png", plotting.plot_labels(maps)),
             ("valid_region.png", plotting.plot_valid_region(maps, sheet=fig_sheet)),

@@ -157,4 +157,6 @@ def compute_maps(
         ),
         finger_names=tuple(f.name for f in scene.fingers),
         sheets=sheets,
+        scene=scene,
+        tolerances=tol,
     )

@@ -27,11 +27,11 @@ from __future__ import annotations
 import hashlib
 import zipfile
 from collections.abc import Mapping
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from functools import cached_property
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any, Final
+from typing import TYPE_CHECKING, Any, Final
 
 import numpy as np
 from numpy.typing import NDArray
@@ -41,8 +41,18 @@ from dexplan._io import atomic_path
 from dexplan.errors import ConfigurationError
 from dexplan.maps.grid import Grid
 from dexplan.maps.topology import ValidRegion
-from dexplan.mechanics import QUANTITIES, SHEETS, QuantityFields, Sheet
+from dexplan.mechanics import (
+    DEFAULT_TOLERANCES,
+    QUANTITIES,
+    SHEETS,
+    QuantityFields,
+    Sheet,
+    Tolerances,
+)
 from dexplan.model import Scene, scene_to_toml
+
+if TYPE_CHECKING:
+    from dexplan.maps.structure import MapStructure
 
 __all__ = ["FINGERPRINT_SHORT", "MapSet", "SheetMaps", "load_maps", "scene_fingerprint"]
 
@@ -114,6 +124,11 @@ class MapSet:
     source : str or None
         The file the maps were read from (:func:`load_maps`), for messages; None for maps
         computed in this process.
+    scene : Scene or None
+        The scene the maps were computed from (:func:`~dexplan.maps.compute_maps`), or
+        None (maps read from a file): what :attr:`structure` is computed from.
+    tolerances : Tolerances or None
+        The tolerances of the labels (None: the defaults).
     """
 
     scene_name: str
@@ -127,6 +142,8 @@ class MapSet:
     sheets: Mapping[str, SheetMaps]
     scene_fingerprint: str | None = None
     source: str | None = None
+    scene: Scene | None = field(default=None, repr=False)
+    tolerances: Tolerances | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         for name in ("theta1_deg", "theta2_deg", "friction", "joint_velocity"):
@@ -144,6 +161,17 @@ class MapSet:
     def grid(self) -> Grid:
         """The grid of the maps."""
         return Grid(self.theta1_deg, self.theta2_deg)
+
+    @cached_property
+    def structure(self) -> MapStructure | None:
+        """The geometric limits behind label 1 on both sheets
+        (:func:`~dexplan.maps.structure.compute_structure`, computed on first use), or
+        None when the scene is not known (maps read from a file)."""
+        if self.scene is None:
+            return None
+        from dexplan.maps.structure import compute_structure
+
+        return compute_structure(self.scene, self, tol=self.tolerances or DEFAULT_TOLERANCES)
 
     def check_scene(self, scene: Scene) -> None:
         """Refuse maps that are not of ``scene``.

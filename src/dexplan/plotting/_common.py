@@ -10,10 +10,12 @@ from __future__ import annotations
 import logging
 import math
 import re
+import textwrap
 import warnings
+from collections.abc import Sequence
 from functools import cache
 from pathlib import Path
-from typing import Any, Final
+from typing import Any, Final, Protocol
 
 import numpy as np
 from matplotlib.axes import Axes
@@ -28,6 +30,7 @@ from dexplan.errors import ConfigurationError
 from dexplan.maps import MapSet
 
 __all__ = [
+    "CAPTION_GID",
     "FONT_LABEL",
     "FONT_LEGEND",
     "FONT_TEXT",
@@ -37,8 +40,11 @@ __all__ = [
     "NOT_VALID_COLOUR",
     "NO_POSE_COLOUR",
     "VALID_COLOUR",
+    "GridAxes",
     "MissingGlyphWarning",
+    "add_caption",
     "angle_axes",
+    "caption_text",
     "cell_outline",
     "contour_at",
     "figure_format",
@@ -75,6 +81,24 @@ NOT_VALID_COLOUR: Final = "#d4d4d4"
 NO_POSE_COLOUR: Final = "#ffffff"
 
 Array = NDArray[np.float64]
+
+#: The gid of a figure's caption (:func:`add_caption`), for tests and for figures that
+#: extend it.
+CAPTION_GID: Final = "caption"
+#: Characters per caption line per inch of axes width (10 pt text is about 13 characters
+#: an inch): captions wrap to the width of the axes they are under.
+CAPTION_CHARS_PER_INCH: Final = 13.0
+
+
+class GridAxes(Protocol):
+    """Anything with the two grid axes of a map (degrees): a
+    :class:`~dexplan.maps.MapSet`, a mode map, a map structure."""
+
+    @property
+    def theta1_deg(self) -> NDArray[np.float64]: ...
+
+    @property
+    def theta2_deg(self) -> NDArray[np.float64]: ...
 
 
 def new_figure(width: float, height: float) -> Figure:
@@ -240,7 +264,7 @@ def save_figure(fig: Figure, path: str | Path, *, dpi: float = 150) -> Path:
     return dest
 
 
-def grid_extent(maps: MapSet) -> tuple[float, float, float, float]:
+def grid_extent(maps: GridAxes) -> tuple[float, float, float, float]:
     """``imshow`` extent (left, right, bottom, top) in degrees: cell centres on the grid."""
     t1, t2 = maps.theta1_deg, maps.theta2_deg
     h1 = 0.5 * float(np.ptp(t1)) / max(t1.size - 1, 1)
@@ -248,7 +272,7 @@ def grid_extent(maps: MapSet) -> tuple[float, float, float, float]:
     return (float(t1[0]) - h1, float(t1[-1]) + h1, float(t2[0]) - h2, float(t2[-1]) + h2)
 
 
-def show_grid(ax: Axes, maps: MapSet, data: NDArray[Any], **kwargs: Any) -> Any:
+def show_grid(ax: Axes, maps: GridAxes, data: NDArray[Any], **kwargs: Any) -> Any:
     """Draw a map (element [i, j] at (theta1[i], theta2[j])) as an image, theta1 on x."""
     kwargs.setdefault("interpolation", "nearest")
     return ax.imshow(
@@ -274,7 +298,7 @@ def angle_axes(ax: Axes, maps: MapSet) -> None:
 
 
 def contour_at(
-    ax: Axes, maps: MapSet, field: NDArray[Any], level: float, **kwargs: Any
+    ax: Axes, maps: GridAxes, field: NDArray[Any], level: float, **kwargs: Any
 ) -> ContourSet | None:
     """Draw the curve ``field == level`` (NaN/masked cells excluded); None if there is none."""
     z = np.ma.masked_invalid(np.ma.asarray(field, dtype=np.float64))
@@ -286,7 +310,7 @@ def contour_at(
 
 
 def cell_outline(
-    ax: Axes, maps: MapSet, mask: NDArray[np.bool_], **kwargs: Any
+    ax: Axes, maps: GridAxes, mask: NDArray[np.bool_], **kwargs: Any
 ) -> LineCollection | None:
     """Draw the boundary of a set of grid cells along the cell edges; None if it is empty.
 
@@ -297,7 +321,7 @@ def cell_outline(
     """
     m = np.pad(np.asarray(mask, dtype=bool), 1, constant_values=False)
     left, right, bottom, top = grid_extent(maps)
-    n1, n2 = maps.shape
+    n1, n2 = maps.theta1_deg.size, maps.theta2_deg.size
     xe = np.linspace(left, right, n1 + 1)  # cell edges
     ye = np.linspace(bottom, top, n2 + 1)
     # edges between cells (i, j) and (i + 1, j): vertical segments at xe[i + 1]
@@ -313,6 +337,50 @@ def cell_outline(
     lines = LineCollection(list(segments), **kwargs)
     ax.add_collection(lines, autolim=False)
     return lines
+
+
+def add_caption(ax: Axes, lines: Sequence[str]) -> Text | None:
+    """Write a caption under an axes (below its x label, above a figure legend): each of
+    ``lines`` a paragraph, wrapped to the width of the axes; None if there are none.
+
+    Constrained layout makes room for it. Its gid is :data:`CAPTION_GID` and its text
+    :func:`caption_text`; calling this again on the same axes adds the paragraphs to the
+    caption already there (so a figure built on a map figure, e.g. a plan's, can put its
+    notes under the map's instead of into the title).
+    """
+    paras = [line for line in lines if line]
+    if not paras:
+        return None
+    fig = ax.get_figure(root=True)
+    width_in = ax.get_position().width * (fig.get_figwidth() if fig is not None else 6.0)
+    chars = max(40, int(width_in * CAPTION_CHARS_PER_INCH))
+    text = "\n".join(textwrap.fill(p, width=chars, subsequent_indent="  ") for p in paras)
+    for old in ax.texts:
+        if old.get_gid() == CAPTION_GID:
+            old.set_text(f"{old.get_text()}\n{text}")
+            return old
+    note = ax.annotate(
+        text,
+        xy=(0.5, 0.0),
+        xycoords=ax.xaxis.label,
+        xytext=(0.0, -6.0),
+        textcoords="offset points",
+        ha="center",
+        va="top",
+        fontsize=FONT_TEXT,
+        color="0.15",
+        annotation_clip=False,
+    )
+    note.set_gid(CAPTION_GID)
+    return note
+
+
+def caption_text(ax: Axes) -> str:
+    """The text of the caption under ``ax`` ("" if it has none), lines unwrapped."""
+    for t in ax.texts:
+        if t.get_gid() == CAPTION_GID:
+            return re.sub(r"\n  ", " ", t.get_text())
+    return ""
 
 
 def message(ax: Axes, text: str) -> None:

@@ -7,6 +7,7 @@ from typing import Any, Final
 import numpy as np
 from matplotlib.colors import BoundaryNorm, ListedColormap
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
 from dexplan.maps.modes import ModeMap, mode_label
@@ -18,10 +19,11 @@ from dexplan.plotting._common import (
     FONT_TITLE,
     NO_POSE_COLOUR,
     angle_axes,
-    contour_at,
+    cell_outline,
     new_figure,
     show_grid,
 )
+from dexplan.plotting.maps import view_box
 
 __all__ = ["MODE_COLOURS", "plot_mode_map"]
 
@@ -37,18 +39,25 @@ AMBIGUOUS_COLOUR: Final = "#f4c2d7"
 MAX_MODE_COLOURS: Final = len(MODE_COLOURS)
 
 
-def plot_mode_map(mode_map: ModeMap, *, valid: dict[str, Any] | None = None) -> Figure:
+def plot_mode_map(
+    mode_map: ModeMap, *, valid: dict[str, Any] | None = None, zoom: bool = True
+) -> Figure:
     """The contact mode at every grid point, sheet "+" left, "-" right.
 
     Each consistent mode has its own colour (the legend names its code, contact by
-    contact in the scene's order, with its share of the points that have a pose);
-    points with several consistent modes are "ambiguous", points with none "jam".
+    contact in the scene's order, with its share of the valid points when ``valid`` is
+    given, else of the points that have a pose); points with several consistent modes
+    are "ambiguous", points with none "jam". The legend names only what the panels show,
+    each entry once.
 
     Parameters
     ----------
     mode_map : ModeMap
     valid : dict of sheet -> bool array, optional
         The valid region of each sheet (e.g. ``maps.sheets[s].valid``), outlined in black.
+    zoom : bool, default True
+        With ``valid``, show each sheet's valid region and a margin
+        (:func:`dexplan.plotting.maps.view_box`) instead of the whole window.
 
     Returns
     -------
@@ -67,7 +76,13 @@ def plot_mode_map(mode_map: ModeMap, *, valid: dict[str, Any] | None = None) -> 
     cmap = ListedColormap(colours)
     norm = BoundaryNorm(np.arange(len(colours) + 1) - 0.5, cmap.N)
     lookup = {v: 4 + i for i, v in enumerate(shown)}
-    n_pose = int((both != NO_POSE).sum())
+    # the shares: of the valid points when the valid region is given, else of those with a pose
+    if valid is not None and all(valid.get(s) is not None for s in SHEETS):
+        counted = np.concatenate([mode_map.sheets[s].mode[np.asarray(valid[s])] for s in SHEETS])
+        of = "valid points"
+    else:
+        counted, of = both[both != NO_POSE], "points with a pose"
+    present: set[int] = set()
     for ax, sheet in zip(axes, SHEETS, strict=True):
         m = mode_map.sheets[sheet].mode
         img = np.full(m.shape, 3, dtype=np.int16)
@@ -77,13 +92,25 @@ def plot_mode_map(mode_map: ModeMap, *, valid: dict[str, Any] | None = None) -> 
         for v, code in lookup.items():
             img[m == v] = code
         show_grid(ax, grid, img, cmap=cmap, norm=norm)
-        if valid is not None and valid.get(sheet) is not None and np.any(valid[sheet]):
-            contour_at(ax, grid, np.asarray(valid[sheet], dtype=float), 0.5, colors="black",
-                       linewidths=1.6, zorder=3)  # fmt: skip
+        region = None if valid is None else valid.get(sheet)
+        if region is not None and np.any(region):
+            cell_outline(ax, grid, np.asarray(region, dtype=bool), colors="black",
+                         linewidths=1.6, zorder=3)  # fmt: skip
         angle_axes(ax, grid)
+        if zoom and region is not None:
+            box = view_box(grid, np.asarray(region, dtype=bool))
+            if box is not None:
+                ax.set_xlim(box[0], box[1])
+                ax.set_ylim(box[2], box[3])
+        (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+        in1 = (mode_map.theta1_deg >= x0) & (mode_map.theta1_deg <= x1)
+        in2 = (mode_map.theta2_deg >= y0) & (mode_map.theta2_deg <= y1)
+        present.update(int(c) for c in np.unique(img[np.ix_(in1, in2)]))
         jam = int((m == JAM).sum())
         amb = int((m == AMBIGUOUS).sum())
-        ax.set_title(f"sheet {sheet}: {jam} jam, {amb} ambiguous points", fontsize=FONT_LABEL)
+        ax.set_title(
+            f"sheet {sheet}: {jam} jam, {amb} ambiguous points in the window", fontsize=FONT_LABEL
+        )
     mu = ", ".join(f"{v:g}" for v in mode_map.friction)
     w = ", ".join(f"{v:.3g}" for v in mode_map.joint_velocity)
     links = ", ".join(mode_map.contact_links) if mode_map.contact_links else "contact order"
@@ -94,22 +121,28 @@ def plot_mode_map(mode_map: ModeMap, *, valid: dict[str, Any] | None = None) -> 
     )
 
     def share(v: int) -> str:
-        return f"{100 * float((both == v).sum()) / max(n_pose, 1):.1f} %"
+        return f"{100 * float((counted == v).sum()) / max(counted.size, 1):.1f} % of {of}"
 
     handles: list[Any] = [
         Patch(facecolor=MODE_COLOURS[i], edgecolor="0.4", label=f"{mode_label(v)}  ({share(v)})")
         for i, v in enumerate(shown)
+        if lookup[v] in present
     ]
-    if len(order) > len(shown):
+    if 3 in present:
         handles.append(Patch(facecolor="#bbbbbb", edgecolor="0.4", label="other modes"))
-    handles += [
-        Patch(facecolor=AMBIGUOUS_COLOUR, edgecolor="0.4", label=f"ambiguous ({share(AMBIGUOUS)})"),
-        Patch(facecolor=JAM_COLOUR, edgecolor="0.4", label=f"jam: no mode ({share(JAM)})"),
-        Patch(facecolor=NO_POSE_COLOUR, edgecolor="0.4", label="no pose"),
-    ]
+    if 2 in present:
+        handles.append(
+            Patch(
+                facecolor=AMBIGUOUS_COLOUR, edgecolor="0.4", label=f"ambiguous ({share(AMBIGUOUS)})"
+            )
+        )
+    if 1 in present:
+        handles.append(
+            Patch(facecolor=JAM_COLOUR, edgecolor="0.4", label=f"jam: no mode ({share(JAM)})")
+        )
+    if 0 in present:
+        handles.append(Patch(facecolor=NO_POSE_COLOUR, edgecolor="0.4", label="no pose"))
     if valid is not None:
-        from matplotlib.lines import Line2D
-
         handles.append(Line2D([], [], color="black", lw=1.6, label="valid region (label 4)"))
     fig.legend(handles=handles, loc="outside lower center", ncols=min(len(handles), 5),
                fontsize=FONT_LEGEND, frameon=False)  # fmt: skip
