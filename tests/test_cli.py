@@ -243,7 +243,8 @@ def test_demo_runs_on_a_small_grid(capsys: pytest.CaptureFixture[str], tmp_path:
     code, stdout, _ = run(capsys, "demo", "--grid", "41", "--out", str(out), "-q")
     assert code == 0
     assert "sheet +" in stdout and "mu_max" in stdout
-    for name in ("maps.npz", "summary.json", "labels.png", "draw_valid.png", "draw_infeasible.png"):
+    names = ("maps.npz", "summary.json", "labels.png", "draw_valid.png", "draw_infeasible.png")
+    for name in (*names, "plan.gif"):
         assert (out / name).exists(), name
 
 

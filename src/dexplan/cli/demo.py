@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
+import shutil
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -16,9 +18,12 @@ from dexplan.cli._common import (
     info,
     progress_callback,
 )
+from dexplan.cli._figures import FigureBatch, FigureJob, figure_job
 from dexplan.cli.map_cmd import write_map_outputs
+from dexplan.maps import MapSet
 from dexplan.mechanics import LABEL_NAMES, analyse
-from dexplan.model import default_scene
+from dexplan.model import Scene, default_scene
+from dexplan.planning import Plan
 
 #: Configurations drawn by the demo: the worked example of docs/mechanics.md on both sheets
 #: (valid on "+", unstable on "-") and one outside the solvable set.
@@ -31,6 +36,11 @@ DEMO_DRAWINGS = (
 
 #: Equal friction of the demo's contact-mode map (modes.png, the explorer's mode layer).
 DEMO_MODE_MU = 0.5
+
+#: The animation of the demo's chosen plan (the mu plan of plan.json): a GIF, and an MP4
+#: where ffmpeg is installed; the frames of ``dexplan animate``'s defaults.
+DEMO_ANIMATION = "plan.gif"
+DEMO_MOVIE = "plan.mp4"
 
 
 def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentParser]) -> None:
@@ -57,6 +67,31 @@ def _range_line(name: str, r: Any, unit: str = "") -> str:
     return f"    {name:<34} {lo:>10} .. {hi:<10} {unit}{extra}"
 
 
+def _animation_job(scene: Scene, maps: MapSet, path: Plan, *, movie: bool) -> FigureJob:
+    """plan.gif (and plan.mp4) of the demo's chosen plan, from the same frames."""
+
+    def write(gif: Path) -> object:
+        from dexplan.plotting.animate import save_animations
+
+        outs = [gif, gif.with_name(DEMO_MOVIE)] if movie else [gif]
+        return save_animations(scene, path, outs, maps=maps)
+
+    # the costliest job by far (~120 frames): started first
+    return FigureJob(DEMO_ANIMATION, write, cost=8.0, also=(DEMO_MOVIE,) if movie else ())
+
+
+def _animation_line(path: Plan, movie: bool) -> str:
+    from dexplan.plotting.animate import DEFAULT_FPS, frame_indices
+
+    frames = int(frame_indices(path).size)
+    files = f"{DEMO_ANIMATION} and {DEMO_MOVIE}" if movie else DEMO_ANIMATION
+    note = "" if movie else " (plan.mp4 too where ffmpeg is installed)"
+    return (
+        f"  {files}: the {path.objective} plan executed, {frames} frames at {DEFAULT_FPS} fps "
+        f"({frames / DEFAULT_FPS:.1f} s){note}"
+    )
+
+
 def run(args: argparse.Namespace) -> int:
     """Run ``dexplan demo``."""
     from dexplan import plotting
@@ -80,21 +115,41 @@ def run(args: argparse.Namespace) -> int:
         # on (nearly) all of the valid region, so modes.png and the page show what happens
         # beyond it
         modes = compute_mode_map(scene, grid=args.grid, mu=DEMO_MODE_MU)
-        summary = write_map_outputs(maps, folder.path, scene=scene, mode_map=modes)
-        files = list(summary["files"])
+        # The drawings, the plan's figures and its animation are written by worker
+        # processes (dexplan.cli._figures) while this one writes the maps' figures and
+        # the explorer page.
+        batch = FigureBatch(folder.path)
+        drawn = []
         for fname, theta_deg, sheet in DEMO_DRAWINGS:
             r = analyse(scene, np.radians(theta_deg), sheet=sheet)
-            plotting.save_figure(plotting.draw_configuration(scene, r), folder.path / fname)
-            files.append(fname)
-        plan_summary = plan_cli.run_plan_demo(scene, folder.path, maps=maps, paths=paths)
-        files.extend(plan_summary["files"])
-        plan_lines = list(plan_summary["lines"])
-        if importlib.util.find_spec("plotly") is not None:  # the optional 'explore' extra
-            from dexplan.plotting.explorer import write_explorer
-
-            write_explorer(
-                folder.path / "explorer.html", scene, maps, list(paths.values()), mode_map=modes
+            drawn.append(
+                batch.add(figure_job(fname, partial(plotting.draw_configuration, scene, r)))
             )
+        plan_summary = plan_cli.run_plan_demo(
+            scene, folder.path, maps=maps, paths=paths, batch=batch
+        )
+        movie = shutil.which("ffmpeg") is not None
+        chosen = paths["mu"]  # the plan of plan.json
+        batch.add(_animation_job(scene, maps, chosen, movie=movie))
+        plan_lines = [*plan_summary["lines"], _animation_line(chosen, movie)]
+        with batch:
+            batch.start()
+            summary = write_map_outputs(maps, folder.path, scene=scene, mode_map=modes)
+            explorer = importlib.util.find_spec("plotly") is not None  # the 'explore' extra
+            if explorer:
+                from dexplan.plotting.explorer import write_explorer
+
+                write_explorer(
+                    folder.path / "explorer.html",
+                    scene,
+                    maps,
+                    list(paths.values()),
+                    mode_map=modes,
+                )
+            batch.wait()
+        files = [*summary["files"], *drawn, *plan_summary["files"]]
+        files += [DEMO_ANIMATION, *([DEMO_MOVIE] if movie else [])]
+        if explorer:
             files.append("explorer.html")
         else:
             plan_lines.append(

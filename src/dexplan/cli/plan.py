@@ -11,6 +11,7 @@ import io
 import math
 import warnings
 from collections.abc import Mapping, Sequence
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -32,6 +33,7 @@ from dexplan.cli._common import (
     scene_from_args,
     write_json,
 )
+from dexplan.cli._figures import FigureBatch, FigureJob, figure_job, write_figures
 from dexplan.cli.map_cmd import safe_name
 from dexplan.engine import backends
 from dexplan.errors import ConfigurationError, DexplanError
@@ -46,6 +48,7 @@ from dexplan.planning import (
     InterCellPlan,
     Plan,
 )
+from dexplan.planning.anyangle import DEFAULT_REACH, METHODS
 from dexplan.planning.bounds import PARETO_LEVELS, TIE_TOL, TIES, ParetoFront
 from dexplan.planning.intercell import INTERCELL_CONNECTIVITY
 from dexplan.planning.objectives import Kind
@@ -58,6 +61,7 @@ __all__ = [
     "intercell_output_names",
     "plan_demo_paths",
     "plan_document",
+    "plan_figure_jobs",
     "plan_output_names",
     "register",
     "run_plan",
@@ -139,20 +143,41 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
         "fixed nominal joint velocity (nominal, as in the paper)",
     )
     p.add_argument(
+        "--method",
+        choices=METHODS,
+        default=None,
+        help="any-angle (default): moves to every grid cell within --reach, each judged for "
+        "its own direction, moves between two good sectors of directions made as fine "
+        "zigzags; grid: the exact optimum of the grid graph of --connectivity (the default "
+        "when --connectivity is given)",
+    )
+    p.add_argument(
+        "--reach",
+        type=int,
+        default=DEFAULT_REACH,
+        metavar="N",
+        help=f"any-angle moves of at most N grid steps (default {DEFAULT_REACH}: 368 directions)",
+    )
+    p.add_argument(
+        "--no-zigzag",
+        action="store_true",
+        help="any-angle: judge every move by its own direction only (no zigzags)",
+    )
+    p.add_argument(
         "--connectivity",
         type=int,
         choices=[8, 16, 32, 48, 80],  # dexplan.planning.MOVES
         default=32,  # dexplan.planning.DEFAULT_CONNECTIVITY
         action=_ExplicitAction,
-        help="directions of the grid moves: 8 (the neighbours), 16 (and the knight moves), "
-        "32 (default; 16 for inter-cell plans), 48, 80 (every primitive move of at most 3, 4, "
-        "5 cells); a move only where every cell it passes through is valid",
+        help="--method grid: directions of the grid moves: 8 (the neighbours), 16 (and the "
+        "knight moves), 32 (default; 16 for inter-cell plans), 48, 80 (every primitive move "
+        "of at most 3, 4, 5 cells); a move only where every cell it passes through is valid",
     )
     p.add_argument(
         "--no-smooth",
         action="store_true",
-        help="return the exact optimum on the grid graph (see --connectivity), without "
-        "straightening or refining it",
+        help="return the search's optimum (the any-angle route, or with --method grid the "
+        "exact optimum on the grid graph), without straightening or refining it",
     )
     p.add_argument(
         "--speed",
@@ -231,6 +256,20 @@ def register(sub: argparse._SubParsersAction, common: list[argparse.ArgumentPars
 # ----------------------------------------------------------------------------
 # documents
 # ----------------------------------------------------------------------------
+
+
+def plan_method(args: argparse.Namespace) -> str:
+    """The planning method the options ask for: --method, else "grid" when --connectivity
+    was given, else "any-angle"; --connectivity with --method any-angle is refused."""
+    given = getattr(args, "connectivity_given", False)
+    if args.method is None:
+        return "grid" if given else "any-angle"
+    if args.method == "any-angle" and given:
+        raise ConfigurationError(
+            f"--connectivity {args.connectivity} applies to --method grid, not to --method "
+            "any-angle (whose directions are set by --reach)"
+        )
+    return str(args.method)
 
 
 def plan_document(primary: Plan, others: Sequence[Plan] = (), *, speed: float) -> dict[str, Any]:
@@ -342,11 +381,16 @@ def write_plan_outputs(
     speed: float,
     figures: bool = True,
     comparison: bool = False,
+    workers: int | None = None,
+    batch: FigureBatch | None = None,
 ) -> tuple[dict[str, Any], list[str]]:
     """Write plan.json, the trajectory CSVs and the figures; return (document, file names).
 
     ``figure_objectives`` are the paths drawn on the map figures (two, like the paper);
-    ``comparison`` adds comparison.png with every path and a table of measures.
+    ``comparison`` adds comparison.png with every path and a table of measures. The
+    figures are written by worker processes (``workers``, see
+    :func:`dexplan.cli._figures.figure_workers`), or, given a ``batch``, added to it
+    for its caller to write (their names are returned all the same).
     """
     main = paths[primary]
     others = [p for o, p in paths.items() if o != primary]
@@ -361,44 +405,77 @@ def write_plan_outputs(
             written.append(name)
     if not figures:
         return doc, written
+    jobs = plan_figure_jobs(
+        scene,
+        maps,
+        paths,
+        primary=primary,
+        figure_objectives=figure_objectives,
+        comparison=comparison,
+    )
+    if batch is not None:
+        written += batch.extend(jobs)
+    else:
+        written += write_figures(jobs, out, workers=workers)
+    return doc, written
 
+
+def plan_figure_jobs(
+    scene: Scene,
+    maps: MapSet,
+    paths: Mapping[str, Plan],
+    *,
+    primary: str,
+    figure_objectives: Sequence[str],
+    comparison: bool = False,
+) -> list[FigureJob]:
+    """The figures of :func:`write_plan_outputs`, as jobs (in the order of
+    :func:`plan_output_names`): each builds its figure when it runs."""
     from dexplan import plotting
     from dexplan.plotting import plan as pplot
 
+    _prepare_maps(maps)
+    main = paths[primary]
     shown = [paths[o] for o in figure_objectives]
-    figs: list[tuple[str, Any]] = [
-        ("paths_labels.png", lambda: pplot.plot_paths_on_labels(maps, shown)),
-        ("paths_region.png", lambda: pplot.plot_paths_on_region(maps, shown)),
-        ("paths_mu_max.png", lambda: pplot.plot_paths_on_quantity(maps, shown, "mu_max")),
-        (
+    # the cost: the relative time to build and save (the costliest are started first)
+    jobs = [
+        figure_job("paths_labels.png", lambda: pplot.plot_paths_on_labels(maps, shown), cost=1.4),
+        figure_job("paths_region.png", lambda: pplot.plot_paths_on_region(maps, shown)),
+        figure_job("paths_mu_max.png", lambda: pplot.plot_paths_on_quantity(maps, shown, "mu_max")),
+        figure_job(
             "paths_velocity_margin.png",
             lambda: pplot.plot_paths_on_quantity(maps, shown, "velocity_margin_deg"),
         ),
     ]
     per_item = _per_item_figures(scene)
     n_contacts = len(scene.contacts)
+    quantity = pplot.plot_paths_on_quantity
     for i in range(n_contacts):
-        figs.append(
-            (
-                per_item[i],
-                lambda i=i: pplot.plot_paths_on_quantity(maps, shown, "normal_force", index=i),
-            )
-        )
+        make = partial(quantity, maps, shown, "normal_force", index=i)
+        jobs.append(figure_job(per_item[i], make))
     for j in range(len(scene.fingers)):
-        figs.append(
-            (
-                per_item[n_contacts + j],
-                lambda j=j: pplot.plot_paths_on_quantity(maps, shown, "joint_torque", index=j),
-            )
+        make = partial(quantity, maps, shown, "joint_torque", index=j)
+        jobs.append(figure_job(per_item[n_contacts + j], make))
+    jobs.append(figure_job("hand_strip.png", lambda: pplot.plot_hand_strip(scene, main), cost=2.0))
+    jobs.append(
+        figure_job(
+            "paths_profile.png", lambda: plotting.plot_path_profile(paths, scene=scene), cost=1.2
         )
-    figs.append(("hand_strip.png", lambda: pplot.plot_hand_strip(scene, main)))
-    figs.append(("paths_profile.png", lambda: plotting.plot_path_profile(paths, scene=scene)))
+    )
     if comparison:
-        figs.append(("comparison.png", lambda: pplot.plot_path_comparison(maps, paths)))
-    for name, make in figs:
-        plotting.save_figure(make(), out / name)
-        written.append(name)
-    return doc, written
+        jobs.append(
+            figure_job("comparison.png", lambda: pplot.plot_path_comparison(maps, paths), cost=1.2)
+        )
+    return jobs
+
+
+def _prepare_maps(maps: MapSet) -> None:
+    """Compute what the map figures read and the maps cache (each sheet's valid region
+    and its components, the geometric limits of ``maps.structure``) once, here, before
+    the figure workers are forked, instead of once in each worker."""
+    for sm in maps.sheets.values():
+        _ = sm.region.component_map
+    _ = maps.structure
 
 
 def _fmt(x: float, nd: int = 4) -> str:
@@ -559,6 +636,9 @@ def _plan_into(args: argparse.Namespace, scene: Scene, folder: OutputFolder) -> 
         connectivity=args.connectivity,
         backend=args.backend,
         strict=args.strict,
+        method=plan_method(args),
+        reach=args.reach,
+        zigzag=not args.no_zigzag,
     )
     paths = planned.paths
     with warnings.catch_warnings():  # e.g. --mu above the path's mu_max: a note line each
@@ -623,13 +703,15 @@ def run_plan_demo(
     maps: MapSet | None = None,
     paths: Mapping[str, Plan] | None = None,
     quiet: bool = False,
+    batch: FigureBatch | None = None,
 ) -> dict[str, Any]:
     """The demo's plan: ``length`` and ``mu`` from :data:`DEMO_START` to :data:`DEMO_GOAL`.
 
     Writes plan.json (the ``mu`` path, with the ``length`` path under "compared"),
     trajectory CSVs, the path figures and comparison.png into the folder ``out``; ``paths``
     are the plans of :func:`plan_demo_paths` if already made. Nothing is printed
-    (``quiet`` is accepted for the demo's convenience).
+    (``quiet`` is accepted for the demo's convenience). With ``batch``, the figures are
+    added to it (see :func:`write_plan_outputs`) for the demo to write with its others.
 
     Returns
     -------
@@ -653,6 +735,7 @@ def run_plan_demo(
         figure_objectives=["length", "mu"],
         speed=DEFAULT_SPEED_DEG_S,
         comparison=True,
+        batch=batch,
     )
     lines = [
         f"  plan ({DEMO_START[0]:g}, {DEMO_START[1]:g}) -> ({DEMO_GOAL[0]:g}, {DEMO_GOAL[1]:g}) "

@@ -1,44 +1,54 @@
 """Animations of a plan: the hand executing a planned path, as a GIF (or an MP4 with ffmpeg).
 
 Each frame shows, at one waypoint of a :class:`~dexplan.planning.Plan`, the hand and
-the object with the contact forces on the object as arrows scaled by magnitude (one
-scale for the whole animation, named in the frame) and the object's weight, the
-current mu_max, velocity margin, normal forces and joint torques as text, and the
-path in joint space with the current point. The values are the path's own (for its
-direction of motion), as in ``plan.json``.
+the object (axes in the scene's length units) with the contact forces on the object as
+arrows scaled by magnitude (one scale for the whole animation, named in the frame) and
+the object's weight, the current mu_max, velocity margin, normal forces and joint
+torques as text; on the right the path in joint space with the current point (over the
+label map with the fold, det W_n = 0, given the maps) and below it mu_max along the path
+against arc length, a marker at the current waypoint. The values are the path's own (for
+its direction of motion), as in ``plan.json``.
 
 An inter-cell plan (:class:`~dexplan.planning.InterCellPlan`) is animated the same way,
 each waypoint with the contacts of its own formation: at a transition point both
 vertices of the edge touch the link (the flush edge is drawn highlighted, and the frame
 always shown), and the frames around it say which vertex the object rolls onto
 ("rolling onto vertex 4 on finger2"). The joint-space panel then shows each segment's
-formation region (from the cell atlas, if given) and the path coloured by formation.
+formation region (from the cell atlas, if given) and the path coloured by formation; the
+mu_max trace marks each transition.
 
 Figures use matplotlib's object-oriented API (a :class:`~matplotlib.figure.Figure`
-on a :class:`~matplotlib.backends.backend_agg.FigureCanvasAgg`, no ``pyplot``);
-frames are written with matplotlib's Pillow writer (GIF) or ffmpeg writer (MP4),
-through a temporary file renamed into place.
+on a :class:`~matplotlib.backends.backend_agg.FigureCanvasAgg`, no ``pyplot``). What
+stays is drawn once per animation and each frame draws only what moves and what lies
+over it (the frame is the image a full draw makes, pixel for pixel); the frames go into
+a GIF of one palette of exact colours, and to ffmpeg for an MP4, each through a temporary
+file renamed into place.
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
 import shutil
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
+from operator import attrgetter
 from pathlib import Path
 from types import SimpleNamespace
 from typing import Any, Final
 
 import numpy as np
-from matplotlib.animation import FFMpegWriter, PillowWriter
+from matplotlib.animation import FFMpegWriter
+from matplotlib.artist import Artist
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import BoundaryNorm, ListedColormap
-from matplotlib.figure import Figure
+from matplotlib.figure import Figure, SubFigure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
+from matplotlib.transforms import Bbox, BboxBase
 from numpy.typing import NDArray
+from PIL import Image
 
 from dexplan._io import atomic_path
 from dexplan.errors import ConfigurationError
@@ -48,17 +58,18 @@ from dexplan.mechanics import check_sheet
 from dexplan.model import Scene
 from dexplan.planning import InterCellPlan, Plan
 from dexplan.plotting._common import (
-    FONT_LABEL,
     FONT_LEGEND,
     FONT_TEXT,
     FONT_TITLE,
     LABEL_COLOURS,
     angle_axes,
     cell_outline,
+    contour_at,
     grid_extent,
     show_grid,
 )
 from dexplan.plotting.explorer.data import TRANSITION_COLOUR, formation_colour_map
+from dexplan.plotting.maps import fold_field
 from dexplan.plotting.scene_artist import (
     ANIMATION_STYLE,
     COLOURS,
@@ -80,6 +91,7 @@ __all__ = [
     "animation_frame",
     "frame_indices",
     "save_animation",
+    "save_animations",
 ]
 
 Array = NDArray[np.float64]
@@ -93,6 +105,14 @@ DEFAULT_FPS: Final = 12
 DEFAULT_DPI: Final = 100.0
 #: File formats by suffix.
 ANIMATION_FORMATS: Final = {".gif": "gif", ".mp4": "mp4"}
+#: Size of a frame (inches): the hand on the left, the path in joint space and the
+#: mu_max trace on the right.
+FRAME_SIZE_IN: Final = (8.0, 4.3)
+#: The fold on the joint-space panel: solid black as in the label figures, thinner.
+FOLD_COLOUR: Final = "#000000"
+FOLD_WIDTH: Final = 1.6
+#: The mu_max trace.
+TRACE_COLOUR: Final = "#0072b2"
 
 #: The force scale: this percentile along the path of the largest contact force (or
 #: the weight, if larger) is drawn FORCE_ARROW_FRACTION of the drawing's size.
@@ -294,6 +314,70 @@ def _frames(scene: Scene, path: Plan, intercell: InterCellPlan | None = None) ->
     )
 
 
+def _arc_length(path: Plan) -> Array:
+    """Cumulative arc length of the waypoints in joint space (degrees), (k,)."""
+    th = np.asarray(path.theta_deg, dtype=np.float64)
+    if th.shape[0] < 2:
+        return np.zeros(th.shape[0])
+    return np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(th, axis=0).T))])
+
+
+def _box_aspect(ax: Axes) -> float:
+    """Width over height of the axes' box, where the layout has put it."""
+    box = ax.get_window_extent()
+    return float(box.width) / max(float(box.height), 1e-9)
+
+
+def _equal_view(ax: Axes, pts: Array, bounds: tuple[float, float, float, float]) -> None:
+    """Limits holding ``pts`` with :data:`PATH_PAD` around them, one degree as long on
+    both axes (the shorter span grown to the box's shape), cut to ``bounds`` (left,
+    right, bottom, top)."""
+    left, right, bottom, top = bounds
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    centre = 0.5 * (lo + hi)
+    r = _box_aspect(ax)
+    span_y = max(float(hi[1] - lo[1]), float(hi[0] - lo[0]) / r, 1e-9) * (1.0 + 2.0 * PATH_PAD)
+    half_x, half_y = 0.5 * r * span_y, 0.5 * span_y
+    x0, x1 = centre[0] - half_x, centre[0] + half_x
+    y0, y1 = centre[1] - half_y, centre[1] + half_y
+    ax.set_xlim(max(x0, left), min(x1, right))
+    ax.set_ylim(max(y0, bottom), min(y1, top))
+
+
+def _draw_order(fig: Figure) -> list[Artist]:
+    """The artists of ``fig`` in the order a full draw draws them: each (sub)figure's and
+    each axes' children by zorder (their background patches, drawn first, left out)."""
+    out: list[Artist] = []
+
+    def walk(parent: Figure | SubFigure | Axes) -> None:
+        kids = [a for a in parent.get_children() if a is not parent.patch]
+        for a in sorted(kids, key=attrgetter("zorder")):
+            if isinstance(a, SubFigure | Axes) and not isinstance(parent, Axes):
+                walk(a)
+            else:
+                out.append(a)
+
+    walk(fig)
+    return out
+
+
+def _extent(artist: Artist, renderer: Any, unknown: BboxBase | None = None) -> BboxBase | None:
+    """Where ``artist`` draws (display units), None if nowhere; ``unknown`` where that
+    cannot be told."""
+    if not artist.get_visible():
+        return None
+    try:
+        box = artist.get_tightbbox(renderer)
+    except Exception:  # an artist that cannot say: anywhere
+        return unknown
+    if box is None:
+        return unknown
+    pts = np.asarray(box.get_points(), dtype=np.float64)
+    if not np.all(np.isfinite(pts)) or (box.width <= 0 and box.height <= 0):
+        return None
+    return Bbox(pts)
+
+
 def _fmt(x: float) -> str:
     if math.isinf(x):
         return "unbounded" if x > 0 else "-inf"
@@ -350,12 +434,20 @@ class _Animator:
         self.colours = formation_colour_map(scene, atlas, [ic] if ic is not None else [])
         self.captions: dict[int, str] = {}
         self.set_frames(frame_indices(self.path, MAX_FRAMES, self.transition_waypoints))
-        fig = Figure(figsize=(8.0, 4.3), dpi=dpi, layout="constrained")
+        fig = Figure(figsize=FRAME_SIZE_IN, dpi=dpi, layout="constrained")
         FigureCanvasAgg(fig)
         self.fig = fig
-        hand_ax, map_ax = fig.subplots(1, 2, width_ratios=[1.25, 1.0])
+        # the hand on the left; on the right the path in joint space over the mu_max
+        # trace (subfigures: each side's titles and legends take room on that side only)
+        sides = fig.add_gridspec(  # as Figure.subfigures makes it
+            1, 2, width_ratios=[1.12, 1.2], left=0, right=1, bottom=0, top=1
+        )
+        left, right = fig.add_subfigure(sides[0]), fig.add_subfigure(sides[1])
+        hand_ax = left.add_subplot()
+        map_ax, trace_ax = right.subplots(2, 1, height_ratios=[2.3, 1.0])
         self._hand(hand_ax)
         self._joint_space(map_ax, maps, atlas)
+        self._trace(trace_ax)
         path_ = self.path
         if ic is None:
             title = (
@@ -374,6 +466,7 @@ class _Animator:
         # lay out once, then keep the layout: changing texts must not move the panels
         fig.canvas.draw()
         fig.set_layout_engine("none")
+        _equal_view(*self.view)  # the joint-space panel's final shape
 
     @property
     def transition_waypoints(self) -> list[int]:
@@ -406,9 +499,10 @@ class _Animator:
         ax.set_xlim(*fr.xlim)
         ax.set_ylim(*fr.ylim)
         ax.set_aspect("equal", adjustable="box")
+        ax.set_anchor("W")  # the box at the left of its slot, under the start of the text
         ax.tick_params(labelsize=FONT_TEXT - 1)
-        ax.set_xlabel("x", fontsize=FONT_TEXT)
-        ax.set_ylabel("y", fontsize=FONT_TEXT)
+        ax.set_xlabel("x (scene length units)", fontsize=FONT_TEXT)
+        ax.set_ylabel("y (scene length units)", fontsize=FONT_TEXT)
         self.artist = SceneArtist(
             ax,
             self.scene,
@@ -443,7 +537,8 @@ class _Animator:
             zorder=9,
             visible=False,
         )
-        self.info = ax.set_title(" \n ", fontsize=FONT_TEXT, family="monospace", loc="left")
+        # 9 pt: the longest line (~40 characters) stays inside the hand's side of the frame
+        self.info = ax.set_title(" \n ", fontsize=FONT_TEXT - 1, family="monospace", loc="left")
         handles: list[Any] = [
             self.artist.force_handle(
                 f"contact force on the object (1 unit = {fr.force_per_unit:g} N)"
@@ -483,7 +578,7 @@ class _Animator:
             colour = self.colours.get(seg.formation.vertices, "0.5")
             show_grid(
                 ax,
-                grid,  # type: ignore[arg-type]
+                grid,
                 np.ma.masked_where(~v, np.ones(v.shape)),
                 cmap=ListedColormap([colour]),
                 vmin=0,
@@ -491,7 +586,7 @@ class _Animator:
                 alpha=0.5,
                 zorder=1,
             )
-            cell_outline(ax, grid, v, colors=[colour], linewidths=0.9, zorder=2)  # type: ignore[arg-type]
+            cell_outline(ax, grid, v, colors=[colour], linewidths=0.9, zorder=2)
             handles.append(
                 Patch(
                     facecolor=colour,
@@ -519,7 +614,7 @@ class _Animator:
             allp = np.concatenate(pts)
             left, right = float(atlas.theta1_deg[0]), float(atlas.theta1_deg[-1])
             bottom, top = float(atlas.theta2_deg[0]), float(atlas.theta2_deg[-1])
-            ax.legend(handles=handles, loc="lower right", fontsize=FONT_LEGEND - 1, framealpha=0.9)
+            legend_handles: list[Any] = handles
         elif maps is not None:
             sm = maps.sheets[check_sheet(self.path.sheet)]
             codes = sorted(LABEL_COLOURS)
@@ -530,6 +625,15 @@ class _Animator:
                 cmap=ListedColormap([LABEL_COLOURS[c] for c in codes]),
                 norm=BoundaryNorm(np.arange(0.5, len(codes) + 1.0), len(codes)),
             )
+            fold = contour_at(
+                ax,
+                maps,
+                fold_field(sm.det_wn),
+                0.0,
+                colors=FOLD_COLOUR,
+                linewidths=FOLD_WIDTH,
+                zorder=3,
+            )
             angle_axes(ax, maps)
             ax.xaxis.label.set_fontsize(FONT_TEXT)
             ax.yaxis.label.set_fontsize(FONT_TEXT)
@@ -539,28 +643,36 @@ class _Animator:
                 pts.append(np.stack([maps.theta1_deg[i], maps.theta2_deg[j]], axis=-1))
             allp = np.concatenate(pts)
             left, right, bottom, top = grid_extent(maps)
-            ax.legend(
-                handles=[
-                    Patch(facecolor=LABEL_COLOURS[4], label="valid"),
-                    Patch(facecolor=LABEL_COLOURS[3], label="unstable"),
-                    Patch(facecolor=LABEL_COLOURS[1], edgecolor="0.6", label="infeasible"),
-                ],
-                loc="lower right",
-                fontsize=FONT_LEGEND - 1,
-                framealpha=0.9,
-            )
+            label_handles: list[Any] = [
+                Patch(facecolor=LABEL_COLOURS[4], label="valid"),
+                Patch(facecolor=LABEL_COLOURS[3], label="unstable"),
+                Patch(facecolor=LABEL_COLOURS[1], edgecolor="0.6", label="infeasible"),
+            ]
+            if fold is not None:
+                label_handles.append(
+                    Line2D([], [], color=FOLD_COLOUR, lw=FOLD_WIDTH, label="fold\n(det W_n = 0)")
+                )
+            legend_handles = label_handles
         else:
             ax.set_xlabel("θ1 (deg)", fontsize=FONT_TEXT)
             ax.set_ylabel("θ2 (deg)", fontsize=FONT_TEXT)
             allp = th
             left = bottom = -math.inf
             right = top = math.inf
-        lo, hi = allp.min(axis=0), allp.max(axis=0)
-        half = 0.5 * float((hi - lo).max() or 1.0) * (1.0 + 2.0 * PATH_PAD)
-        centre = 0.5 * (lo + hi)
-        ax.set_xlim(max(centre[0] - half, left), min(centre[0] + half, right))
-        ax.set_ylim(max(centre[1] - half, bottom), min(centre[1] + half, top))
+            legend_handles = []
+        self.view = (ax, allp, (left, right, bottom, top))
+        _equal_view(*self.view)  # for the layout; again once the layout is done
         ax.tick_params(labelsize=FONT_TEXT - 1)
+        if legend_handles:  # beside the panel: its height, not its width, is scarce
+            ax.legend(
+                handles=legend_handles,
+                loc="center left",
+                bbox_to_anchor=(1.02, 0.5),
+                fontsize=FONT_LEGEND - 1,
+                frameon=False,
+                handlelength=1.4,
+                borderaxespad=0.0,
+            )
         ax.plot(th[:, 0], th[:, 1], color="white", lw=4.0, zorder=4)
         if ic is None:
             ax.plot(th[:, 0], th[:, 1], color="black", lw=1.8, zorder=5)
@@ -585,15 +697,15 @@ class _Animator:
                     zorder=6,
                 )
         for where, marker, name in ((th[0], "o", "I"), (th[-1], "*", "G")):
-            ax.plot(*where, marker=marker, ms=9, mfc="white", mec="black", ls="none", zorder=6)
+            ax.plot(*where, marker=marker, ms=8, mfc="white", mec="black", ls="none", zorder=6)
             ax.annotate(
                 name,
                 xy=(float(where[0]), float(where[1])),
-                xytext=(7, -7) if name == "I" else (-7, 7),
+                xytext=(6, -6) if name == "I" else (-6, 6),
                 textcoords="offset points",
                 ha="left" if name == "I" else "right",
                 va="top" if name == "I" else "bottom",
-                fontsize=FONT_LABEL,
+                fontsize=FONT_TEXT,
                 fontweight="bold",
                 zorder=7,
             )
@@ -601,7 +713,7 @@ class _Animator:
             [],
             [],
             marker="o",
-            ms=11,
+            ms=9,
             mfc=COLOURS["force"],
             mec="black",
             mew=1.5,
@@ -625,6 +737,68 @@ class _Animator:
                 fontsize=FONT_TEXT,
             )
 
+    def _trace(self, ax: Axes) -> None:
+        """mu_max along the path against its arc length in joint space, with a marker and
+        a line that follow the waypoint shown."""
+        path = self.path
+        s = _arc_length(path)
+        mu_max = np.asarray(path.mu_max, dtype=np.float64)
+        finite = np.isfinite(mu_max)
+        v = np.where(finite, mu_max, np.nan)
+        top = float(np.nanmax(v)) if finite.any() else 1.0
+        top = max(top, float(path.mu), 1e-9) * 1.1
+        ax.plot(s, v, color=TRACE_COLOUR, lw=1.6, zorder=4)
+        if not finite.all():  # unbounded: a mark along the top
+            ax.plot(
+                s[~finite],
+                np.full(int((~finite).sum()), top),
+                ls="none",
+                marker="^",
+                ms=3,
+                color=TRACE_COLOUR,
+                zorder=4,
+                clip_on=False,
+            )
+        if path.mu > 0:
+            ax.axhline(float(path.mu), color="0.35", lw=1.0, ls="--", zorder=3)
+            ax.annotate(
+                f"mu = {path.mu:g}",
+                xy=(1.0, float(path.mu)),
+                xycoords=("axes fraction", "data"),
+                xytext=(-3, 2),
+                textcoords="offset points",
+                ha="right",
+                va="bottom",
+                fontsize=FONT_TEXT - 1,
+                color="0.35",
+            )
+        for r in self.rolls:
+            ax.axvline(float(s[r.waypoint]), color=TRANSITION_COLOUR, lw=1.2, zorder=2)
+        self.trace_s, self.trace_v, self.trace_top = s, v, top
+        self.trace_now = ax.axvline(0.0, color="0.2", lw=0.9, ls=":", zorder=5)
+        (self.trace_here,) = ax.plot(
+            [],
+            [],
+            marker="o",
+            ms=7,
+            mfc=COLOURS["force"],
+            mec="black",
+            mew=1.2,
+            ls="none",
+            zorder=6,
+            clip_on=False,
+        )
+        ax.set_xlim(0.0, float(s[-1]) if s.size and s[-1] > 0 else 1.0)
+        ax.set_ylim(0.0, top)
+        ax.set_xlabel("arc length along the path in joint space (deg)", fontsize=FONT_TEXT)
+        ax.set_ylabel("mu_max", fontsize=FONT_TEXT)
+        ax.tick_params(labelsize=FONT_TEXT - 1)
+        ax.grid(True, color="0.88", lw=0.6)
+        smallest = float(np.nanmin(v)) if finite.any() else math.inf
+        ax.set_title(
+            f"mu_max along the path (smallest {_fmt(smallest)})", fontsize=FONT_TEXT, pad=3
+        )
+
     def formation(self, k: int) -> str:
         """Waypoint ``k``'s formation ("" for a plan in one formation)."""
         return self.intercell.formation_labels[k] if self.intercell is not None else ""
@@ -643,6 +817,77 @@ class _Animator:
                 out[r.contact] = r.edge[0]
                 out.append(r.edge[1])
         return tuple(out)
+
+    @property
+    def moving(self) -> list[Artist]:
+        """Every artist that :meth:`show` changes."""
+        return [
+            *self.artist.moving,
+            self.flush,
+            self.roll_text,
+            self.info,
+            self.here,
+            self.trace_here,
+            self.trace_now,
+        ]
+
+    def frames(self, idx: NDArray[np.int64]) -> Iterator[memoryview]:
+        """Draw the frame of each waypoint of ``idx``; yield the canvas's RGBA buffer
+        (valid until the next frame).
+
+        What stays is drawn once. Each frame restores that background and draws over it,
+        in the order a full draw has them, the artists that move and every artist after
+        one of them that a frame's redrawn artists may overlap (found from where each
+        moving artist is in each frame), so a frame is the image a full draw makes.
+        """
+        fig = self.fig
+        canvas = fig.canvas
+        assert isinstance(canvas, FigureCanvasAgg)
+        renderer = canvas.get_renderer()
+        moving = self.moving
+        spots: dict[int, list[BboxBase]] = {id(a): [] for a in moving}
+        free = []  # where each moving artist is: inside its clip box, or found frame by frame
+        for a in moving:
+            clip = a.get_clip_box() if a.get_clip_on() else None
+            if clip is not None:
+                spots[id(a)].append(clip.frozen())
+            else:
+                free.append(a)
+        for k in idx:
+            self.show(int(k))
+            for a in free:
+                box = _extent(a, renderer)
+                if box is not None:
+                    spots[id(a)].append(box)
+        pad = max(2.0, fig.dpi / 30.0)  # anti-aliasing and line caps
+        dirty: list[BboxBase] = []
+        redrawn: list[Artist] = []
+        for a in _draw_order(fig):
+            if id(a) in spots:
+                redrawn.append(a)
+                if spots[id(a)]:
+                    dirty.append(Bbox.union(spots[id(a)]).padded(pad))
+            elif dirty and a.get_visible():
+                box = _extent(a, renderer, unknown=fig.bbox)
+                if box is not None and any(box.padded(pad).overlaps(d) for d in dirty):
+                    redrawn.append(a)  # drawn after something that moves, over it
+                    dirty.append(box.padded(pad))
+        animated = [a.get_animated() for a in redrawn]
+        try:
+            for a in redrawn:
+                a.set_animated(True)  # left out of the background
+            canvas.draw()
+            background = canvas.copy_from_bbox(fig.bbox)
+            renderer = canvas.get_renderer()
+            for k in idx:
+                self.show(int(k))
+                canvas.restore_region(background)
+                for a in redrawn:
+                    a.draw(renderer)
+                yield canvas.buffer_rgba()
+        finally:
+            for a, was in zip(redrawn, animated, strict=True):
+                a.set_animated(was)
 
     def show(self, k: int) -> None:
         """Move every artist to waypoint ``k``."""
@@ -665,11 +910,15 @@ class _Animator:
         self.roll_text.set_visible(bool(caption))
         th = path.theta_deg[k]
         self.here.set_data([th[0]], [th[1]])
+        x = float(self.trace_s[k])
+        y = float(self.trace_v[k])
+        self.trace_here.set_data([x], [y if math.isfinite(y) else self.trace_top])
+        self.trace_now.set_xdata([x, x])
         cn = ", ".join(f"{float(c):.3g}" for c in path.normal_forces[k])
         tau = ", ".join(f"{float(t):.3g}" for t in path.joint_torques[k])
         where = ""
         if self.intercell is not None:
-            where = f"  formation {self.formation(k)}"
+            where = f"\nformation {self.formation(k)}"
         self.info.set_text(
             f"waypoint {k + 1:>{len(str(path.n_waypoints))}}/{path.n_waypoints}  "
             f"θ = ({th[0]:6.2f}, {th[1]:6.2f})°\n"
@@ -719,6 +968,11 @@ def save_animation(
 ) -> AnimationFile:
     """Write an animation of ``path`` being executed (GIF, or MP4 where ffmpeg exists).
 
+    Each frame shows the hand and the object at one waypoint (axes in the scene's length
+    units), the path in joint space with the point reached (over the label map with the
+    fold, given ``maps``), and mu_max along the path against arc length with a marker at
+    the waypoint.
+
     Parameters
     ----------
     scene : Scene
@@ -751,7 +1005,29 @@ def save_animation(
     ConfigurationError
         For a bad suffix, an MP4 without ffmpeg, or a bad ``max_frames``/``fps``/``dpi``.
     """
-    fmt = animation_format(out)
+    (result,) = save_animations(
+        scene, path, [out], maps=maps, atlas=atlas, max_frames=max_frames, fps=fps, dpi=dpi
+    )
+    return result
+
+
+def save_animations(
+    scene: Scene,
+    path: Plan | InterCellPlan,
+    outs: Sequence[str | Path],
+    *,
+    maps: MapSet | None = None,
+    atlas: CellAtlas | None = None,
+    max_frames: int = MAX_FRAMES,
+    fps: int = DEFAULT_FPS,
+    dpi: float = DEFAULT_DPI,
+) -> list[AnimationFile]:
+    """:func:`save_animation` into several files at once (``plan.gif`` and ``plan.mp4``):
+    each frame is drawn once and goes into every file. Every file is checked before any
+    work; each is written atomically."""
+    fmts = [animation_format(out) for out in outs]
+    if not fmts:
+        return []
     if isinstance(fps, bool) or not isinstance(fps, int | np.integer) or fps <= 0:
         raise ConfigurationError(f"fps must be a positive whole number, got {fps!r}")
     if not (math.isfinite(dpi) and dpi > 0):
@@ -759,23 +1035,120 @@ def save_animation(
     anim = _Animator(scene, path, maps, dpi=dpi, atlas=atlas)
     idx = frame_indices(anim.path, max_frames, anim.transition_waypoints)
     anim.set_frames(idx)
-    writer: Any
-    if fmt == "gif":
-        writer = PillowWriter(fps=fps)
-    else:
-        writer = FFMpegWriter(fps=fps, codec="libx264", extra_args=["-pix_fmt", "yuv420p"])
-    dest = Path(out)
-    with atomic_path(dest) as tmp, writer.saving(anim.fig, str(tmp), dpi):
-        for k in idx:
-            anim.show(int(k))
-            writer.grab_frame()
-    return AnimationFile(
-        path=dest,
-        format=fmt,
-        frames=int(idx.size),
-        fps=int(fps),
-        waypoints=idx,
-        formations=tuple(anim.formation(int(k)) for k in idx) if anim.intercell else (),
-        captions=tuple(anim.caption(int(k)) for k in idx),
-        contacts=tuple(tuple(v + 1 for v in anim.contact_vertices(int(k))) for k in idx),
-    )
+    dests = [Path(out) for out in outs]
+    with contextlib.ExitStack() as stack:
+        sinks: list[_GifFrames | _RawFFMpegWriter] = []
+        gifs: list[tuple[_GifFrames, Path]] = []
+        for dest, fmt in zip(dests, fmts, strict=True):
+            tmp = stack.enter_context(atomic_path(dest))
+            if fmt == "gif":
+                gif = _GifFrames(int(fps))
+                sinks.append(gif)
+                gifs.append((gif, tmp))
+            else:
+                writer = _RawFFMpegWriter(
+                    fps=fps, codec="libx264", extra_args=["-pix_fmt", "yuv420p"]
+                )
+                # entered after its temporary file: ffmpeg finishes before the rename
+                stack.enter_context(writer.saving(anim.fig, str(tmp), dpi))
+                sinks.append(writer)
+        size = anim.fig.canvas.get_width_height()
+        for frame in anim.frames(idx):
+            for sink in sinks:
+                sink.add(frame, size)
+        for gif, tmp in gifs:
+            gif.save(tmp)
+    return [
+        AnimationFile(
+            path=dest,
+            format=fmt,
+            frames=int(idx.size),
+            fps=int(fps),
+            waypoints=idx,
+            formations=tuple(anim.formation(int(k)) for k in idx) if anim.intercell else (),
+            captions=tuple(anim.caption(int(k)) for k in idx),
+            contacts=tuple(tuple(v + 1 for v in anim.contact_vertices(int(k))) for k in idx),
+        )
+        for dest, fmt in zip(dests, fmts, strict=True)
+    ]
+
+
+class _GifFrames:
+    """The frames of a GIF in one palette of exact colours.
+
+    The frames are flat colours and their anti-aliased edges: a colour gets a palette
+    entry the first time it covers :data:`GIF_SLOT_PIXELS` pixels of a frame (the first
+    frame's most common colours first, :data:`GIF_LATE_SLOTS` entries kept for colours
+    that appear later, such as a transition's highlight), and a pixel of any other colour
+    takes the nearest entry. One palette for every frame: no colour flickers between
+    frames, the GIF stores only what changes, and no frame is quantised anew. Frames
+    are drawn opaque (alpha is ignored); each lasts 1/fps s, and the GIF loops.
+    """
+
+    def __init__(self, fps: int) -> None:
+        self.fps = fps
+        self.frames: list[Image.Image] = []
+        self.colours = np.zeros((0, 3), dtype=np.int64)  # the palette, in slot order
+        self._slot: NDArray[np.uint16] | None = None  # packed RGB -> slot, or _NO_SLOT
+
+    def add(self, rgba: memoryview, size: tuple[int, int]) -> None:
+        a = np.frombuffer(rgba, dtype=np.uint8).reshape(-1, 4)
+        packed = (a[:, 0].astype(np.int32) << 16) | (a[:, 1].astype(np.int32) << 8) | a[:, 2]
+        if self._slot is None:
+            self._slot = np.full(1 << 24, _NO_SLOT, dtype=np.uint16)
+        slot = self._slot
+        idx = slot[packed]
+        new = idx == _NO_SLOT
+        if new.any():
+            vals, counts = np.unique(packed[new], return_counts=True)
+            order = np.argsort(-counts, kind="stable")
+            vals, counts = vals[order], counts[order]
+            room = GIF_COLOURS - len(self.colours) - (GIF_LATE_SLOTS if not self.frames else 0)
+            take = vals[(counts >= GIF_SLOT_PIXELS) | (not self.frames)][: max(room, 0)]
+            if take.size:
+                slot[take] = np.arange(len(self.colours), len(self.colours) + take.size)
+                self.colours = np.concatenate([self.colours, _unpack(take)])
+            rest = vals[slot[vals] == _NO_SLOT]
+            if rest.size:  # the nearest entry, for good
+                d = ((_unpack(rest)[:, None, :] - self.colours[None, :, :]) ** 2).sum(-1)
+                slot[rest] = np.argmin(d, axis=1)
+            idx = slot[packed]
+        w, h = size
+        self.frames.append(Image.frombytes("P", (w, h), idx.astype(np.uint8).tobytes()))
+
+    def save(self, path: Path) -> None:
+        palette = np.zeros((GIF_COLOURS, 3), dtype=np.uint8)
+        palette[: len(self.colours)] = self.colours
+        flat = palette.ravel().tolist()
+        for im in self.frames:
+            im.putpalette(flat)
+        self.frames[0].save(
+            path,
+            format="GIF",
+            save_all=True,
+            append_images=self.frames[1:],
+            duration=int(1000 / self.fps),
+            loop=0,
+        )
+
+
+#: Entries of a GIF palette; those kept free after the first frame; the pixels a colour
+#: of a frame must cover to get an entry of its own.
+GIF_COLOURS: Final = 256
+GIF_LATE_SLOTS: Final = 48
+GIF_SLOT_PIXELS: Final = 24
+_NO_SLOT: Final = 0xFFFF
+
+
+def _unpack(packed: NDArray[Any]) -> NDArray[np.int64]:
+    """Packed 0xRRGGBB colours as (n, 3) integers."""
+    v = np.asarray(packed, dtype=np.int64)
+    return np.stack([(v >> 16) & 255, (v >> 8) & 255, v & 255], axis=-1)
+
+
+class _RawFFMpegWriter(FFMpegWriter):
+    """matplotlib's ffmpeg writer, fed frames already drawn (RGBA, the frame size)."""
+
+    def add(self, rgba: memoryview, size: tuple[int, int]) -> None:
+        proc: Any = getattr(self, "_proc")  # noqa: B009 - MovieWriter's ffmpeg process
+        proc.stdin.write(rgba)
