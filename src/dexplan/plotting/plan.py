@@ -34,6 +34,7 @@ from dexplan.plotting._common import (
     NO_POSE_COLOUR,
     NOT_VALID_COLOUR,
     VALID_COLOUR,
+    add_caption,
     angle_axes,
     grid_extent,
     new_figure,
@@ -376,7 +377,7 @@ def plot_paths_on_region(maps: MapSet, paths: Sequence[Plan], *, zoom: bool = Tr
     _legend_with_figure(
         fig, draw_paths(ax, ps, legend=False, labels=[path_label(p, short=True) for p in ps])
     )
-    ax.set_title(f"{ax.get_title()}\n{_subtitle(ps)}", fontsize=FONT_TITLE)
+    add_caption(ax, [_subtitle(ps)])  # the title stays the map's (at most two lines)
     return fig
 
 
@@ -410,7 +411,7 @@ def plot_paths_on_quantity(
         labels.append(own if here.split(": ", 1)[-1] in own else f"{own}; {here}")
     _legend_with_figure(fig, draw_paths(ax, ps, legend=False, labels=labels))
     directional = quantity in ("mu_max", "velocity_margin_deg") or maps.mu > 0 or ps[0].mu > 0
-    ax.set_title(f"{ax.get_title()}\n{_subtitle(ps, on_map=directional)}", fontsize=FONT_TITLE)
+    add_caption(ax, [_subtitle(ps, on_map=directional)])  # the title stays the map's
     return fig
 
 
