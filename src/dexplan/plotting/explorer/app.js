@@ -878,9 +878,11 @@ function dexplanStart(D) {
       if (P.sheet !== currentSheet) return;
       const xs = P.theta_deg.map(function (t) { return t[0]; });
       const ys = P.theta_deg.map(function (t) { return t[1]; });
-      const colour = D.path_colours[pi % D.path_colours.length];
+      // the objective's colour of the static figures, else one of the page's own
+      const colour = P.colour || D.path_colours[pi % D.path_colours.length];
+      const under = P.stroke || D.path_strokes[pi % D.path_strokes.length];
       out.push({ x: xs, y: ys, mode: "lines", hoverinfo: "skip", showlegend: false, meta: pi,
-        line: { color: D.path_strokes[pi % D.path_strokes.length], width: 6.5 } });
+        line: { color: under, width: 6.5 } });
       out.push({ x: xs, y: ys, mode: "lines", line: { color: colour, width: 3 }, name: P.label,
         meta: pi, customdata: P.mu_max.map(function (m, k) {
           return "waypoint " + (k + 1) + " of " + P.n_waypoints + "<br>mu_max along it = " +

@@ -111,7 +111,7 @@ from dexplan.plotting._common import LABEL_COLOURS, NO_POSE_COLOUR, NOT_VALID_CO
 from dexplan.plotting.cells import FORMATION_COLOURS, formation_colours
 from dexplan.plotting.maps import fold_field
 from dexplan.plotting.modes import AMBIGUOUS_COLOUR, JAM_COLOUR, MAX_MODE_COLOURS, MODE_COLOURS
-from dexplan.plotting.objectives import path_label
+from dexplan.plotting.objectives import objective_style, path_label
 from dexplan.plotting.scene_artist import (
     COLOURS,
     Placement,
@@ -435,9 +435,12 @@ def path_entry(path: Plan, *, label: str | None = None) -> dict[str, Any]:
     if label is None:
         label = path_label(path)
     summary = path.summary_dict()
+    style = objective_style(path.objective)  # the colours of every static path figure
     return {
         "objective": path.objective,
         "label": label,
+        "colour": style.colour,
+        "stroke": style.stroke,
         "sheet": str(path.sheet),
         "mu": float(path.mu),
         "direction_mode": path.direction_mode,
