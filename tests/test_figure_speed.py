@@ -237,7 +237,12 @@ def _dexplan(
 ) -> subprocess.Popen[str]:
     full = {k: v for k, v in os.environ.items() if not k.startswith("DEXPLAN_")}
     full.update(env or {})
-    code = "import sys, dexplan.cli; sys.exit(dexplan.cli.main(sys.argv[1:]))"
+    # SIGINT as in a terminal: a job started in the background of a non-interactive shell
+    # (CI) inherits SIGINT ignored, and Python then installs no KeyboardInterrupt for it
+    code = (
+        "import signal, sys, dexplan.cli; signal.signal(signal.SIGINT, signal.default_int_handler);"
+        " sys.exit(dexplan.cli.main(sys.argv[1:]))"
+    )
     return subprocess.Popen(
         [sys.executable, "-c", code, *args],
         stdout=subprocess.PIPE,

@@ -32,7 +32,12 @@ NEW = ["--grid", "11"]  # the run that is killed: other maps, and figures
 def _dexplan(args: list[str], *, env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
     full = {k: v for k, v in os.environ.items() if not k.startswith("DEXPLAN_")}
     full.update(env or {})
-    code = "import sys, dexplan.cli; sys.exit(dexplan.cli.main(sys.argv[1:]))"
+    # SIGINT as in a terminal: a job started in the background of a non-interactive shell
+    # (CI) inherits SIGINT ignored, and Python then installs no KeyboardInterrupt for it
+    code = (
+        "import signal, sys, dexplan.cli; signal.signal(signal.SIGINT, signal.default_int_handler);"
+        " sys.exit(dexplan.cli.main(sys.argv[1:]))"
+    )
     return subprocess.run(
         [sys.executable, "-c", code, *args], capture_output=True, text=True, env=full, timeout=300
     )
@@ -188,7 +193,12 @@ def test_a_concurrent_run_is_refused_in_one_line(
 
 def test_two_real_runs_into_one_folder_never_mix(old_set: Path, tmp_path: Path) -> None:
     out, _ = _fresh_copy(old_set, tmp_path)
-    code = "import sys, dexplan.cli; sys.exit(dexplan.cli.main(sys.argv[1:]))"
+    # SIGINT as in a terminal: a job started in the background of a non-interactive shell
+    # (CI) inherits SIGINT ignored, and Python then installs no KeyboardInterrupt for it
+    code = (
+        "import signal, sys, dexplan.cli; signal.signal(signal.SIGINT, signal.default_int_handler);"
+        " sys.exit(dexplan.cli.main(sys.argv[1:]))"
+    )
     procs = [
         subprocess.Popen(
             [sys.executable, "-c", code, "map", "--grid", str(g), "--quiet", "--out", str(out)],
@@ -277,7 +287,12 @@ def test_a_full_disk_leaves_the_old_set(tmp_path: Path) -> None:
         pytest.skip("cannot mount a small tmpfs here (needs unshare --mount and mount)")
     # inside a private mount namespace: a 2 MB file system, an old set, a filler that leaves
     # too little room for the figures of the new set, then the new run
-    code = "import sys, dexplan.cli; sys.exit(dexplan.cli.main(sys.argv[1:]))"
+    # SIGINT as in a terminal: a job started in the background of a non-interactive shell
+    # (CI) inherits SIGINT ignored, and Python then installs no KeyboardInterrupt for it
+    code = (
+        "import signal, sys, dexplan.cli; signal.signal(signal.SIGINT, signal.default_int_handler);"
+        " sys.exit(dexplan.cli.main(sys.argv[1:]))"
+    )
     script = textwrap.dedent(
         f"""
         set -e
