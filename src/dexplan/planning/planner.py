@@ -563,10 +563,39 @@ class Planner:
             return self._s_cell, self._g_cell, math.inf
         comp = self.region.component_of_cell
         keep = comp == comp[self._s_cell]
-        s_c, g_c = self._s_ok[keep[self._s_ok]], self._g_ok[keep[self._g_ok]]
+        # the join's direction matters: besides the nearest cells, every valid cell within
+        # the moves' reach of the end (their directions), each join checked densely
+        s_c = self._reach_candidates(self.start, self._s_ok, keep, to_cell=True)
+        g_c = self._reach_candidates(self.goal, self._g_ok, keep, to_cell=False)
         vs, vg = self._join_values(obj, s_c, g_c)
         i, j = int(np.argmax(vs)), int(np.argmax(vg))  # the first: the nearest of ties
         return int(s_c[i]), int(g_c[j]), float(min(vs[i], vg[j]))
+
+    def _reach_candidates(
+        self, end: Array, nearest: IntArray, keep: NDArray[np.bool_], *, to_cell: bool
+    ) -> IntArray:
+        """The nearest join cells that passed, then the valid cells of ``keep`` within the
+        any-angle reach of ``end`` whose straight join is valid everywhere and meets every
+        constraint (nearest first)."""
+        cells = self.region.cells
+        near = nearest[keep[nearest]]
+        idx = self.grid.nearest_index(end)
+        r = int(self.request.reach)
+        box = np.flatnonzero(
+            keep
+            & (np.abs(cells[:, 0] - idx[0]) <= r)
+            & (np.abs(cells[:, 1] - idx[1]) <= r)
+            & ~np.isin(np.arange(cells.shape[0]), near)
+        )
+        if box.size:
+            pts = self.grid.points_deg(cells[box])
+            ends = np.broadcast_to(end, pts.shape)
+            a, b = (ends, pts) if to_cell else (pts, ends)
+            valid, meets = self.checker.joins_ok(np.ascontiguousarray(a), np.ascontiguousarray(b))
+            d2 = np.sum((pts - end) ** 2, axis=1)
+            ok = box[valid & meets]
+            box = ok[np.argsort(d2[valid & meets], kind="stable")]
+        return np.concatenate([near, box]).astype(np.int64)
 
     def _route_waypoints(
         self, obj: Objective, route: AnyAngleRoute, cap: float
