@@ -168,6 +168,26 @@ class PlanRequest:
         return dict(self.constraints)  # type: ignore[arg-type]
 
 
+def _unreachable(name: str, limit: float, best: str) -> str:
+    """The message part of a constraint that alone makes the goal unreachable."""
+    c = constraint(name)
+    return (
+        f"constraint {name} ({c.option}) {c.relation} {limit:g} makes the goal "
+        f"unreachable: the best achievable {c.what} on a path from start to goal is {best}"
+    )
+
+
+def _constraints_error(parts: list[str], limits: Mapping[str, float]) -> PlanningError:
+    """The constraint error: the parts, or, with none, that they cannot be met together."""
+    if not parts:
+        names = ", ".join(f"{k}={v:g}" for k, v in limits.items())
+        parts = [
+            f"the constraints {names} can each be met alone but not together on one path "
+            "from start to goal"
+        ]
+    return PlanningError("; ".join(parts))
+
+
 class Planner:
     """One planning problem: the maps, the engine, the sheet and the ends, shared by
     every objective :meth:`solve` is asked for (the graph and its mechanics are built
@@ -432,18 +452,8 @@ class Planner:
             sign = c.quantity.sign
             key = sign * gg.graph.value(c.quantity.name)
             best = sign * best_bottleneck(gg.adj, key, everything, s, g)
-            parts.append(
-                f"constraint {name} ({c.option}) {c.relation} {limit:g} makes the goal "
-                f"unreachable: the best achievable {c.what} on a path from start to goal is "
-                f"{best:.6g}"
-            )
-        if not parts:
-            names = ", ".join(f"{k}={v:g}" for k, v in limits.items())
-            parts.append(
-                f"the constraints {names} can each be met alone but not together on one path "
-                "from start to goal"
-            )
-        return PlanningError("; ".join(parts))
+            parts.append(_unreachable(name, limit, f"{best:.6g}"))
+        return _constraints_error(parts, limits)
 
     # -- solving ------------------------------------------------------------------
 
@@ -649,18 +659,8 @@ class Planner:
                 best = f"{free.solve(obj_c).objective_value:.6g}"
             except DexplanError:
                 best = "not known (no plan without the constraints either)"
-            parts.append(
-                f"constraint {name} ({c.option}) {c.relation} {limit:g} makes the goal "
-                f"unreachable: the best achievable {c.what} on a path from start to goal is "
-                f"{best}"
-            )
-        if not parts:
-            names = ", ".join(f"{k}={v:g}" for k, v in limits.items())
-            parts.append(
-                f"the constraints {names} can each be met alone but not together on one path "
-                "from start to goal"
-            )
-        return PlanningError("; ".join(parts))
+            parts.append(_unreachable(name, limit, best))
+        return _constraints_error(parts, limits)
 
     def _solve_any_angle(self, obj: Objective) -> Plan:
         """:meth:`solve` with the any-angle search (:mod:`.anyangle`): search, check the
