@@ -50,19 +50,15 @@ from typing import Final
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from dexplan.engine import Engine, run_chunks, worker_count
 from dexplan.errors import ConfigurationError
 from dexplan.maps import Grid, ValidRegion
-from dexplan.mechanics import Sheet, sliding_velocity_matrix, unit_joint_velocity
 from dexplan.planning.grid_graph import passed_cells
 from dexplan.planning.objectives import (
-    PATH_QUANTITIES,
     Kind,
     Objective,
     constraint,
-    integrands,
 )
-from dexplan.planning.sectors import sector_bisectors, sector_rays
+from dexplan.planning.sectors import TABLE_CHUNK, SectorTables, sector_tables
 from dexplan.planning.zigzag import kernel_rule
 
 __all__ = [
@@ -99,9 +95,6 @@ MAX_REACH: Final = 40
 #: on the default scene at grid 512 (11,000 valid cells, 368 moves), where it makes the
 #: search 4-8x faster; beyond it the samples are evaluated as met.
 MOVE_TABLE_BYTES: Final = 256 * 2**20
-#: Cells per engine batch of :func:`sector_tables` (each evaluated in 2 n_contacts
-#: directions).
-TABLE_CHUNK: Final = 8192
 
 
 def moves_within(reach: int) -> tuple[tuple[int, int], ...]:
@@ -128,97 +121,6 @@ def moves_within(reach: int) -> tuple[tuple[int, int], ...]:
         if (di or dj) and math.gcd(di, dj) == 1
     ]
     return tuple(sorted(found, key=lambda m: math.atan2(m[1], m[0]) % math.tau))
-
-
-@dataclass(frozen=True)
-class SectorTables:
-    """Per-cell sector tables of one sheet (see the module docs).
-
-    Attributes
-    ----------
-    rays : (n, S) radians
-        The sector edges (S = 2 n_contacts); with ``nominal`` one zero column (one
-        sector: every direction has the nominal direction's values).
-    values : dict of str to (n, S)
-        Per path quantity its value in each sector, in the maximised form
-        ``sign * value`` (-inf: no value). The velocity margin (directional) is not
-        tabled with ``nominal`` False: it is the angle to the nearest ray.
-    costs : dict of str to (n, S)
-        Per integrand (by edge-value name) its value in each sector (inf: none).
-    nominal : bool
-        The tables are the scene's nominal direction's values, whatever the move.
-    """
-
-    rays: Array
-    values: Mapping[str, Array]
-    costs: Mapping[str, Array]
-    nominal: bool
-
-    @property
-    def n_sectors(self) -> int:
-        """Sectors per cell."""
-        return int(self.rays.shape[1])
-
-
-def sector_tables(
-    engine: Engine,
-    theta_deg: ArrayLike,
-    *,
-    sheet: Sheet,
-    direction: str = "move",
-    workers: int | None = 1,
-) -> SectorTables:
-    """The sector tables of cells (every registered path quantity and integrand).
-
-    Parameters
-    ----------
-    engine : Engine
-        Scene, friction and tolerances (two joints).
-    theta_deg : array_like (n, 2)
-        The cells' joint angles in degrees.
-    sheet : Sheet
-    direction : {"move", "nominal"}
-        "nominal": the values of the scene's nominal direction for every move.
-    workers : int, optional
-        Threads for the batches of cells (None: every core, at most 8).
-    """
-    th = np.asarray(theta_deg, dtype=np.float64)
-    scene = engine.scene
-    if th.ndim != 2 or th.shape[1] != 2 or scene.n_joints != 2:
-        raise ConfigurationError(
-            f"sector_tables takes (n, 2) joint angles of a two-joint scene, got {th.shape}"
-        )
-    nominal = direction == "nominal"
-    n = th.shape[0]
-    s_n = 1 if nominal else 2 * scene.n_contacts
-    rays = np.zeros((n, s_n))
-    qs = [q for q in PATH_QUANTITIES.values() if nominal or not q.directional]
-    fs = integrands()
-    values = {q.name: np.full((n, s_n), -np.inf) for q in qs}
-    costs = {name: np.full((n, s_n), np.inf) for name in fs}
-    chunk = max(min(TABLE_CHUNK, -(-n // worker_count(workers))), 1)
-
-    def work(a: int) -> None:  # bounded memory; batches in threads
-        t = np.radians(th[a : a + chunk])
-        if nominal:
-            d = np.broadcast_to(unit_joint_velocity(scene, None), (t.shape[0], 1, 2))
-        else:
-            r_a = sector_rays(sliding_velocity_matrix(scene, t, sheet=sheet))
-            rays[a : a + chunk] = r_a
-            d = sector_bisectors(r_a)
-        res = engine.analyse(np.repeat(t, s_n, axis=0), d.reshape(-1, 2), sheet)
-        with np.errstate(all="ignore"):
-            for q in qs:
-                v = q.sign * q.at(res).reshape(-1, s_n)
-                values[q.name][a : a + chunk] = np.where(np.isnan(v), -np.inf, v)
-            for name, f in fs.items():
-                c = np.asarray(f.of(res), dtype=np.float64).reshape(-1, s_n)
-                costs[name][a : a + chunk] = np.where(np.isnan(c) | (c < 0), np.inf, c)
-
-    run_chunks(work, list(range(0, n, chunk)), workers=workers)
-    for a in (rays, *values.values(), *costs.values()):
-        a.setflags(write=False)
-    return SectorTables(rays, values, costs, nominal)
 
 
 def _walk(prev: IntArray, prev_k: IntArray, start: int, goal: int) -> tuple[IntArray, IntArray]:
@@ -315,6 +217,7 @@ class AnyAngleSearch:
         ids[cells[:, 0], cells[:, 1]] = np.arange(cells.shape[0])
         self._ids = ids
         self._reverse = {m: k for k, m in enumerate(self.moves)}
+        self._last_table: tuple[object, Array] | None = None
 
     def reverse_move(self, k: int) -> int:
         """The move opposite to move ``k``."""
@@ -403,8 +306,13 @@ class AnyAngleSearch:
         n, m = self._cells.shape[0], len(self.moves)
         table = np.zeros((0, 0))
         if obj.kind is Kind.BOTTLENECK and n * m * 8 <= MOVE_TABLE_BYTES:
-            rays_t = np.asarray(self.tables.rays)
-            table = move_values(rays_t, vals, margin, zig, self.angle)
+            # the last problem's table is kept: replanning asks the same problem again
+            key = (obj.name, tuple(sorted(lim.items())), relax)
+            if self._last_table is None or self._last_table[0] != key:
+                self._last_table = None  # one table at a time (up to MOVE_TABLE_BYTES)
+                rays_t = np.asarray(self.tables.rays)
+                self._last_table = (key, move_values(rays_t, vals, margin, zig, self.angle))
+            table = self._last_table[1]
         banned = np.zeros(self._cells.shape[0], dtype=bool)
         banned[np.asarray(banned_cells, dtype=np.int64)] = True
         keys = np.unique(np.asarray(banned_edges, dtype=np.int64))

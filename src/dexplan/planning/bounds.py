@@ -91,7 +91,7 @@ from dexplan.planning.objectives import (
 )
 from dexplan.planning.planner import Planner, PlanRequest
 from dexplan.planning.result import Plan, json_float
-from dexplan.planning.sectors import sector_rays
+from dexplan.planning.sectors import sector_bisectors, sector_rays
 from dexplan.planning.smoothing import SHORTCUT_PASSES, shortcut
 
 __all__ = [
@@ -151,11 +151,10 @@ def sector_directions(k_mat: Array, *, edges: bool = True) -> Array:
         A point without a finite K gets arbitrary directions.
     """
     rays = sector_rays(k_mat)
-    gaps = np.diff(rays, axis=-1, append=rays[..., :1] + 2 * np.pi)
-    ang = rays + 0.5 * gaps
-    if edges:
-        ang = np.concatenate([ang, rays], axis=-1)
-    return np.stack([np.cos(ang), np.sin(ang)], axis=-1)
+    mids = sector_bisectors(rays)
+    if not edges:
+        return mids
+    return np.concatenate([mids, np.stack([np.cos(rays), np.sin(rays)], axis=-1)], axis=-2)
 
 
 def direction_bests(

@@ -503,6 +503,30 @@ class Planner:
             )
         return self._make_plan(obj, th, samples, replans)
 
+    def _replanned_away(self, replans: int) -> VerificationError:
+        """The goal became unreachable by removing what dense checks rejected."""
+        n1, n2 = self.grid.shape
+        return VerificationError(
+            f"after removing the moves whose straight segments leave the valid region "
+            f"({replans} replans) the goal is unreachable on the {n1}x{n2} grid; "
+            "a finer grid may help"
+        )
+
+    def _unrepaired(
+        self, th: Array, bad_pt: NDArray[np.bool_], bad_seg: NDArray[np.bool_], replans: int
+    ) -> VerificationError:
+        """A path still failing its dense check when replanning must stop."""
+        where = (
+            th[int(np.flatnonzero(bad_pt)[0])]
+            if bad_pt.any()
+            else th[int(np.flatnonzero(bad_seg)[0])]
+        )
+        return VerificationError(
+            f"the planned path is not valid everywhere on sheet '{self.sheet}' (near "
+            f"theta = {fmt_deg(where)} deg) and could not be repaired in {replans} "
+            "replans; a finer grid may help"
+        )
+
     def solve(self, name: str | Objective) -> Plan:
         """The optimal plan for one objective (see :func:`plan_path`)."""
         obj = objective(name)
@@ -524,7 +548,6 @@ class Planner:
                 raise self._constraint_error()
         allowed = self.allowed.copy()
         replans = 0
-        n1, n2 = self.grid.shape
         while True:
             try:
                 route = solve_route(gg.adj, obj, s, g, allowed, cap=cap)
@@ -534,11 +557,7 @@ class Planner:
                         f"objective {obj.name}: no path from start to goal on sheet "
                         f"'{self.sheet}' ({exc})"
                     ) from None
-                raise VerificationError(
-                    f"after removing the moves whose straight segments leave the valid region "
-                    f"({replans} replans) the goal is unreachable on the {n1}x{n2} grid; "
-                    "a finer grid may help"
-                ) from None
+                raise self._replanned_away(replans) from None
             th = gg.theta_deg(self.grid, route.nodes)
             _, bad_pt, bad_seg = self.checker.verify(th)
             if not bad_pt.any() and not bad_seg.any():
@@ -552,16 +571,7 @@ class Planner:
                     return self._smoothed(obj, th, value, replans)
                 return self._verified(obj, th, replans)
             if replans >= self.request.max_replans or bad_pt[0] or bad_pt[-1]:
-                where = (
-                    th[int(np.flatnonzero(bad_pt)[0])]
-                    if bad_pt.any()
-                    else th[int(np.flatnonzero(bad_seg)[0])]
-                )
-                raise VerificationError(
-                    f"the planned path is not valid everywhere on sheet '{self.sheet}' (near "
-                    f"theta = {fmt_deg(where)} deg) and could not be repaired in {replans} "
-                    "replans; a finer grid may help"
-                )
+                raise self._unrepaired(th, bad_pt, bad_seg, replans)
             allowed &= ~self._rejected(route.nodes[bad_pt], route.edges[bad_seg])
             replans += 1
 
@@ -672,7 +682,6 @@ class Planner:
         banned_cells: list[int] = []
         banned_edges: list[int] = []
         replans = 0
-        n1, n2 = self.grid.shape
         while True:
             route = sa.route(
                 obj,
@@ -697,11 +706,7 @@ class Planner:
                         f"objective {obj.name}: no path from start to goal on sheet "
                         f"'{self.sheet}' (the goal's cell is not reachable with a value)"
                     )
-                raise VerificationError(
-                    f"after removing the moves whose straight segments leave the valid region "
-                    f"({replans} replans) the goal is unreachable on the {n1}x{n2} grid; "
-                    "a finer grid may help"
-                )
+                raise self._replanned_away(replans)
             th, at = self._route_waypoints(obj, route, cap)
             alt = route.alternative
             if alt is not None and obj.quantity is not None:
@@ -738,16 +743,7 @@ class Planner:
                     return self._smoothed(obj, th, value, replans)
                 return self._verified(obj, th, replans)
             if replans >= self.request.max_replans or bad_pt[0] or bad_pt[-1]:
-                where = (
-                    th[int(np.flatnonzero(bad_pt)[0])]
-                    if bad_pt.any()
-                    else th[int(np.flatnonzero(bad_seg)[0])]
-                )
-                raise VerificationError(
-                    f"the planned path is not valid everywhere on sheet '{self.sheet}' (near "
-                    f"theta = {fmt_deg(where)} deg) and could not be repaired in {replans} "
-                    "replans; a finer grid may help"
-                )
+                raise self._unrepaired(th, bad_pt, bad_seg, replans)
             corner_idx = np.flatnonzero(at == -1)  # the corners' positions in th
             bad_corner = bad_pt[corner_idx]
             banned_cells.extend(int(c) for c in route.cells[bad_corner])

@@ -18,14 +18,25 @@ Examples
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Final
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from dexplan.engine import Engine, run_chunks, worker_count
 from dexplan.errors import ConfigurationError
+from dexplan.mechanics import Sheet, sliding_velocity_matrix, unit_joint_velocity
+from dexplan.planning.objectives import PATH_QUANTITIES, integrands
 
-__all__ = ["sector_bisectors", "sector_rays"]
+__all__ = ["TABLE_CHUNK", "SectorTables", "sector_bisectors", "sector_rays", "sector_tables"]
 
 Array = NDArray[np.float64]
+
+#: Cells per engine batch of :func:`sector_tables` (each evaluated in 2 n_contacts
+#: directions).
+TABLE_CHUNK: Final = 8192
 
 
 def sector_rays(k_mat: ArrayLike) -> Array:
@@ -58,3 +69,94 @@ def sector_bisectors(rays: ArrayLike) -> Array:
     gaps = np.diff(r, axis=-1, append=r[..., :1] + 2 * np.pi)
     ang = r + 0.5 * gaps
     return np.stack([np.cos(ang), np.sin(ang)], axis=-1)
+
+
+@dataclass(frozen=True)
+class SectorTables:
+    """Per-cell sector tables of one sheet (see the module docs).
+
+    Attributes
+    ----------
+    rays : (n, S) radians
+        The sector edges (S = 2 n_contacts); with ``nominal`` one zero column (one
+        sector: every direction has the nominal direction's values).
+    values : dict of str to (n, S)
+        Per path quantity its value in each sector, in the maximised form
+        ``sign * value`` (-inf: no value). The velocity margin (directional) is not
+        tabled with ``nominal`` False: it is the angle to the nearest ray.
+    costs : dict of str to (n, S)
+        Per integrand (by edge-value name) its value in each sector (inf: none).
+    nominal : bool
+        The tables are the scene's nominal direction's values, whatever the move.
+    """
+
+    rays: Array
+    values: Mapping[str, Array]
+    costs: Mapping[str, Array]
+    nominal: bool
+
+    @property
+    def n_sectors(self) -> int:
+        """Sectors per cell."""
+        return int(self.rays.shape[1])
+
+
+def sector_tables(
+    engine: Engine,
+    theta_deg: ArrayLike,
+    *,
+    sheet: Sheet,
+    direction: str = "move",
+    workers: int | None = 1,
+) -> SectorTables:
+    """The sector tables of cells (every registered path quantity and integrand).
+
+    Parameters
+    ----------
+    engine : Engine
+        Scene, friction and tolerances (two joints).
+    theta_deg : array_like (n, 2)
+        The cells' joint angles in degrees.
+    sheet : Sheet
+    direction : {"move", "nominal"}
+        "nominal": the values of the scene's nominal direction for every move.
+    workers : int, optional
+        Threads for the batches of cells (None: every core, at most 8).
+    """
+    th = np.asarray(theta_deg, dtype=np.float64)
+    scene = engine.scene
+    if th.ndim != 2 or th.shape[1] != 2 or scene.n_joints != 2:
+        raise ConfigurationError(
+            f"sector_tables takes (n, 2) joint angles of a two-joint scene, got {th.shape}"
+        )
+    nominal = direction == "nominal"
+    n = th.shape[0]
+    s_n = 1 if nominal else 2 * scene.n_contacts
+    rays = np.zeros((n, s_n))
+    qs = [q for q in PATH_QUANTITIES.values() if nominal or not q.directional]
+    fs = integrands()
+    values = {q.name: np.full((n, s_n), -np.inf) for q in qs}
+    costs = {name: np.full((n, s_n), np.inf) for name in fs}
+    chunk = max(min(TABLE_CHUNK, -(-n // worker_count(workers))), 1)
+
+    def work(a: int) -> None:  # bounded memory; batches in threads
+        t = np.radians(th[a : a + chunk])
+        if nominal:
+            d = np.broadcast_to(unit_joint_velocity(scene, None), (t.shape[0], 1, 2))
+        else:
+            r_a = sector_rays(sliding_velocity_matrix(scene, t, sheet=sheet))
+            rays[a : a + chunk] = r_a
+            d = sector_bisectors(r_a)
+        res = engine.analyse(np.repeat(t, s_n, axis=0), d.reshape(-1, 2), sheet)
+        with np.errstate(all="ignore"):
+            for q in qs:
+                v = q.sign * q.at(res).reshape(-1, s_n)
+                values[q.name][a : a + chunk] = np.where(np.isnan(v), -np.inf, v)
+            for name, f in fs.items():
+                c = np.asarray(f.of(res), dtype=np.float64).reshape(-1, s_n)
+                costs[name][a : a + chunk] = np.where(np.isnan(c) | (c < 0), np.inf, c)
+
+    run_chunks(work, list(range(0, n, chunk)), workers=workers)
+    for a in (rays, *values.values(), *costs.values()):
+        a.setflags(write=False)
+    return SectorTables(rays, values, costs, nominal)

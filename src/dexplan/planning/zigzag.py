@@ -30,9 +30,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dexplan.engine import Engine
-from dexplan.mechanics import Sheet, sliding_velocity_matrix
+from dexplan.mechanics import Sheet
 from dexplan.planning.objectives import PathQuantity
-from dexplan.planning.sectors import sector_bisectors, sector_rays
+from dexplan.planning.sectors import sector_tables
 
 __all__ = [
     "EDGE_FRACTION",
@@ -81,15 +81,10 @@ def zig_legs(d: Array, a: float, b: float) -> Array:
 def _exact_sectors(
     engine: Engine, sheet: Sheet, q: PathQuantity, pts_deg: Array
 ) -> tuple[Array, Array]:
-    """Rays (n, S) and sector values (n, S, maximised form) at points, exact."""
-    t = np.radians(pts_deg)
-    rays = sector_rays(sliding_velocity_matrix(engine.scene, t, sheet=sheet))
-    s_n = rays.shape[1]
-    d = sector_bisectors(rays)
-    r = engine.analyse(np.repeat(t, s_n, axis=0), d.reshape(-1, 2), sheet)
-    with np.errstate(invalid="ignore"):
-        v = q.sign * q.at(r).reshape(-1, s_n)
-    return rays, np.where(np.isnan(v), -np.inf, v)
+    """Rays (n, S) and sector values (n, S, maximised form) at points, exact: the sector
+    tables (:func:`~.sectors.sector_tables`) of the points themselves."""
+    t = sector_tables(engine, pts_deg, sheet=sheet)
+    return np.asarray(t.rays), np.asarray(t.values[q.name])
 
 
 def _legs_at(
